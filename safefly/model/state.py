@@ -1,0 +1,91 @@
+"""The vehicle state value that crosses module boundaries.
+
+The simulator integrates a flat 12-vector ``x = [p, v, euler, omega]``:
+
+* ``p``     (3,) world position of the centre of mass [m]
+* ``v``     (3,) world velocity [m/s]
+* ``euler`` (3,) Z-X-Y Euler angles ``(phi, theta, psi)`` = (roll, pitch, yaw) [rad]
+  (thesis eq. 3.18: yaw about z, then roll about the new x, then pitch about the new y)
+* ``omega`` (3,) body angular rates ``(p, q, r)`` [rad/s]
+
+:class:`VehicleState` is the readable, frozen view of that vector.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+STATE_SIZE = 12
+
+
+def rotation_zxy(euler: np.ndarray) -> np.ndarray:
+    """Body-to-world rotation of thesis eq. 3.18 (Z-X-Y Euler angles).
+
+    Parameters
+    ----------
+    euler : ndarray, shape (3,)
+        ``(phi, theta, psi)`` roll, pitch, yaw [rad].
+
+    Returns
+    -------
+    ndarray, shape (3, 3)
+        ``R`` with ``v_world = R @ v_body``.
+    """
+    phi, theta, psi = (float(a) for a in euler)
+    cf, sf = np.cos(phi), np.sin(phi)
+    ct, st = np.cos(theta), np.sin(theta)
+    cp, sp = np.cos(psi), np.sin(psi)
+    return np.array(
+        [
+            [cp * ct - sf * sp * st, -cf * sp, cp * st + ct * sf * sp],
+            [ct * sp + cp * sf * st, cf * cp, sp * st - cp * ct * sf],
+            [-cf * st, sf, cf * ct],
+        ]
+    )
+
+
+@dataclass(frozen=True)
+class VehicleState:
+    """Snapshot of the rigid body at time ``t``.
+
+    Attributes
+    ----------
+    t : float
+        Time [s].
+    position : ndarray, shape (3,)
+        World position [m].
+    velocity : ndarray, shape (3,)
+        World velocity [m/s].
+    euler : ndarray, shape (3,)
+        Z-X-Y Euler angles ``(roll, pitch, yaw)`` [rad].
+    omega : ndarray, shape (3,)
+        Body rates ``(p, q, r)`` [rad/s].
+    """
+
+    t: float
+    position: np.ndarray
+    velocity: np.ndarray
+    euler: np.ndarray
+    omega: np.ndarray
+
+    @classmethod
+    def from_vector(cls, t: float, x: np.ndarray) -> VehicleState:
+        """Build from the simulator's flat state vector ``x`` (shape (12,))."""
+        x = np.asarray(x, dtype=float).reshape(STATE_SIZE)
+        return cls(float(t), x[0:3].copy(), x[3:6].copy(), x[6:9].copy(), x[9:12].copy())
+
+    def to_vector(self) -> np.ndarray:
+        """Flat state vector, shape (12,)."""
+        return np.concatenate([self.position, self.velocity, self.euler, self.omega])
+
+    @property
+    def yaw(self) -> float:
+        """Heading ``psi`` [rad]."""
+        return float(self.euler[2])
+
+    @property
+    def rotation(self) -> np.ndarray:
+        """Body-to-world rotation, shape (3, 3)."""
+        return rotation_zxy(self.euler)

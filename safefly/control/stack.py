@@ -1,0 +1,182 @@
+"""The low-level stack: one casadi Function per position-control (high-level) tick.
+
+One call advances one position period (50 ms at 20 Hz):
+
+1. position PD sampled once at the start (zero-order hold) -> u1, desired roll/pitch,
+   yaw-rate setpoint (rate-limited, wrap-safe);
+2. ``n_att`` attitude ticks (100 Hz): attitude PD -> torques -> rotor thrusts (clipped);
+3. inside each attitude tick, RK4 steps of the rigid body (``Rates.dynamics_dt``) and of
+   the reference filter (``ReferenceConfig.dt``).
+
+The whole period is one SX graph (no Python in the millisecond loop).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from safefly.control.gains import Gains, Rates
+from safefly.control.laws import attitude_pd_sym, mix_sym, position_pd_sym
+from safefly.errors import ConfigError, InputError
+from safefly.model.dynamics import rk4_sym
+from safefly.model.params import QuadParams
+from safefly.model.state import STATE_SIZE
+from safefly.reference.config import ReferenceConfig
+from safefly.reference.filter import REFERENCE_SIZE, ReferenceFilter, mode_flag, reference_step_sym
+
+
+@dataclass(frozen=True)
+class TickResult:
+    """Result of one position period.
+
+    Attributes
+    ----------
+    x : ndarray, shape (12,)
+        Vehicle state at the end of the period.
+    xr : ndarray, shape (12,)
+        Reference ``[pos, vel, acc, jerk]`` at the end of the period.
+    xs : ndarray, shape (12, n_att)
+        Vehicle state at the end of each attitude period (``xs[:, -1] == x``).
+    forces : ndarray, shape (4, n_att)
+        Rotor thrusts applied during each attitude period [N] (within limits).
+    """
+
+    x: np.ndarray
+    xr: np.ndarray
+    xs: np.ndarray
+    forces: np.ndarray
+
+
+def _vector(name: str, value: np.ndarray, size: int) -> np.ndarray:
+    arr = np.asarray(value, dtype=float).reshape(-1)
+    if arr.shape != (size,):
+        raise InputError(f"{name} must have shape ({size},), got {np.shape(value)}")
+    if not np.all(np.isfinite(arr)):
+        raise InputError(f"{name} must be finite, got {arr.tolist()}")
+    return arr
+
+
+class LowLevelStack:
+    """Reference filter + position PD + attitude PD + RK4 dynamics, one call per tick.
+
+    Parameters
+    ----------
+    params : QuadParams
+        Vehicle parameters.
+    gains : Gains
+        Position and attitude gains.
+    reference : ReferenceConfig
+        Reference filter limits and tuning.
+    rates : Rates
+        Loop rates.
+
+    Attributes
+    ----------
+    function : casadi.Function
+        ``(x (12,), xr (12,), flag (1,), target (3,), yaw (1,)) ->
+        (x_next (12,), xr_next (12,), xs (12, n_att), forces (4, n_att))``,
+        ``flag`` 0 = position mode, 1 = velocity mode.
+    """
+
+    def __init__(
+        self,
+        params: QuadParams | None = None,
+        gains: Gains | None = None,
+        reference: ReferenceConfig | None = None,
+        rates: Rates | None = None,
+    ) -> None:
+        self.params = params if params is not None else QuadParams.meam620()
+        self.gains = gains if gains is not None else Gains()
+        self.reference = reference if reference is not None else ReferenceConfig()
+        self.rates = rates if rates is not None else Rates()
+        ref_per_att = self.rates.attitude_dt / self.reference.dt
+        self._ref_per_att = int(round(ref_per_att))
+        if self._ref_per_att < 1 or abs(ref_per_att - self._ref_per_att) > 1e-6 * ref_per_att:
+            raise ConfigError(
+                f"ReferenceConfig.dt ({self.reference.dt}) must divide the attitude period "
+                f"({self.rates.attitude_dt})"
+            )
+        self.function = self._build()
+
+    @property
+    def dt(self) -> float:
+        """Length of one tick [s] (the position period)."""
+        return self.rates.position_dt
+
+    @property
+    def n_att(self) -> int:
+        """Attitude ticks per call."""
+        return self.rates.attitude_per_position
+
+    def _build(self) -> ca.Function:
+        p, g, r = self.params, self.gains, self.rates
+        x0 = ca.SX.sym("x", STATE_SIZE)
+        xr0 = ca.SX.sym("xr", REFERENCE_SIZE)
+        flag = ca.SX.sym("flag")
+        target = ca.SX.sym("target", 3)
+        yaw = ca.SX.sym("yaw")
+        pos = position_pd_sym(p, g.position, x0, xr0, yaw)
+        x, xr = x0, xr0
+        xs, fs = [], []
+        for j in range(self.n_att):
+            yaw_des = pos.yaw0 + pos.yaw_rate_des * (j * r.attitude_dt)
+            euler_des = ca.vertcat(pos.roll_des, pos.pitch_des, yaw_des)
+            omega_des = ca.vertcat(0.0, 0.0, pos.yaw_rate_des)
+            u2 = attitude_pd_sym(p, g.attitude, x, euler_des, omega_des)
+            forces = mix_sym(p, pos.u1, u2)
+            x = rk4_sym(p, x, forces, r.attitude_dt, r.dynamics_per_attitude)
+            for _ in range(self._ref_per_att):
+                xr = reference_step_sym(self.reference, xr, flag, target)
+            xs.append(x)
+            fs.append(forces)
+        return ca.Function(
+            "lowlevel_tick",
+            [x0, xr0, flag, target, yaw],
+            [x, xr, ca.horzcat(*xs), ca.horzcat(*fs)],
+            ["x", "xr", "flag", "target", "yaw"],
+            ["x_next", "xr_next", "xs", "forces"],
+        )
+
+    def initial_reference(self, x: np.ndarray) -> np.ndarray:
+        """Reference at rest at the position of state ``x`` (12,); returns (12,)."""
+        return ReferenceFilter.initial_state(_vector("x", x, STATE_SIZE)[0:3])
+
+    def tick(
+        self, x: np.ndarray, xr: np.ndarray, mode: str, target: np.ndarray, yaw: float
+    ) -> TickResult:
+        """Advance one position period.
+
+        Parameters
+        ----------
+        x : ndarray, shape (12,)
+            Vehicle state.
+        xr : ndarray, shape (12,)
+            Reference state (from :meth:`initial_reference` or the previous tick).
+        mode : {"position", "velocity"}
+            ``target`` is a waypoint [m] or a world velocity [m/s].
+        target : ndarray, shape (3,)
+            Waypoint or velocity setpoint.
+        yaw : float
+            Heading setpoint [rad] (any winding).
+
+        Raises
+        ------
+        InputError
+            On wrong shapes, non-finite values or an unknown mode.
+        """
+        flag = mode_flag(mode)
+        yaw = float(yaw)
+        if not np.isfinite(yaw):
+            raise InputError(f"yaw must be finite, got {yaw!r}")
+        out = self.function(
+            _vector("x", x, STATE_SIZE),
+            _vector("xr", xr, REFERENCE_SIZE),
+            flag,
+            _vector("target", target, 3),
+            yaw,
+        )
+        x_next, xr_next, xs, forces = (np.array(o) for o in out)
+        return TickResult(x_next.reshape(-1), xr_next.reshape(-1), xs, forces)

@@ -1,0 +1,300 @@
+"""Thesis velocity obstacle (§4.6, eq. 4.20–4.28) from radar detections, planar.
+
+Faithful to the thesis, including its weaknesses: the cone is a plain
+collision cone (no braking distance), imminent-collision filtering with a
+time horizon (eq. 4.25) *allows* slow velocities straight at an obstacle, the
+one-step choice only looks at the reachable set around the current velocity
+(eq. 4.27), and an obstacle out of the radar's view is forgotten at once (the
+four-obstacle close call of §5.4.2).
+
+Obstacle reconstruction
+-----------------------
+The thesis assumes circular obstacles whose position the radar measures. We
+build one circle per detection, in the horizontal plane:
+
+* ``targets`` mode: per target ``[r, u]`` (range, body-frame unit direction),
+  world direction ``d = R u``; its horizontal part ``d_h`` gives the surface
+  point at horizontal range ``r‖d_h‖``; the circle's centre lies a further
+  ``assumed_radius`` beyond it along ``d_h / ‖d_h‖``;
+* ``range`` mode: the same with the sensor's boresight as ``u`` and the
+  sector's nearest range as ``r`` (the obstacle may really be up to 30° off
+  the boresight: a known weakness of range-only data);
+* ``boolean`` mode carries no range and is refused.
+
+Each circle is then enlarged by the drone radius and a margin (the thesis'
+threshold; default ``d_safe``) to give the configured obstacle ``B̂`` of §4.6.1.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from safefly.baselines._common import (
+    V_MAX,
+    drone_radius,
+    filter_value,
+    heading,
+    positive,
+    reference_velocity,
+    saturate,
+    table_options,
+)
+from safefly.errors import ConfigError, InputError
+from safefly.radar.scan import RadarScan
+from safefly.sim.protocol import Command, Observation
+
+
+@dataclass(frozen=True)
+class Circle:
+    """A configured (enlarged) circular obstacle in the horizontal plane.
+
+    Attributes
+    ----------
+    center : ndarray, shape (2,)
+        World ``(x, y)`` [m].
+    radius : float
+        Enlarged radius [m].
+    """
+
+    center: np.ndarray
+    radius: float
+
+
+def circles_from_scan(
+    scan: RadarScan, position: np.ndarray, assumed_radius: float, inflate: float
+) -> list[Circle]:
+    """Reconstruct circular obstacles from one radar scan (see module notes).
+
+    Parameters
+    ----------
+    scan : RadarScan
+        ``range`` or ``targets`` mode.
+    position : ndarray, shape (3,)
+        Drone position (world) [m].
+    assumed_radius : float
+        Radius given to every detected obstacle [m].
+    inflate : float
+        Added to each radius: drone radius plus margin [m].
+
+    Returns
+    -------
+    list of Circle
+        One per detection with a horizontal direction (up/down returns skipped).
+    """
+    if scan.mode == "boolean":
+        raise InputError("vo: the radar scan is boolean; the velocity obstacle needs ranges")
+    p = np.asarray(position, dtype=float)[:2]
+    rays: list[tuple[float, np.ndarray]] = []
+    for i, spec in enumerate(scan.sensors):
+        if not (bool(scan.healthy[i]) and bool(scan.detected[i])):
+            continue
+        if scan.mode == "targets" and i < len(scan.targets) and len(scan.targets[i]):
+            for row in np.asarray(scan.targets[i], dtype=float).reshape(-1, 4):
+                rays.append((float(row[0]), row[1:4]))
+        elif np.isfinite(scan.ranges[i]):
+            rays.append((float(scan.ranges[i]), np.asarray(spec.boresight, dtype=float)))
+    out: list[Circle] = []
+    for r, u in rays:
+        d = np.asarray(scan.rotation, dtype=float) @ u
+        h = float(np.hypot(d[0], d[1]))
+        if h < 0.3 or not np.isfinite(r):
+            continue
+        dh = d[:2] / h
+        out.append(Circle(p + dh * (r * h + assumed_radius), assumed_radius + inflate))
+    return out
+
+
+def in_velocity_obstacle(
+    candidates: np.ndarray, position: np.ndarray, circles: Sequence[Circle], time_horizon: float
+) -> np.ndarray:
+    """Which candidate velocities lie in the union VO (eq. 4.20, 4.23–4.25).
+
+    Parameters
+    ----------
+    candidates : ndarray, shape (m, 2)
+        Horizontal velocities [m/s].
+    position : ndarray, shape (2,)
+        Drone position [m].
+    circles : sequence of Circle
+        Configured obstacles.
+    time_horizon : float
+        ``T_h`` [s]: a velocity whose speed is ``≤ d_m / T_h`` (collision later than
+        ``T_h``) is removed from that obstacle's cone (eq. 4.25); ``inf`` keeps the
+        plain cone.
+
+    Returns
+    -------
+    ndarray of bool, shape (m,)
+        True = inside some obstacle's (horizon-limited) collision cone. The cone's
+        boundary (grazing) is outside. Inside an enlarged circle every velocity
+        with a component toward its centre is in the VO.
+    """
+    v = np.asarray(candidates, dtype=float).reshape(-1, 2)
+    p = np.asarray(position, dtype=float).reshape(2)
+    speed = np.linalg.norm(v, axis=1)
+    inside = np.zeros(v.shape[0], dtype=bool)
+    for c in circles:
+        w = c.center - p
+        dist = float(np.linalg.norm(w))
+        along = v @ w
+        if dist <= c.radius:
+            inside |= along > 1e-12
+            continue
+        cos_half = np.sqrt(dist**2 - c.radius**2) / dist
+        cone = (along > speed * dist * cos_half + 1e-9) & (speed > 0.0)
+        d_m = dist - c.radius
+        if np.isfinite(time_horizon):
+            cone &= speed > d_m / time_horizon
+        inside |= cone
+    return inside
+
+
+def reachable_grid(
+    v_now: np.ndarray, reach: float, n_radial: int, n_angle: int, v_max: float
+) -> np.ndarray:
+    """Polar sample grid of the reachable velocities RV (eq. 4.27), shape (m, 2).
+
+    ``v_now + ρ (cos φ, sin φ)`` for ``ρ`` in ``reach · (1…n_radial)/n_radial`` and
+    ``n_angle`` angles, plus ``v_now`` itself; samples faster than ``v_max`` are
+    pulled back onto the speed circle.
+    """
+    rho = reach * np.arange(1, n_radial + 1) / n_radial
+    phi = np.linspace(0.0, 2 * np.pi, n_angle, endpoint=False)
+    grid = v_now[None, :] + (rho[:, None, None] * np.stack([np.cos(phi), np.sin(phi)], -1)[None])
+    pts = np.vstack([v_now[None, :], grid.reshape(-1, 2)])
+    s = np.linalg.norm(pts, axis=1)
+    scale = np.where(s > v_max, v_max / np.maximum(s, 1e-12), 1.0)
+    return pts * scale[:, None]
+
+
+def choose_velocity(
+    candidates: np.ndarray, blocked: np.ndarray, v_des: np.ndarray
+) -> tuple[np.ndarray, bool]:
+    """The free candidate that brings the drone nearest its desired next position.
+
+    Minimises ``‖v − v_des‖`` (equivalently ``‖p + v Δt − (p + v_des Δt)‖``, the
+    "blue star" of thesis fig. 5.13) over candidates outside the VO (the RAV set,
+    eq. 4.28). When every candidate is blocked the slowest one is returned.
+
+    Returns
+    -------
+    v : ndarray, shape (2,)
+        Chosen velocity [m/s].
+    trapped : bool
+        True when no candidate was free.
+    """
+    free = ~np.asarray(blocked, dtype=bool)
+    if not np.any(free):
+        k = int(np.argmin(np.linalg.norm(candidates, axis=1)))
+        return candidates[k].copy(), True
+    idx = np.flatnonzero(free)
+    k = idx[int(np.argmin(np.linalg.norm(candidates[idx] - v_des[None, :], axis=1)))]
+    return candidates[k].copy(), False
+
+
+class VOController:
+    """The thesis' velocity obstacle as a :class:`~safefly.sim.protocol.HighLevelController`.
+
+    Parameters
+    ----------
+    scenario : Scenario or None
+        ``scenario.filter["d_safe"]`` (default 1.0 m) is the default margin and
+        ``scenario.quad`` gives the drone radius (0.3 m without a scenario).
+    time_horizon : float
+        ``T_h`` of eq. 4.25 [s]; ``inf`` for plain cones.
+    a_max : float
+        Feasible acceleration radius of eq. 4.26 [m/s²]; RV is a disc of radius
+        ``a_max · dt`` around the current velocity.
+    n_radial, n_angle : int
+        Samples of the RV disc (radii, angles).
+    assumed_radius : float
+        Radius given to each detected obstacle [m].
+    margin : float or None
+        Extra enlargement of the obstacles [m] (the thesis' threshold); None = d_safe.
+    k_goal, k_z : float
+        Gains toward the goal, horizontal and vertical [1/s].
+    v_max : float
+        Speed limit [m/s].
+    """
+
+    def __init__(
+        self,
+        scenario: Any = None,
+        *,
+        time_horizon: float = 3.0,
+        a_max: float = 4.0,
+        n_radial: int = 8,
+        n_angle: int = 72,
+        assumed_radius: float = 0.5,
+        margin: float | None = None,
+        k_goal: float = 1.0,
+        k_z: float = 1.0,
+        v_max: float = V_MAX,
+    ) -> None:
+        self.time_horizon = positive("time_horizon", time_horizon, allow_inf=True)
+        self.a_max = positive("a_max", a_max)
+        if int(n_radial) < 1 or int(n_angle) < 3:
+            raise ConfigError(f"vo: need n_radial ≥ 1 and n_angle ≥ 3, got {n_radial}, {n_angle}")
+        self.n_radial, self.n_angle = int(n_radial), int(n_angle)
+        self.assumed_radius = positive("assumed_radius", assumed_radius)
+        self.margin = filter_value(scenario, "d_safe", 1.0) if margin is None else float(margin)
+        if not (np.isfinite(self.margin) and self.margin >= 0.0):
+            raise ConfigError(f"vo margin: expected a number ≥ 0, got {margin!r}")
+        self.drone_radius = drone_radius(scenario)
+        self.k_goal = positive("k_goal", k_goal)
+        self.k_z = positive("k_z", k_z)
+        self.v_max = positive("v_max", v_max)
+
+    def reset(self) -> None:
+        """No internal state (the VO is rebuilt from every scan)."""
+
+    def update(self, obs: Observation) -> Command:
+        """Pick the reachable velocity outside the VO nearest the desired one [m/s]."""
+        v_des3 = reference_velocity(obs, self.k_goal, self.v_max)
+        p = obs.state.position
+        circles: list[Circle] = []
+        if obs.scan is not None:
+            circles = circles_from_scan(
+                obs.scan, p, self.assumed_radius, self.drone_radius + self.margin
+            )
+        v_now = np.asarray(obs.state.velocity, dtype=float)[:2]
+        cand = reachable_grid(v_now, self.a_max * obs.dt, self.n_radial, self.n_angle, self.v_max)
+        blocked = in_velocity_obstacle(cand, p[:2], circles, self.time_horizon)
+        v_h, trapped = choose_velocity(cand, blocked, v_des3[:2])
+        v_z = v_des3[2]
+        if obs.pilot.goal is not None:
+            v_z = float(np.clip(self.k_z * (obs.pilot.goal[2] - p[2]), -self.v_max, self.v_max))
+        v_cmd = saturate(np.array([v_h[0], v_h[1], v_z]), self.v_max)
+        return Command(
+            mode="velocity",
+            target=v_cmd,
+            yaw=heading(v_des3, obs.state.yaw),
+            info={
+                "n_obstacles": len(circles),
+                "trapped": trapped,
+                "v_ref": v_des3,
+                "intervention": float(np.linalg.norm(v_cmd - v_des3)),
+            },
+        )
+
+
+VO_OPTIONS = (
+    "time_horizon",
+    "a_max",
+    "n_radial",
+    "n_angle",
+    "assumed_radius",
+    "margin",
+    "k_goal",
+    "k_z",
+    "v_max",
+)
+
+
+def make_vo(scenario: Any) -> VOController:
+    """Registry factory: options from the scenario's ``[filter.vo]`` table."""
+    return VOController(scenario, **table_options(scenario, "vo", VO_OPTIONS))

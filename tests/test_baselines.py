@@ -1,0 +1,449 @@
+"""Unit tests of the thesis baselines: reactive Alg. 1–3, VO, closed-form NSB."""
+
+from __future__ import annotations
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from safefly.baselines import nsb, reactive, vo
+from safefly.errors import ConfigError, InputError
+from safefly.model.state import VehicleState, rotation_zxy
+from safefly.radar.scan import RadarScan, SensorSpec
+from safefly.sim.protocol import Observation, PilotInput
+
+DEG = np.pi / 180.0
+
+
+def six_sensors() -> tuple[SensorSpec, ...]:
+    """The thesis array: sensor k looks along body azimuth k·60°."""
+    return tuple(
+        SensorSpec(
+            f"s{k + 1}",
+            np.array([np.cos(k * np.pi / 3), np.sin(k * np.pi / 3), 0.0]),
+            np.pi / 6,
+            15 * DEG,
+            5.0,
+        )
+        for k in range(6)
+    )
+
+
+def make_scan(
+    detected: dict[int, float] | None = None,
+    mode: str = "range",
+    yaw: float = 0.0,
+    targets: dict[int, list[list[float]]] | None = None,
+    healthy: np.ndarray | None = None,
+) -> RadarScan:
+    """Scan with radar sensor index -> range (inf elsewhere)."""
+    detected = detected or {}
+    sensors = six_sensors()
+    det = np.array([k in detected for k in range(6)])
+    ranges = np.array([detected.get(k, np.inf) for k in range(6)], dtype=float)
+    if mode == "boolean":
+        ranges = np.full(6, np.nan)
+    tg: tuple[np.ndarray, ...] = ()
+    if mode == "targets":
+        targets = targets or {}
+        tg = tuple(
+            np.asarray(targets.get(k, np.zeros((0, 4))), dtype=float).reshape(-1, 4)
+            for k in range(6)
+        )
+    return RadarScan(
+        t=0.0,
+        mode=mode,
+        sensors=sensors,
+        rotation=rotation_zxy(np.array([0.0, 0.0, yaw])),
+        detected=det,
+        ranges=ranges,
+        stamps=np.zeros(6),
+        healthy=np.ones(6, dtype=bool) if healthy is None else healthy,
+        targets=tg,
+    )
+
+
+def make_obs(
+    position=(0.0, 0.0, 10.0),
+    velocity=(0.0, 0.0, 0.0),
+    yaw: float = 0.0,
+    goal=None,
+    stick=None,
+    scan: RadarScan | None = None,
+    dt: float = 0.05,
+) -> Observation:
+    state = VehicleState(
+        0.0,
+        np.asarray(position, float),
+        np.asarray(velocity, float),
+        np.array([0.0, 0.0, yaw]),
+        np.zeros(3),
+    )
+    pilot = PilotInput(
+        velocity=None if stick is None else np.asarray(stick, float),
+        goal=None if goal is None else np.asarray(goal, float),
+    )
+    return Observation(0.0, state, scan, pilot, dt)
+
+
+def angle_of(v: np.ndarray) -> float:
+    return float(np.arctan2(v[1], v[0]))
+
+
+# ----------------------------------------------------------------------------- reactive
+
+
+def test_sector_mapping_is_k_plus_one_and_ignores_vertical():
+    for k, spec in enumerate(six_sensors()):
+        assert reactive.thesis_sector(spec.boresight) == k + 1
+    assert reactive.thesis_sector(np.array([0.0, 0.0, 1.0])) is None
+
+
+@pytest.mark.parametrize(
+    ("radar_k", "expected_deg"),
+    [(0, -45.0), (1, -90.0), (2, 0.0), (3, 0.0), (4, 90.0), (5, 45.0)],
+)
+def test_algorithm1_rotates_by_sector_angle(radar_k, expected_deg):
+    ctl = reactive.ReactiveController(algorithm=1)
+    # Stick 1 m/s along +x, drone facing +x: body frame = world frame.
+    cmd = ctl.update(make_obs(stick=(1.0, 0.0, 0.0), scan=make_scan({radar_k: 3.0})))
+    assert cmd.mode == "velocity"
+    assert np.linalg.norm(cmd.target) == pytest.approx(1.0, abs=1e-12)
+    assert angle_of(cmd.target) == pytest.approx(expected_deg * DEG, abs=1e-9)
+    assert cmd.info["active_sectors"] == (radar_k + 1,)
+
+
+def test_rotation_is_about_world_z_independent_of_heading():
+    # Heading 90° (+y), obstacle in thesis sector 6 (front-right = world +x side): turn left.
+    ctl = reactive.ReactiveController(algorithm=1)
+    cmd = ctl.update(
+        make_obs(yaw=np.pi / 2, stick=(0.0, 2.0, 0.0), scan=make_scan({5: 2.0}, yaw=np.pi / 2))
+    )
+    assert angle_of(cmd.target) == pytest.approx(np.pi / 2 + np.pi / 4, abs=1e-9)
+    assert cmd.yaw == pytest.approx(np.pi / 2)
+
+
+def test_algorithm1_takes_highest_numbered_sector():
+    v = reactive.reactive_velocity(
+        np.array([1.0, 0, 0]), reactive.active_from_sequence([1, 2, 5]), 1
+    )
+    assert angle_of(v) == pytest.approx(90 * DEG)
+
+
+def test_algorithm2_sectors_2_and_6_turn_toward_the_obstacle():
+    """§5.4.1: sector 2 (−90°) and sector 6 (+45°) give a clockwise turn, i.e. toward the
+    obstacle in sector 6 (front-right): the listed mean gives −22.5° at 0.383·|v|, the
+    narrative's sum of rotations gives −45°."""
+    v_ref = np.array([2.0, 0.0, 0.0])
+    active = reactive.active_from_sequence([2, 6])
+    v = reactive.reactive_velocity(v_ref, active, 2)
+    assert angle_of(v) == pytest.approx(-22.5 * DEG, abs=1e-9)
+    assert np.linalg.norm(v) == pytest.approx(2.0 * np.cos(67.5 * DEG), abs=1e-9)
+    v_angles = reactive.reactive_velocity(v_ref, active, 2, combine="angles")
+    assert angle_of(v_angles) == pytest.approx(-45.0 * DEG, abs=1e-9)
+
+    # toward the sector-6 obstacle (body azimuth −60°): both turn closer to its bearing
+    def off_bearing(u):
+        return abs(angle_of(u) - (-60 * DEG))
+
+    assert off_bearing(v) < off_bearing(v_ref) and off_bearing(v_angles) < off_bearing(v_ref)
+
+
+def test_algorithm2_through_controller_with_sectors_2_and_6():
+    ctl = reactive.ReactiveController(algorithm=2)
+    cmd = ctl.update(make_obs(goal=(20.0, 0.0, 10.0), scan=make_scan({1: 2.0, 5: 4.0})))
+    assert angle_of(cmd.target) == pytest.approx(-22.5 * DEG, abs=1e-9)
+    assert cmd.yaw == pytest.approx(0.0)  # heading stays on the desired path
+
+
+def test_algorithm3_doubles_by_running_minimum_in_sector_order():
+    v_ref = np.array([1.0, 0.0, 0.0])
+    r1, r2 = reactive.rotate(v_ref, 1), reactive.rotate(v_ref, 2)
+    # sector 1 at 2 m, sector 2 at 4 m: only sector 1 is doubled
+    v = reactive.reactive_velocity(v_ref, {1: 2.0, 2: 4.0}, 3)
+    np.testing.assert_allclose(v, (2 * r1 + r2) / 2, atol=1e-12)
+    # sector 1 at 4 m, sector 2 at 2 m: both are <= the running minimum -> both doubled
+    v = reactive.reactive_velocity(v_ref, {1: 4.0, 2: 2.0}, 3)
+    np.testing.assert_allclose(v, (2 * r1 + 2 * r2) / 2, atol=1e-12)
+    # with an initial min_distance of 3 m the 4 m sector is not doubled
+    v = reactive.reactive_velocity(v_ref, {1: 4.0, 2: 2.0}, 3, min_distance=3.0)
+    np.testing.assert_allclose(v, (r1 + 2 * r2) / 2, atol=1e-12)
+
+
+def test_algorithm3_output_is_saturated_at_3_mps():
+    ctl = reactive.ReactiveController(algorithm=3)
+    cmd = ctl.update(make_obs(goal=(20.0, 0.0, 10.0), scan=make_scan({0: 2.0})))
+    assert np.linalg.norm(cmd.target) == pytest.approx(3.0, abs=1e-9)
+    assert angle_of(cmd.target) == pytest.approx(-45 * DEG, abs=1e-9)
+
+
+def test_reactive_no_detection_and_unhealthy_sensor_keep_vref():
+    ctl = reactive.ReactiveController(algorithm=2)
+    cmd = ctl.update(make_obs(stick=(1.0, 0.5, 0.0), scan=make_scan({})))
+    np.testing.assert_allclose(cmd.target, [1.0, 0.5, 0.0])
+    dead = np.ones(6, dtype=bool)
+    dead[0] = False
+    cmd = ctl.update(make_obs(stick=(1.0, 0.0, 0.0), scan=make_scan({0: 1.0}, healthy=dead)))
+    np.testing.assert_allclose(cmd.target, [1.0, 0.0, 0.0])
+    cmd = ctl.update(make_obs(stick=(1.0, 0.0, 0.0), scan=None))
+    np.testing.assert_allclose(cmd.target, [1.0, 0.0, 0.0])
+
+
+def test_reactive_bad_input():
+    with pytest.raises(ConfigError, match="algorithm"):
+        reactive.ReactiveController(algorithm=4)
+    with pytest.raises(ConfigError, match="combine"):
+        reactive.ReactiveController(combine="median")
+    with pytest.raises(ConfigError, match="k_goal"):
+        reactive.ReactiveController(k_goal=-1.0)
+    ctl = reactive.ReactiveController(algorithm=3)
+    with pytest.raises(InputError, match="boolean"):
+        ctl.update(make_obs(stick=(1.0, 0, 0), scan=make_scan({0: 1.0}, mode="boolean")))
+    with pytest.raises(InputError, match=r"pilot\.velocity"):
+        ctl.update(make_obs(stick=(1.0, np.nan, 0), scan=None))
+
+
+def test_reactive_factory_reads_filter_table():
+    sc = SimpleNamespace(filter={"d_safe": 1.0, "reactive": {"algorithm": 1}})
+    assert reactive.make_reactive(sc).algorithm == 1
+    with pytest.raises(ConfigError, match="unknown option"):
+        reactive.make_reactive(SimpleNamespace(filter={"reactive": {"algo": 1}}))
+
+
+# ----------------------------------------------------------------------------- VO
+
+
+def cone_half_angle(center, radius):
+    return np.arcsin(radius / np.linalg.norm(np.asarray(center)))
+
+
+def test_collision_cone_membership_and_time_horizon():
+    c = [vo.Circle(np.array([5.0, 0.0]), 1.0)]
+    half = cone_half_angle([5.0, 0.0], 1.0)  # 11.54°
+    cand = np.array(
+        [
+            [1.0, 0.0],
+            [np.cos(half - 0.01), np.sin(half - 0.01)],
+            [np.cos(half + 0.01), np.sin(half + 0.01)],
+            [-1.0, 0.0],
+            [0.0, 0.0],
+        ]
+    )
+    np.testing.assert_array_equal(
+        vo.in_velocity_obstacle(cand, np.zeros(2), c, np.inf), [True, True, False, False, False]
+    )
+    # T_h = 4 s, d_m = 4 m: speeds <= 1 m/s collide only after the horizon (eq. 4.25)
+    slow_fast = np.array([[0.9, 0.0], [1.1, 0.0]])
+    np.testing.assert_array_equal(
+        vo.in_velocity_obstacle(slow_fast, np.zeros(2), c, 4.0), [False, True]
+    )
+    # inside an enlarged circle: anything with a component toward the centre is blocked
+    inside = vo.in_velocity_obstacle(
+        np.array([[0.1, 1.0], [-0.1, 1.0]]), np.array([4.5, 0.0]), c, 4.0
+    )
+    np.testing.assert_array_equal(inside, [True, False])
+
+
+def test_circles_from_targets_and_range():
+    # drone at (10, 10) facing +y; target straight left in the body (world -x) at 3 m
+    scan = make_scan({1: 3.0}, mode="targets", yaw=np.pi / 2, targets={1: [[3.0, 0.0, 1.0, 0.0]]})
+    circles = vo.circles_from_scan(scan, np.array([10.0, 10.0, 5.0]), 0.5, 1.3)
+    assert len(circles) == 1
+    np.testing.assert_allclose(circles[0].center, [10.0 - 3.5, 10.0], atol=1e-12)
+    assert circles[0].radius == pytest.approx(1.8)
+    # range mode: along the boresight of sensor 0 (nose = world +y)
+    scan = make_scan({0: 2.0}, mode="range", yaw=np.pi / 2)
+    circles = vo.circles_from_scan(scan, np.array([10.0, 10.0, 5.0]), 0.5, 1.3)
+    np.testing.assert_allclose(circles[0].center, [10.0, 12.5], atol=1e-12)
+    with pytest.raises(InputError, match="boolean"):
+        vo.circles_from_scan(make_scan({0: 1.0}, mode="boolean"), np.zeros(3), 0.5, 1.0)
+
+
+def fine_vo(**kw) -> vo.VOController:
+    base = dict(a_max=80.0, n_radial=80, n_angle=720, time_horizon=np.inf, margin=0.7)
+    base.update(kw)
+    return vo.VOController(None, **base)
+
+
+def test_vo_picks_velocity_outside_cone_on_edge_nearest_goal():
+    ctl = fine_vo()
+    # obstacle straight ahead 3 m (surface), goal behind it slightly to the left (+y)
+    obs = make_obs(position=(0.0, 0.0, 10.0), goal=(20.0, 1.5, 10.0), scan=make_scan({0: 3.0}))
+    cmd = ctl.update(obs)
+    center = np.array([3.5, 0.0])
+    radius = 0.5 + 0.3 + 0.7
+    v = cmd.target[:2]
+    half = cone_half_angle(center, radius)
+    assert not vo.in_velocity_obstacle(v[None], np.zeros(2), [vo.Circle(center, radius)], np.inf)[0]
+    # on the left edge (angle ≈ +half), within the grid's 0.5° resolution
+    assert angle_of(v) == pytest.approx(half, abs=0.6 * DEG)
+    # and it is the projection of the desired velocity onto that edge (±0.1 m/s)
+    v_des = vo.saturate(np.array([20.0, 1.5]), 3.0)
+    edge = np.array([np.cos(half), np.sin(half)])
+    np.testing.assert_allclose(v, (v_des @ edge) * edge, atol=0.1)
+    assert cmd.info["n_obstacles"] == 1 and not cmd.info["trapped"]
+
+
+def test_vo_free_path_keeps_desired_velocity_and_union_of_cones():
+    ctl = fine_vo()
+    cmd = ctl.update(make_obs(goal=(20.0, 0.0, 10.0), scan=make_scan({})))
+    np.testing.assert_allclose(cmd.target, [3.0, 0.0, 0.0], atol=0.05)
+    # two obstacles, ahead-left and ahead-right: the choice is outside both cones
+    scan = make_scan({0: 3.0, 1: 2.5, 5: 2.5})
+    cmd = ctl.update(make_obs(goal=(20.0, 0.0, 10.0), scan=scan))
+    circles = vo.circles_from_scan(scan, np.array([0.0, 0.0, 10.0]), 0.5, 1.0)
+    assert len(circles) == 3
+    assert not vo.in_velocity_obstacle(cmd.target[None, :2], np.zeros(2), circles, np.inf)[0]
+
+
+def test_vo_reachable_set_limits_the_step_and_trapped_flag():
+    ctl = vo.VOController(None, a_max=2.0, time_horizon=np.inf)
+    cmd = ctl.update(make_obs(velocity=(1.0, 0.0, 0.0), goal=(0.0, 20.0, 10.0), scan=make_scan({})))
+    assert np.linalg.norm(cmd.target[:2] - [1.0, 0.0]) <= 2.0 * 0.05 + 1e-9
+    # obstacles all around at 0.5 m: every non-zero reachable velocity is blocked
+    ring = make_scan({k: 0.5 for k in range(6)})
+    cmd = ctl.update(make_obs(velocity=(0.05, 0.0, 0.0), goal=(20.0, 0.0, 10.0), scan=ring))
+    assert cmd.info["trapped"] or np.linalg.norm(cmd.target[:2]) < 0.2
+
+
+def test_vo_bad_options():
+    with pytest.raises(ConfigError, match="time_horizon"):
+        vo.VOController(None, time_horizon=0.0)
+    with pytest.raises(ConfigError, match="n_radial"):
+        vo.VOController(None, n_angle=2)
+    with pytest.raises(ConfigError, match="margin"):
+        vo.VOController(None, margin=-1.0)
+    with pytest.raises(ConfigError, match="d_safe"):
+        vo.VOController(SimpleNamespace(filter={"d_safe": -2.0}))
+
+
+# ----------------------------------------------------------------------------- NSB
+
+
+@settings(max_examples=50, deadline=None)
+@given(
+    st.floats(-10, 10),
+    st.floats(-10, 10),
+    st.floats(-5, 5),
+    st.floats(-5, 5),
+)
+def test_null_space_projection_is_orthogonal_to_r_hat(x, y, vx, vy):
+    p = np.array([x, y])
+    o = np.array([1.0, 10.0])
+    if np.linalg.norm(p - o) < 1e-3:
+        return
+    r_hat = nsb.task1_jacobian(p, o)[0]
+    n_mat = nsb.null_space_projector(r_hat)
+    v = np.array([vx, vy])
+    assert abs(r_hat @ (n_mat @ v)) < 1e-9
+    np.testing.assert_allclose(n_mat @ n_mat, n_mat, atol=1e-12)
+    np.testing.assert_allclose(n_mat, n_mat.T, atol=1e-15)
+
+
+def test_task1_jacobian_matches_finite_differences():
+    x, o = np.array([2.3, 7.1]), np.array([1.0, 10.0])
+    j = nsb.task1_jacobian(x, o)
+    h = 1e-6
+    fd = [
+        (np.linalg.norm(x + h * e - o) - np.linalg.norm(x - h * e - o)) / (2 * h) for e in np.eye(2)
+    ]
+    np.testing.assert_allclose(j[0], fd, atol=1e-8)
+    with pytest.raises(InputError, match="coincides"):
+        nsb.task1_jacobian(o, o)
+
+
+def test_nsb_law_drives_sigma1_at_clik_rate():
+    ob = nsb.NSBObstacle(np.array([1.0, 10.0]), 1.0, 2.0)
+    x = np.array([2.0, 8.5])
+    out = nsb.nsb_velocity(x, np.array([2.0, 18.0]), ob, 6.0, 0.2 * np.eye(2))
+    sigma = np.linalg.norm(x - ob.center)
+    # J1 v = λ1 (d − σ1): the null-space term does not disturb task 1
+    assert nsb.task1_jacobian(x, ob.center)[0] @ out.velocity == pytest.approx(
+        6.0 * (2.0 - sigma), abs=1e-12
+    )
+    np.testing.assert_allclose(out.v2, 0.2 * (np.array([2.0, 18.0]) - x))
+    free = nsb.nsb_velocity(x, np.array([2.0, 18.0]), None, 6.0, 0.2 * np.eye(2))
+    assert not free.active
+    np.testing.assert_allclose(free.velocity, out.v2)
+
+
+def fly_kinematic(ctl: nsb.NSBController, start, goal, t_end: float, dt: float = 0.05):
+    """Single-integrator closed loop (velocity = command): fast, dynamics-free."""
+    p = np.asarray(start, float)
+    v = np.zeros(3)
+    passed_active = []
+    min_dist = np.inf
+    for _ in range(int(t_end / dt)):
+        cmd = ctl.update(make_obs(position=p, velocity=v, goal=goal))
+        v = np.asarray(cmd.target)
+        p = p + v * dt
+        min_dist = min(min_dist, np.linalg.norm(p[:2] - ctl.obstacles[0].center))
+        if p[1] > ctl.obstacles[0].center[1] + 0.5:
+            passed_active.append(cmd.info["task1_active"])
+    return p, passed_active, min_dist
+
+
+THESIS_OBSTACLE = [nsb.NSBObstacle(np.array([1.0, 10.0]), 1.0, 2.0)]
+
+
+def test_nsb_without_task_activation_locks_on_threshold_circle():
+    ctl = nsb.NSBController(
+        lambda1=6.0, lambda2=0.2, activation="distance", obstacles=THESIS_OBSTACLE
+    )
+    goal = np.array([2.0, 18.0, 18.0])
+    p, passed_active, min_dist = fly_kinematic(ctl, [2.0, 2.0, 18.0], goal, 80.0)
+    assert np.linalg.norm(p - goal) > 4.0  # stuck, far from the goal
+    # stuck on the threshold circle where it is nearest the goal (N v2 = 0)
+    ob = THESIS_OBSTACLE[0]
+    assert np.linalg.norm(p[:2] - ob.center) == pytest.approx(2.0, abs=0.05)
+    lock = ob.center + 2.0 * (goal[:2] - ob.center) / np.linalg.norm(goal[:2] - ob.center)
+    np.testing.assert_allclose(p[:2], lock, atol=0.1)
+    assert passed_active and all(passed_active)  # never released after passing
+    assert min_dist > 1.9
+
+
+@pytest.mark.parametrize("angle_velocity", ["measured", "task2"])
+def test_nsb_with_angle_activation_reaches_goal(angle_velocity):
+    ctl = nsb.NSBController(
+        lambda1=6.0,
+        lambda2=0.2,
+        activation="angle",
+        angle_velocity=angle_velocity,
+        obstacles=THESIS_OBSTACLE,
+    )
+    goal = np.array([2.0, 18.0, 18.0])
+    p, passed_active, min_dist = fly_kinematic(ctl, [2.0, 2.0, 18.0], goal, 80.0)
+    assert np.linalg.norm(p - goal) < 0.05
+    assert min_dist > 1.0 + 0.3  # never touched the obstacle
+    assert passed_active and not passed_active[-1]
+
+
+def test_nsb_reset_releases_latch_and_bad_input():
+    ctl = nsb.NSBController(activation="distance", obstacles=THESIS_OBSTACLE)
+    cmd = ctl.update(make_obs(position=(1.0, 8.5, 18.0), goal=(2.0, 18.0, 18.0)))
+    assert cmd.info["task1_active"]
+    cmd = ctl.update(make_obs(position=(6.0, 10.0, 18.0), goal=(2.0, 18.0, 18.0)))
+    assert cmd.info["task1_active"]  # latched although outside the threshold
+    ctl.reset()
+    cmd = ctl.update(make_obs(position=(6.0, 10.0, 18.0), goal=(2.0, 18.0, 18.0)))
+    assert not cmd.info["task1_active"]
+    with pytest.raises(InputError, match="goal"):
+        ctl.update(make_obs(stick=(1.0, 0, 0)))
+    with pytest.raises(ConfigError, match="activation"):
+        nsb.NSBController(activation="always")
+    with pytest.raises(ConfigError, match="lambda2"):
+        nsb.NSBController(lambda2=np.array([[1.0, 0.0], [0.0, -1.0]]))
+    with pytest.raises(ConfigError, match="lambda1"):
+        nsb.NSBController(lambda1=0.0)
+
+
+def test_nsb_obstacles_from_world_duck_typed():
+    cyl = SimpleNamespace(center=np.array([1.0, 10.0]), radius=1.0)
+    world = SimpleNamespace(known_only=lambda: SimpleNamespace(cylinders=[cyl]))
+    obs_ = nsb.obstacles_from_world(world, None, 1.0)
+    assert len(obs_) == 1 and obs_[0].r_thresh == pytest.approx(2.0)
+    with pytest.raises(ConfigError, match="r_thresh"):
+        nsb.obstacles_from_world(world, 0.5, 1.0)

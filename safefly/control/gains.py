@@ -165,16 +165,16 @@ class Rates:
     @property
     def attitude_per_position(self) -> int:
         """Attitude ticks per position tick."""
-        return int(round(self.attitude_hz / self.position_hz))
+        return round(self.attitude_hz / self.position_hz)
 
     @property
     def dynamics_per_attitude(self) -> int:
         """Dynamics steps per attitude tick."""
-        return int(round(1.0 / (self.attitude_hz * self.dynamics_dt)))
+        return round(1.0 / (self.attitude_hz * self.dynamics_dt))
 
 
 def _ratio(what: str, value: float) -> int:
-    n = int(round(value))
+    n = round(value)
     if n < 1 or abs(value - n) > 1e-6 * max(1.0, value):
         raise ConfigError(f"{what} must be an integer >= 1, got {value:.6g}")
     return n

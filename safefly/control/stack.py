@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from safefly.control.compile import compile_function, find_compiler
 from safefly.control.gains import Gains, Rates
 from safefly.control.laws import attitude_pd_sym, mix_sym, position_pd_sym
 from safefly.errors import ConfigError, InputError
@@ -72,6 +73,15 @@ class LowLevelStack:
         Reference filter limits and tuning.
     rates : Rates
         Loop rates.
+    compile : bool or "auto"
+        Compile the tick Function to C (cached on disk, see
+        :mod:`safefly.control.compile`): ~20 µs instead of ~100 µs per tick.
+        ``"auto"`` compiles when a C compiler is available, else uses the casadi VM.
+
+    Notes
+    -----
+    :meth:`tick` uses preallocated casadi buffers: one stack must not be ticked from
+    several threads at once.
 
     Attributes
     ----------
@@ -87,19 +97,48 @@ class LowLevelStack:
         gains: Gains | None = None,
         reference: ReferenceConfig | None = None,
         rates: Rates | None = None,
+        compile: bool | str = "auto",
     ) -> None:
         self.params = params if params is not None else QuadParams.meam620()
         self.gains = gains if gains is not None else Gains()
         self.reference = reference if reference is not None else ReferenceConfig()
         self.rates = rates if rates is not None else Rates()
         ref_per_att = self.rates.attitude_dt / self.reference.dt
-        self._ref_per_att = int(round(ref_per_att))
+        self._ref_per_att = round(ref_per_att)
         if self._ref_per_att < 1 or abs(ref_per_att - self._ref_per_att) > 1e-6 * ref_per_att:
             raise ConfigError(
                 f"ReferenceConfig.dt ({self.reference.dt}) must divide the attitude period "
                 f"({self.rates.attitude_dt})"
             )
+        if compile not in (True, False, "auto"):
+            raise ConfigError(f"compile must be True, False or 'auto', got {compile!r}")
         self.function = self._build()
+        use_c = compile is True or (compile == "auto" and find_compiler() is not None)
+        self.compiled = use_c
+        self._runner = compile_function(self.function) if use_c else self.function
+        self._setup_buffers()
+
+    def _setup_buffers(self) -> None:
+        buf, trigger = self._runner.buffer()
+        n = self.n_att
+        self._in = [
+            np.zeros(STATE_SIZE),
+            np.zeros(REFERENCE_SIZE),
+            np.zeros(1),
+            np.zeros(3),
+            np.zeros(1),
+        ]
+        self._out = [
+            np.zeros(STATE_SIZE),
+            np.zeros(REFERENCE_SIZE),
+            np.zeros(STATE_SIZE * n),
+            np.zeros(4 * n),
+        ]
+        for i, arr in enumerate(self._in):
+            buf.set_arg(i, memoryview(arr))
+        for i, arr in enumerate(self._out):
+            buf.set_res(i, memoryview(arr))
+        self._buffer, self._trigger = buf, trigger
 
     @property
     def dt(self) -> float:
@@ -171,12 +210,14 @@ class LowLevelStack:
         yaw = float(yaw)
         if not np.isfinite(yaw):
             raise InputError(f"yaw must be finite, got {yaw!r}")
-        out = self.function(
-            _vector("x", x, STATE_SIZE),
-            _vector("xr", xr, REFERENCE_SIZE),
-            flag,
-            _vector("target", target, 3),
-            yaw,
-        )
-        x_next, xr_next, xs, forces = (np.array(o) for o in out)
-        return TickResult(x_next.reshape(-1), xr_next.reshape(-1), xs, forces)
+        self._in[0][:] = _vector("x", x, STATE_SIZE)
+        self._in[1][:] = _vector("xr", xr, REFERENCE_SIZE)
+        self._in[2][0] = flag
+        self._in[3][:] = _vector("target", target, 3)
+        self._in[4][0] = yaw
+        self._trigger()
+        n = self.n_att
+        # casadi stores matrices column-major
+        xs = self._out[2].reshape(n, STATE_SIZE).T.copy()
+        forces = self._out[3].reshape(n, 4).T.copy()
+        return TickResult(self._out[0].copy(), self._out[1].copy(), xs, forces)

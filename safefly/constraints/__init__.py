@@ -1,0 +1,23 @@
+"""Radar readings → linear velocity constraints (braking cones, target cones, limits)."""
+
+from safefly.constraints.braking import BrakingCone
+from safefly.constraints.cone import PyramidGrid, sensor_frame
+from safefly.constraints.limits import ReachableVelocity, SpeedBox
+from safefly.constraints.readings import SensorReadings, check_scan, read_scan
+from safefly.constraints.rows import RowBlock
+from safefly.constraints.stopping import stopping_speed
+from safefly.constraints.targets import TargetCones
+
+__all__ = [
+    "BrakingCone",
+    "PyramidGrid",
+    "ReachableVelocity",
+    "RowBlock",
+    "SensorReadings",
+    "SpeedBox",
+    "TargetCones",
+    "check_scan",
+    "read_scan",
+    "sensor_frame",
+    "stopping_speed",
+]

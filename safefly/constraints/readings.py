@@ -1,0 +1,160 @@
+"""Checking a radar scan and turning it into per-sensor stopping speeds.
+
+This is where sensor faults are handled *in flight*: a dead (``healthy=False``) or stale
+(``scan.t − stamp > stale_timeout``) sensor is treated as blocked at the closest range the
+filter respects (``d_safe + radius``): stopping speed 0 over its cone, so the drone may
+still move away from it or sideways, never into it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from safefly.constraints.stopping import stopping_speed
+from safefly.errors import InputError
+from safefly.radar.scan import RADAR_MODES, RadarScan
+
+
+@dataclass(frozen=True)
+class SensorReadings:
+    """What the constraint builders need from one scan, per sensor (shape (n,) each).
+
+    Attributes
+    ----------
+    mode : str
+        Scan output level.
+    ranges : ndarray
+        Range used for the sector cone [m]; ``inf`` = no sector row.
+    widen_range : ndarray
+        Range used to widen the cone by ``asin(radius / d)`` [m].
+    stop : ndarray
+        Stopping speed of the sector cone [m/s] (``inf`` = unconstrained).
+    fault : ndarray of bool
+        Sensor is dead or stale.
+    use_targets : ndarray of bool
+        ``targets`` mode: the sensor's rows come from its target list.
+    """
+
+    mode: str
+    ranges: np.ndarray
+    widen_range: np.ndarray
+    stop: np.ndarray
+    fault: np.ndarray
+    use_targets: np.ndarray
+
+
+def check_scan(scan: RadarScan) -> None:
+    """Raise :class:`InputError` naming what is wrong with ``scan``'s shapes or values."""
+    if not isinstance(scan, RadarScan):
+        raise InputError(f"radar scan must be a RadarScan, got {type(scan).__name__}")
+    if scan.mode not in RADAR_MODES:
+        raise InputError(f"unknown radar mode {scan.mode!r}; expected one of {RADAR_MODES}")
+    n = len(scan.sensors)
+    if n == 0:
+        raise InputError("radar scan has no sensors")
+    for name in ("detected", "ranges", "stamps", "healthy"):
+        arr = np.asarray(getattr(scan, name))
+        if arr.shape != (n,):
+            raise InputError(
+                f"radar scan field {name!r} has shape {arr.shape}, expected ({n},) "
+                f"(one entry per sensor)"
+            )
+    R = np.asarray(scan.rotation, dtype=float)
+    if R.shape != (3, 3) or not np.all(np.isfinite(R)):
+        raise InputError(f"radar scan rotation must be a finite (3, 3) matrix, got {R.shape}")
+    if not np.isfinite(scan.t):
+        raise InputError(f"radar scan time t = {scan.t} is not finite")
+    if np.any(np.isnan(np.asarray(scan.stamps, dtype=float))):
+        raise InputError("radar scan stamps contain NaN")
+    ranges = np.asarray(scan.ranges, dtype=float)
+    if np.any(ranges < 0):
+        bad = [scan.sensors[i].name for i in np.flatnonzero(ranges < 0)]
+        raise InputError(f"negative radar range for sensor(s) {bad}")
+    if scan.mode == "targets":
+        if len(scan.targets) != n:
+            raise InputError(
+                f"targets mode: scan.targets has {len(scan.targets)} entries, expected {n}"
+            )
+        for i, tg in enumerate(scan.targets):
+            tg = np.asarray(tg, dtype=float)
+            if tg.size == 0:
+                continue
+            if tg.ndim != 2 or tg.shape[1] != 4:
+                raise InputError(
+                    f"targets of sensor {scan.sensors[i].name!r} have shape {tg.shape}, "
+                    "expected (k, 4) [range, ux, uy, uz]"
+                )
+            if not np.all(np.isfinite(tg)) or np.any(tg[:, 0] < 0):
+                raise InputError(
+                    f"targets of sensor {scan.sensors[i].name!r} contain NaN/inf or a "
+                    "negative range"
+                )
+            if np.any(np.linalg.norm(tg[:, 1:], axis=1) < 1e-9):
+                raise InputError(f"targets of sensor {scan.sensors[i].name!r}: zero direction")
+
+
+def read_scan(
+    scan: RadarScan,
+    d_safe: float,
+    radius: float,
+    a_brake: float,
+    t_delay: float,
+    stale_timeout: float,
+) -> SensorReadings:
+    """Validate ``scan`` and compute each sensor's effective reading.
+
+    Parameters
+    ----------
+    scan : RadarScan
+        The scan (n sensors).
+    d_safe, radius : float
+        Clearance to keep and body radius [m].
+    a_brake : float
+        Trusted deceleration [m/s²].
+    t_delay : float
+        Reaction delay [s].
+    stale_timeout : float
+        Readings older than this are stale [s].
+
+    Returns
+    -------
+    SensorReadings
+
+    Raises
+    ------
+    InputError
+        Inconsistent array lengths, negative ranges, unknown mode, or a NaN range in
+        ``range``/``targets`` mode for a healthy, fresh sensor.
+    """
+    check_scan(scan)
+    n = len(scan.sensors)
+    ranges = np.asarray(scan.ranges, dtype=float)
+    healthy = np.asarray(scan.healthy, dtype=bool)
+    fresh = (scan.t - np.asarray(scan.stamps, dtype=float)) <= stale_timeout
+    fault = ~(healthy & fresh)
+    d_block = d_safe + radius
+    if scan.mode == "boolean":
+        blocked = np.asarray(scan.detected, dtype=bool) | fault
+        eff = np.where(blocked, d_block, np.inf)
+        widen = eff
+        stop = np.where(blocked, 0.0, np.inf)
+        use_targets = np.zeros(n, dtype=bool)
+    else:
+        bad = np.isnan(ranges) & ~fault
+        if np.any(bad):
+            names = [scan.sensors[i].name for i in np.flatnonzero(bad)]
+            raise InputError(
+                f"NaN range in {scan.mode!r} mode for healthy, fresh sensor(s) {names}"
+            )
+        eff = np.where(fault, d_block, ranges)
+        widen = eff
+        stop = np.where(fault, 0.0, stopping_speed(eff, d_safe, radius, a_brake, t_delay))
+        if scan.mode == "targets":
+            has = np.array([np.asarray(tg).size > 0 for tg in scan.targets], dtype=bool)
+            use_targets = has & ~fault
+        else:
+            use_targets = np.zeros(n, dtype=bool)
+    stop = np.where(use_targets, np.inf, stop)
+    return SensorReadings(scan.mode, eff, widen, stop, fault, use_targets)

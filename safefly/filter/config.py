@@ -1,0 +1,156 @@
+"""Configuration of the safety filter."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+from safefly.errors import ConfigError
+
+
+@dataclass(frozen=True)
+class FilterConfig:
+    """Parameters of :class:`~safefly.filter.core.SafetyFilter` (SI units, radians).
+
+    Attributes
+    ----------
+    d_safe : float
+        Clearance to keep between the body and any surface [m].
+    radius : float
+        Body radius [m] (a sphere around the centre of mass).
+    a_brake : float
+        Deceleration the filter relies on for stopping [m/s²] (kept well below the
+        vehicle's limit so the position loop can follow).
+    t_delay : float
+        Reaction delay before braking starts: radar period + control lag [s].
+    v_max : float
+        Speed box per world axis [m/s] (thesis: 3 m/s).
+    a_max : float
+        Acceleration for the reachable-velocity rows |v − v_now| ≤ a_max·dt [m/s²].
+    dt : float
+        Filter period Δt [s] (20 Hz).
+    weights : tuple of 3 floats
+        Diagonal pilot-tracking weights W (x, y, z) [-].
+    smoothing : float
+        λ of λ‖v − v_prev‖² (applied only when a braking row is finite) [-].
+    slack_weight : float
+        ρ, price of slack on the soft rows [-].
+    cone_samples : tuple of 2 ints
+        Corners per sensor pyramid (azimuth, elevation), each ≥ 2.
+    target_angle_noise : float
+        Angular uncertainty of a target bearing [rad].
+    max_targets : int
+        Target slots per sensor in ``targets`` mode.
+    stale_timeout : float
+        A reading older than this is stale and the sensor is treated as blocked [s].
+    t_safe : float
+        Time-to-collision threshold for reporting a pilot override [s].
+    backend : str
+        ``"osqp"``, ``"daqp"`` or ``"qpsolvers:<name>"``.
+    eps : float
+        Tolerance of iterative backends.
+    max_tasks : int
+        Level-2 task slots.
+    """
+
+    d_safe: float = 1.0
+    radius: float = 0.3
+    a_brake: float = 2.5
+    t_delay: float = 0.15
+    v_max: float = 3.0
+    a_max: float = 5.0
+    dt: float = 0.05
+    weights: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    smoothing: float = 0.05
+    slack_weight: float = 1e3
+    cone_samples: tuple[int, int] = (5, 3)
+    target_angle_noise: float = math.radians(5.0)
+    max_targets: int = 3
+    stale_timeout: float = 0.25
+    t_safe: float = 2.0
+    backend: str = "osqp"
+    eps: float = 1e-5
+    max_tasks: int = 2
+
+    def __post_init__(self) -> None:
+        self.validate()
+
+    def validate(self) -> None:
+        """Check every field.
+
+        Raises
+        ------
+        ConfigError
+            Naming the first bad field and its value.
+        """
+        positive = ("radius", "a_brake", "v_max", "a_max", "dt", "slack_weight")
+        positive += ("stale_timeout", "t_safe", "eps")
+        nonneg = ("d_safe", "t_delay", "smoothing", "target_angle_noise")
+        for name in positive + nonneg:
+            val = getattr(self, name)
+            if isinstance(val, bool) or not isinstance(val, int | float) or not math.isfinite(val):
+                raise ConfigError(f"filter.{name} must be a finite number, got {val!r}")
+            if name in positive and val <= 0:
+                raise ConfigError(f"filter.{name} must be > 0, got {val!r}")
+            if name in nonneg and val < 0:
+                raise ConfigError(f"filter.{name} must be >= 0, got {val!r}")
+        if len(self.weights) != 3 or not all(
+            isinstance(w, int | float) and math.isfinite(w) and w > 0 for w in self.weights
+        ):
+            raise ConfigError(f"filter.weights must be 3 positive numbers, got {self.weights!r}")
+        cs = self.cone_samples
+        if len(cs) != 2 or not all(isinstance(c, int) and not isinstance(c, bool) for c in cs):
+            raise ConfigError(f"filter.cone_samples must be 2 integers, got {cs!r}")
+        if min(cs) < 2 or max(cs) > 15:
+            raise ConfigError(f"filter.cone_samples must be in [2, 15], got {cs!r}")
+        for name in ("max_targets", "max_tasks"):
+            val = getattr(self, name)
+            if not isinstance(val, int) or isinstance(val, bool) or not 0 <= val <= 16:
+                raise ConfigError(f"filter.{name} must be an integer in [0, 16], got {val!r}")
+        if self.target_angle_noise >= math.radians(30):
+            raise ConfigError(
+                f"filter.target_angle_noise must be < 30° (0.52 rad), got {self.target_angle_noise}"
+            )
+        if not isinstance(self.backend, str) or not self.backend:
+            raise ConfigError(f"filter.backend must be a backend name, got {self.backend!r}")
+
+    @classmethod
+    def from_mapping(cls, table: Mapping[str, Any] | None) -> FilterConfig:
+        """Build from a raw mapping (the TOML ``[filter]`` table).
+
+        Lists become tuples; ``target_angle_noise_deg`` is accepted in degrees.
+
+        Raises
+        ------
+        ConfigError
+            Unknown key (named) or a bad value.
+        """
+        if table is None:
+            return cls()
+        if not isinstance(table, Mapping):
+            raise ConfigError(f"[filter] must be a table, got {type(table).__name__}")
+        names = {f.name for f in dataclasses.fields(cls)}
+        kwargs: dict[str, Any] = {}
+        for key, val in table.items():
+            if key == "target_angle_noise_deg":
+                if not isinstance(val, int | float) or isinstance(val, bool):
+                    raise ConfigError(f"filter.{key} must be a number, got {val!r}")
+                kwargs["target_angle_noise"] = math.radians(val)
+                continue
+            if key not in names:
+                raise ConfigError(f"unknown filter key {key!r}; known keys: {sorted(names)}")
+            kwargs[key] = tuple(val) if isinstance(val, list) else val
+        for key in ("weights",):
+            if key in kwargs and isinstance(kwargs[key], tuple):
+                kwargs[key] = tuple(float(w) if isinstance(w, int) else w for w in kwargs[key])
+        try:
+            return cls(**kwargs)
+        except TypeError as exc:
+            raise ConfigError(f"bad [filter] table: {exc}") from exc
+
+    def replace(self, **changes: Any) -> FilterConfig:
+        """Copy with some fields changed (validated)."""
+        return dataclasses.replace(self, **changes)

@@ -1,0 +1,301 @@
+"""The safety filter: pilot command + radar scan → closest safe velocity."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+from safefly.constraints.braking import BrakingCone
+from safefly.constraints.limits import ReachableVelocity
+from safefly.constraints.readings import SensorReadings, read_scan
+from safefly.constraints.targets import TargetCones
+from safefly.errors import InputError
+from safefly.filter.config import FilterConfig
+from safefly.filter.fallback import MinViolation
+from safefly.filter.result import FilterResult, FilterStatus
+from safefly.hqp.cascade import Cascade, LevelInfo
+from safefly.model.state import VehicleState
+from safefly.radar.scan import RadarScan
+from safefly.solvers.base import QPSolver
+from safefly.solvers.registry import make_solver
+from safefly.tasks.base import Task
+
+#: Hard-row violation accepted from a QP layer [m/s].
+HARD_TOL = 1e-4
+#: A row within this of its bound counts as binding [m/s].
+ACTIVE_TOL = 1e-4
+_AXES = ("x", "y", "z")
+
+
+class _Layout:
+    """Everything that depends on the array geometry and mode (rebuilt when they change)."""
+
+    def __init__(self, scan: RadarScan, cfg: FilterConfig, make: Callable[[], QPSolver]) -> None:
+        self.sensors = scan.sensors
+        self.key = _layout_key(scan)
+        self.names = tuple(s.name for s in scan.sensors)
+        n_az, n_el = cfg.cone_samples
+        self.braking = BrakingCone(scan.sensors, cfg.radius, n_az, n_el)
+        self.targets = None
+        if scan.mode == "targets" and cfg.max_targets > 0:
+            self.targets = TargetCones(
+                len(scan.sensors),
+                cfg.max_targets,
+                cfg.target_angle_noise,
+                cfg.radius,
+                cfg.d_safe,
+                cfg.a_brake,
+                cfg.t_delay,
+            )
+        self.mb = self.braking.m
+        self.mt = self.targets.m if self.targets is not None else 0
+        self.m_brake = self.mb + self.mt
+        self.m_hard = self.m_brake + 3
+        self.row_sensor = np.concatenate(
+            [self.braking.sensor_index]
+            + ([self.targets.sensor_index] if self.targets is not None else [])
+        )
+        self.row_kind = np.array(["braking"] * self.mb + ["target"] * self.mt)
+        self.cascade = Cascade(
+            make(), self.m_hard, cfg.max_tasks, np.array(cfg.weights), cfg.slack_weight
+        )
+        self.cascade.hard_A[self.m_brake :, :] = np.eye(3)
+        self.fallback = MinViolation(make(), self.m_brake, cfg.v_max)
+        self.lb = np.full(self.m_hard, -np.inf)
+        self.ub = np.full(self.m_hard, np.inf)
+        self.lb[self.m_brake :] = -cfg.v_max
+        self.ub[self.m_brake :] = cfg.v_max
+
+
+def _layout_key(scan: RadarScan) -> tuple:
+    geo = tuple(
+        (
+            s.name,
+            tuple(np.round(np.asarray(s.boresight, dtype=float), 12)),
+            s.half_width,
+            s.half_height,
+        )
+        for s in scan.sensors
+    )
+    return (scan.mode, geo)
+
+
+class SafetyFilter:
+    """Per-tick QP safety filter (DESIGN §4).
+
+    Parameters
+    ----------
+    config : FilterConfig, optional
+        Parameters (defaults: :class:`FilterConfig`).
+    solver_factory : callable, optional
+        Returns a fresh :class:`~safefly.solvers.base.QPSolver`; default builds
+        ``config.backend``. Used by tests to inject failing backends.
+
+    Raises
+    ------
+    SolverError
+        Unknown or unavailable backend.
+
+    Examples
+    --------
+    >>> f = SafetyFilter()
+    >>> res = f.filter(np.array([1.0, 0.0, 0.0]), scan)   # doctest: +SKIP
+    >>> res.velocity, res.status
+    """
+
+    def __init__(
+        self,
+        config: FilterConfig | None = None,
+        solver_factory: Callable[[], QPSolver] | None = None,
+    ) -> None:
+        self.config = config if config is not None else FilterConfig()
+        cfg = self.config
+        if solver_factory is None:
+            make_solver(cfg.backend, cfg.eps)  # fail early on a bad backend name
+
+            def solver_factory() -> QPSolver:
+                return make_solver(cfg.backend, cfg.eps)
+
+        self._make = solver_factory
+        self._reach = ReachableVelocity(cfg.a_max, cfg.dt)
+        self._layout: _Layout | None = None
+        self._v_prev: np.ndarray | None = None
+
+    def reset(self) -> None:
+        """Forget the previous output (smoothing reference)."""
+        self._v_prev = None
+
+    def _layout_for(self, scan: RadarScan) -> _Layout:
+        lay = self._layout
+        if lay is not None and lay.sensors is scan.sensors and lay.key[0] == scan.mode:
+            return lay
+        if lay is None or lay.key != _layout_key(scan):
+            lay = _Layout(scan, self.config, self._make)
+            self._layout = lay
+        lay.sensors = scan.sensors
+        return lay
+
+    def filter(
+        self,
+        pilot_cmd: np.ndarray,
+        radar: RadarScan,
+        state: VehicleState | None = None,
+        tasks: Sequence[Task] = (),
+    ) -> FilterResult:
+        """Closest safe velocity to ``pilot_cmd`` given the scan.
+
+        Parameters
+        ----------
+        pilot_cmd : array_like, shape (3,)
+            Pilot's world velocity command [m/s].
+        radar : RadarScan
+            Latest scan.
+        state : VehicleState, optional
+            Current state: enables the reachable-velocity rows and state-based tasks.
+        tasks : sequence of Task
+            Level-2 behaviours (e.g. :class:`~safefly.tasks.WallDistance`).
+
+        Returns
+        -------
+        FilterResult
+
+        Raises
+        ------
+        InputError
+            Bad pilot command, bad scan (see :func:`~safefly.constraints.read_scan`).
+        """
+        t0 = time.perf_counter()
+        cfg = self.config
+        v_p = _check_pilot(pilot_cmd)
+        if not isinstance(radar, RadarScan):
+            raise InputError(f"radar must be a RadarScan, got {type(radar).__name__}")
+        readings = read_scan(
+            radar, cfg.d_safe, cfg.radius, cfg.a_brake, cfg.t_delay, cfg.stale_timeout
+        )
+        lay = self._layout_for(radar)
+        R = np.asarray(radar.rotation, dtype=float)
+        brk = lay.braking.rows(readings, R)
+        hard_A = lay.cascade.hard_A
+        hard_A[: lay.mb] = brk.A
+        lay.ub[: lay.mb] = brk.ub
+        if lay.targets is not None:
+            tgt = lay.targets.rows(radar, readings.use_targets)
+            hard_A[lay.mb : lay.m_brake] = tgt.A
+            lay.ub[lay.mb : lay.m_brake] = tgt.ub
+        v_now = None
+        if state is not None:
+            v_now = np.asarray(state.velocity, dtype=float)
+            if v_now.shape != (3,) or not np.all(np.isfinite(v_now)):
+                raise InputError(f"state.velocity must be finite with shape (3,), got {v_now}")
+        soft = self._reach.rows(v_now)
+        task_rows = [r for r in (t.row(radar, state) for t in tasks) if r is not None]
+        ub_brake = lay.ub[: lay.m_brake]
+        lam = cfg.smoothing if bool(np.isfinite(ub_brake).any()) else 0.0
+        v_prev = self._v_prev if self._v_prev is not None else v_p
+        solve_us = 0.0
+        levels: tuple[LevelInfo, ...] = ()
+        slack = np.zeros(3)
+        v = None
+        status = FilterStatus.FALLBACK_STOP
+        cas = lay.cascade.solve(lay.lb, lay.ub, soft.lb, soft.ub, v_p, v_prev, lam, task_rows)
+        levels += cas.levels
+        solve_us += sum(lv.solve_us for lv in cas.levels)
+        if cas.ok and self._accept(lay, cas.v):
+            v, slack, status = cas.v, cas.slack, FilterStatus.CONSTRAINED
+        else:
+            inf3 = np.full(3, np.inf)
+            cas = lay.cascade.solve(lay.lb, lay.ub, -inf3, inf3, v_p, v_prev, lam, ())
+            levels += cas.levels
+            solve_us += sum(lv.solve_us for lv in cas.levels)
+            if cas.ok and self._accept(lay, cas.v):
+                v, status = cas.v, FilterStatus.FALLBACK_NO_SOFT
+            else:
+                sol = lay.fallback.solve(hard_A[: lay.m_brake], ub_brake, v_p)
+                solve_us += sol.solve_us
+                levels += (
+                    LevelInfo("min_violation", sol.ok, sol.status, sol.solve_us, float("nan")),
+                )
+                if sol.ok and np.all(np.isfinite(sol.x[:3])):
+                    v, status = sol.x[:3], FilterStatus.FALLBACK_MIN_VIOLATION
+        if v is None:
+            v = np.zeros(3)
+        v = np.clip(v, -cfg.v_max, cfg.v_max)
+        viol, active_idx = self._violation_and_active(lay, v)
+        active = tuple(dict.fromkeys(self._row_name(lay, i) for i in active_idx))
+        act_sensors = tuple(
+            dict.fromkeys(lay.names[lay.row_sensor[i]] for i in active_idx if i < lay.m_brake)
+        )
+        if status is FilterStatus.CONSTRAINED and not active and float(np.abs(slack).max()) <= 1e-4:
+            status = FilterStatus.NOMINAL
+        self._v_prev = v.copy()
+        intervention = float(np.linalg.norm(v - v_p))
+        ttc = _time_to_collision(brk.A, lay.braking.k, readings, cfg.radius, v_p)
+        fault_names = tuple(lay.names[i] for i in np.flatnonzero(readings.fault))
+        return FilterResult(
+            velocity=v,
+            status=status,
+            pilot=v_p,
+            sensor_fault=bool(fault_names),
+            fault_sensors=fault_names,
+            active=active,
+            active_sensors=act_sensors,
+            slack=np.asarray(slack, dtype=float).copy(),
+            intervention=intervention,
+            ttc=ttc,
+            override=bool(ttc < cfg.t_safe and intervention > 1e-3),
+            max_violation=viol,
+            solve_us=solve_us,
+            total_us=(time.perf_counter() - t0) * 1e6,
+            levels=levels,
+        )
+
+    def _accept(self, lay: _Layout, v: np.ndarray) -> bool:
+        if not np.all(np.isfinite(v)) or np.any(np.abs(v) > self.config.v_max + HARD_TOL):
+            return False
+        viol, _ = self._violation_and_active(lay, np.clip(v, -self.config.v_max, self.config.v_max))
+        return viol <= HARD_TOL
+
+    @staticmethod
+    def _violation_and_active(lay: _Layout, v: np.ndarray) -> tuple[float, np.ndarray]:
+        Av = lay.cascade.hard_A @ v
+        over = Av - lay.ub
+        under = lay.lb - Av
+        viol = float(max(over.max(), under.max(), 0.0))
+        active = np.flatnonzero((over > -ACTIVE_TOL) | (under > -ACTIVE_TOL))
+        return viol, active
+
+    @staticmethod
+    def _row_name(lay: _Layout, i: int) -> str:
+        if i < lay.m_brake:
+            return f"{lay.row_kind[i]}:{lay.names[lay.row_sensor[i]]}"
+        return f"speed:{_AXES[i - lay.m_brake]}"
+
+
+def _check_pilot(pilot_cmd: np.ndarray) -> np.ndarray:
+    try:
+        v = np.asarray(pilot_cmd, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"pilot_cmd must be a numeric array of shape (3,): {exc}") from exc
+    if v.shape != (3,):
+        raise InputError(f"pilot_cmd must have shape (3,), got {v.shape}")
+    if not np.all(np.isfinite(v)):
+        raise InputError(f"pilot_cmd must be finite, got {v}")
+    return v.copy()
+
+
+def _time_to_collision(
+    A_brake: np.ndarray, k: int, readings: SensorReadings, radius: float, v_p: np.ndarray
+) -> float:
+    """Worst-case time to collision along ``v_p`` (thesis eq. 4.2, ``t_c = ρ / ρ̇``) [s].
+
+    ``ρ`` is each sensor's clearance ``range − radius`` and ``ρ̇`` the largest approach
+    speed ``u·v_p`` over the sensor's cone corners.
+    """
+    rate = (A_brake @ v_p).reshape(-1, k).max(axis=1)
+    clearance = np.maximum(readings.ranges - radius, 0.0)
+    ok = np.isfinite(clearance) & (rate > 1e-9)
+    if not np.any(ok):
+        return float("inf")
+    return float((clearance[ok] / rate[ok]).min())

@@ -1,0 +1,81 @@
+"""The value :meth:`SafetyFilter.filter` returns."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import Enum
+
+import numpy as np
+
+from safefly.hqp.cascade import LevelInfo
+
+
+class FilterStatus(Enum):
+    """Which layer produced the command."""
+
+    NOMINAL = "nominal"
+    """The pilot's command (smoothed) passed: no hard row binds."""
+    CONSTRAINED = "constrained"
+    """The QP cascade changed the command: some row binds."""
+    FALLBACK_NO_SOFT = "fallback_no_soft"
+    """The cascade failed; solved again without the soft rows and tasks."""
+    FALLBACK_MIN_VIOLATION = "fallback_min_violation"
+    """Minimised the largest braking-row violation (rows may be violated by ``max_violation``)."""
+    FALLBACK_STOP = "fallback_stop"
+    """Every QP failed: zero velocity."""
+
+
+@dataclass(frozen=True)
+class FilterResult:
+    """Outcome of one filter tick.
+
+    Attributes
+    ----------
+    velocity : ndarray, shape (3,)
+        Safe world velocity [m/s]; finite and within the speed box.
+    status : FilterStatus
+        Layer that answered.
+    pilot : ndarray, shape (3,)
+        The pilot's command as given [m/s].
+    sensor_fault : bool
+        Some sensor is dead or stale (treated as blocked).
+    fault_sensors : tuple of str
+        Names of those sensors.
+    active : tuple of str
+        Binding rows as ``"kind:sensor"`` (e.g. ``"braking:s1"``, ``"speed:z"``).
+    active_sensors : tuple of str
+        Sensors with a binding row.
+    slack : ndarray, shape (3,)
+        Slack of the soft reachable-velocity rows [m/s].
+    intervention : float
+        ``‖velocity − pilot‖`` [m/s].
+    ttc : float
+        Time to collision along the pilot's command [s] (``inf`` if none).
+    override : bool
+        ``ttc < t_safe`` and the filter changed the pilot's command.
+    max_violation : float
+        Largest hard-row violation of ``velocity`` [m/s] (≤ 1e-4 unless status says
+        ``FALLBACK_MIN_VIOLATION``).
+    solve_us : float
+        Total backend time of all QPs this tick [µs].
+    total_us : float
+        Wall time of the whole ``filter()`` call [µs].
+    levels : tuple of LevelInfo
+        Per-level info of the QPs solved.
+    """
+
+    velocity: np.ndarray
+    status: FilterStatus
+    pilot: np.ndarray
+    sensor_fault: bool
+    fault_sensors: tuple[str, ...]
+    active: tuple[str, ...]
+    active_sensors: tuple[str, ...]
+    slack: np.ndarray
+    intervention: float
+    ttc: float
+    override: bool
+    max_violation: float
+    solve_us: float
+    total_us: float
+    levels: tuple[LevelInfo, ...]

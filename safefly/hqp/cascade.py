@@ -1,0 +1,224 @@
+"""Hierarchical least squares as a cascade of small QPs with frozen slacks (Kanoun style).
+
+Decision variable ``x = [v (3), s (3)]``: world velocity and the slacks of the soft
+(reachable-velocity) rows. Fixed row layout (constant, so the solver pattern never
+changes)::
+
+    [0, m_hard)            hard rows on v              (braking, targets, speed box)
+    [m_hard, +3)           soft rows   v − s           (reachable velocities)
+    [+3, +6)               slack rows  s               (free; frozen at level 1's optimum)
+    [+6, +6 + n_tasks)     task rows   J v             (free; frozen at level 2's optimum)
+
+Level 1 (safety) minimises ``‖v − v_pilot‖²_W + λ‖v − v_prev‖² + ρ‖s‖²`` subject to the
+hard rows: with no level-2 task this is the only QP (the fast path). With tasks, its slack
+is frozen, level 2 minimises ``Σ‖J_k v − e_k‖²`` (+ a 1e-6 regulariser) in what remains,
+its task values ``J_k v`` are frozen, and level 3 re-solves the pilot objective in that
+null space. A failed lower level keeps the higher level's answer.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from safefly.solvers.base import QPSolver
+from safefly.tasks.base import TaskRow
+
+_REG = 1e-6
+_FREEZE_TOL = 1e-7
+
+
+@dataclass(frozen=True)
+class LevelInfo:
+    """Outcome of one level of the cascade.
+
+    Attributes
+    ----------
+    name : str
+        ``"safety"``, ``"tasks"`` or ``"pilot"``.
+    ok : bool
+        The QP was solved.
+    status : str
+        Backend status.
+    solve_us : float
+        Backend time [µs].
+    residual : float
+        Level residual: slack norm (safety), task residual norm (tasks) [m/s]; NaN for pilot.
+    """
+
+    name: str
+    ok: bool
+    status: str
+    solve_us: float
+    residual: float
+
+
+@dataclass(frozen=True)
+class CascadeResult:
+    """Result of :meth:`Cascade.solve`.
+
+    Attributes
+    ----------
+    ok : bool
+        Level 1 was solved (``v`` then satisfies the hard rows).
+    v : ndarray, shape (3,)
+        Velocity of the lowest level that solved [m/s] (NaN when not ok).
+    slack : ndarray, shape (3,)
+        Slack of the soft rows [m/s].
+    levels : tuple of LevelInfo
+        One entry per QP solved.
+    """
+
+    ok: bool
+    v: np.ndarray
+    slack: np.ndarray
+    levels: tuple[LevelInfo, ...]
+
+
+class Cascade:
+    """Owns the preallocated QP arrays and runs the levels on one solver.
+
+    Parameters
+    ----------
+    solver : QPSolver
+        Backend (set up here, once).
+    m_hard : int
+        Number of hard rows on v.
+    n_tasks : int
+        Task slots (maximum number of level-2 rows).
+    weights : ndarray, shape (3,)
+        Pilot tracking weights W (diagonal) [-].
+    slack_weight : float
+        ρ, price of slack on the soft rows.
+    """
+
+    def __init__(
+        self,
+        solver: QPSolver,
+        m_hard: int,
+        n_tasks: int,
+        weights: np.ndarray,
+        slack_weight: float,
+    ) -> None:
+        self.solver = solver
+        self.m_hard, self.n_tasks = int(m_hard), int(n_tasks)
+        self.r_soft = self.m_hard
+        self.r_slack = self.m_hard + 3
+        self.r_task = self.m_hard + 6
+        self.m = self.r_task + self.n_tasks
+        self.W = np.asarray(weights, dtype=float)
+        self.rho = float(slack_weight)
+        m = self.m
+        self.A = np.zeros((m, 6))
+        self.l = np.full(m, -np.inf)
+        self.u = np.full(m, np.inf)
+        self.A[self.r_soft : self.r_slack, 0:3] = np.eye(3)
+        self.A[self.r_soft : self.r_slack, 3:6] = -np.eye(3)
+        self.A[self.r_slack : self.r_task, 3:6] = np.eye(3)
+        self.A[: self.m_hard, 0] = 1.0  # placeholder until the first data arrives
+        self.A[self.r_task :, 0] = 1.0
+        self.P = np.zeros((6, 6))
+        self.q = np.zeros(6)
+        A_pattern = np.zeros((m, 6), dtype=bool)
+        A_pattern[: self.m_hard, 0:3] = True
+        A_pattern[self.r_soft : self.r_slack, :] = self.A[self.r_soft : self.r_slack] != 0
+        A_pattern[self.r_slack : self.r_task, 3:6] = np.eye(3, dtype=bool)
+        A_pattern[self.r_task :, 0:3] = True
+        P_pattern = np.zeros((6, 6), dtype=bool)
+        P_pattern[0:3, 0:3] = True
+        P_pattern[3:6, 3:6] = np.eye(3, dtype=bool)
+        self._pilot_objective(np.zeros(3), np.zeros(3), 0.0)
+        solver.setup(self.P, self.q, self.A, self.l, self.u, P_pattern, A_pattern)
+
+    @property
+    def hard_A(self) -> np.ndarray:
+        """View of the hard rows' matrix, shape (m_hard, 3) (write into it)."""
+        return self.A[: self.m_hard, 0:3]
+
+    def _pilot_objective(self, v_pilot: np.ndarray, v_prev: np.ndarray, lam: float) -> None:
+        P, q = self.P, self.q
+        P[:] = 0.0
+        P[0, 0], P[1, 1], P[2, 2] = 2.0 * (self.W + lam)
+        P[3, 3] = P[4, 4] = P[5, 5] = 2.0 * self.rho
+        q[0:3] = -2.0 * (self.W * v_pilot + lam * v_prev)
+        q[3:6] = 0.0
+
+    def solve(
+        self,
+        hard_lb: np.ndarray,
+        hard_ub: np.ndarray,
+        soft_lb: np.ndarray,
+        soft_ub: np.ndarray,
+        v_pilot: np.ndarray,
+        v_prev: np.ndarray,
+        smoothing: float,
+        tasks: Sequence[TaskRow] = (),
+    ) -> CascadeResult:
+        """Run the cascade (hard rows' matrix already written into :attr:`hard_A`).
+
+        Parameters
+        ----------
+        hard_lb, hard_ub : ndarray, shape (m_hard,)
+            Hard row bounds [m/s].
+        soft_lb, soft_ub : ndarray, shape (3,)
+            Reachable-velocity bounds [m/s] (``±inf`` to drop the soft rows).
+        v_pilot, v_prev : ndarray, shape (3,)
+            Pilot command and previous output [m/s].
+        smoothing : float
+            λ for this tick.
+        tasks : sequence of TaskRow
+            Level-2 rows (at most ``n_tasks``).
+        """
+        from safefly.errors import ConfigError
+
+        if len(tasks) > self.n_tasks:
+            raise ConfigError(f"{len(tasks)} tasks given but only {self.n_tasks} task slots")
+        l, u, A = self.l, self.u, self.A  # noqa: E741
+        l[: self.m_hard] = hard_lb
+        u[: self.m_hard] = hard_ub
+        l[self.r_soft : self.r_slack] = soft_lb
+        u[self.r_soft : self.r_slack] = soft_ub
+        l[self.r_slack :] = -np.inf
+        u[self.r_slack :] = np.inf
+        self._pilot_objective(v_pilot, v_prev, smoothing)
+        sol = self.solver.solve(self.P, self.q, A, l, u)
+        slack = sol.x[3:6] if sol.ok else np.full(3, np.nan)
+        levels = [
+            LevelInfo("safety", sol.ok, sol.status, sol.solve_us, float(np.linalg.norm(slack)))
+        ]
+        if not sol.ok:
+            return CascadeResult(False, np.full(3, np.nan), slack, tuple(levels))
+        v = sol.x[0:3].copy()
+        if not tasks:
+            return CascadeResult(True, v, slack.copy(), tuple(levels))
+        # Level 2: freeze slack, minimise the task residuals.
+        l[self.r_slack : self.r_task] = slack - _FREEZE_TOL
+        u[self.r_slack : self.r_task] = slack + _FREEZE_TOL
+        J = np.array([t.J for t in tasks], dtype=float)
+        e = np.array([t.target for t in tasks], dtype=float)
+        P, q = self.P, self.q
+        P[:] = 0.0
+        P[0:3, 0:3] = 2.0 * (J.T @ J) + 2.0 * _REG * np.eye(3)
+        P[3, 3] = P[4, 4] = P[5, 5] = 2.0 * _REG
+        q[0:3] = -2.0 * (J.T @ e) - 2.0 * _REG * v
+        q[3:6] = -2.0 * _REG * slack
+        sol2 = self.solver.solve(P, q, A, l, u)
+        res2 = float(np.linalg.norm(J @ sol2.x[0:3] - e)) if sol2.ok else float("nan")
+        levels.append(LevelInfo("tasks", sol2.ok, sol2.status, sol2.solve_us, res2))
+        if not sol2.ok:
+            return CascadeResult(True, v, slack.copy(), tuple(levels))
+        v2 = sol2.x[0:3].copy()
+        # Level 3: freeze the task values, pilot objective in the remaining null space.
+        k = len(tasks)
+        Jv = J @ v2
+        A[self.r_task : self.r_task + k, 0:3] = J
+        l[self.r_task : self.r_task + k] = Jv - _FREEZE_TOL
+        u[self.r_task : self.r_task + k] = Jv + _FREEZE_TOL
+        self._pilot_objective(v_pilot, v_prev, smoothing)
+        sol3 = self.solver.solve(self.P, self.q, A, l, u)
+        levels.append(LevelInfo("pilot", sol3.ok, sol3.status, sol3.solve_us, float("nan")))
+        if not sol3.ok:
+            return CascadeResult(True, v2, slack.copy(), tuple(levels))
+        return CascadeResult(True, sol3.x[0:3].copy(), slack.copy(), tuple(levels))

@@ -1,0 +1,127 @@
+"""OSQP through its native API: set up once, then ``update`` + warm start every tick."""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import time
+
+import numpy as np
+import scipy.sparse as sp
+
+from safefly.errors import SolverError
+from safefly.solvers.base import QPSolution, check_problem
+
+
+class OsqpSolver:
+    """Native OSQP backend with a fixed sparsity pattern.
+
+    Parameters
+    ----------
+    eps : float
+        Absolute and relative tolerance (default 1e-5).
+    max_iter : int
+        Iteration limit.
+
+    Notes
+    -----
+    Polishing is off and output is silenced. OSQP returns ``x ≈ 1e9`` on an infeasible
+    problem, so :meth:`solve` reports ``ok`` only for a solved status *and* a finite x.
+    """
+
+    name = "osqp"
+
+    def __init__(self, eps: float = 1e-5, max_iter: int = 4000) -> None:
+        try:
+            import osqp
+        except ImportError as exc:  # pragma: no cover - osqp is a hard dependency
+            raise SolverError("backend 'osqp' is not installed") from exc
+        self._osqp = osqp
+        self._eps = float(eps)
+        self._max_iter = int(max_iter)
+        self._prob: object | None = None
+        self._solved = {
+            osqp.constant("OSQP_SOLVED"),
+            osqp.constant("OSQP_SOLVED_INACCURATE"),
+        }
+
+    def setup(
+        self,
+        P: np.ndarray,
+        q: np.ndarray,
+        A: np.ndarray,
+        l: np.ndarray,  # noqa: E741
+        u: np.ndarray,
+        P_pattern: np.ndarray,
+        A_pattern: np.ndarray,
+    ) -> None:
+        """Fix the pattern (see :class:`safefly.solvers.base.QPSolver`)."""
+        n, m = check_problem(P, q, A, l, u)
+        pu = np.triu(np.asarray(P_pattern, dtype=bool))
+        # CSC order: column-major traversal of the pattern.
+        pr, pc = np.nonzero(pu.T)
+        self._p_rows, self._p_cols = pc, pr
+        ar, ac = np.nonzero(np.asarray(A_pattern, dtype=bool).T)
+        self._a_rows, self._a_cols = ac, ar
+        P_csc = sp.csc_matrix((P[self._p_rows, self._p_cols], (self._p_rows, self._p_cols)), (n, n))
+        A_csc = sp.csc_matrix((A[self._a_rows, self._a_cols], (self._a_rows, self._a_cols)), (m, n))
+        # Make sure the explicit zeros stay in the pattern.
+        P_csc = _with_pattern(P_csc, self._p_rows, self._p_cols, (n, n))
+        A_csc = _with_pattern(A_csc, self._a_rows, self._a_cols, (m, n))
+        prob = self._osqp.OSQP()
+        with contextlib.redirect_stdout(io.StringIO()):
+            prob.setup(
+                P_csc,
+                q,
+                A_csc,
+                np.maximum(l, -1e30),
+                np.minimum(u, 1e30),
+                eps_abs=self._eps,
+                eps_rel=self._eps,
+                polishing=False,
+                verbose=False,
+                warm_starting=True,
+                max_iter=self._max_iter,
+            )
+        self._prob = prob
+        self._n = n
+        self._m = m
+
+    def solve(
+        self,
+        P: np.ndarray,
+        q: np.ndarray,
+        A: np.ndarray,
+        l: np.ndarray,  # noqa: E741
+        u: np.ndarray,
+    ) -> QPSolution:
+        """Update the data in place (values only) and solve, warm-started."""
+        if self._prob is None:
+            raise SolverError("OsqpSolver.solve called before setup")
+        prob = self._prob
+        t0 = time.perf_counter()
+        prob.update(
+            q=q,
+            l=np.maximum(l, -1e30),
+            u=np.minimum(u, 1e30),
+            Px=P[self._p_rows, self._p_cols],
+            Ax=A[self._a_rows, self._a_cols],
+        )
+        res = prob.solve(raise_error=False)
+        dt = (time.perf_counter() - t0) * 1e6
+        x = np.asarray(res.x, dtype=float)
+        ok = res.info.status_val in self._solved and bool(np.all(np.isfinite(x)))
+        ok = ok and bool(np.all(np.abs(x) < 1e8))
+        return QPSolution(x.copy(), ok, str(res.info.status), dt, int(res.info.iter))
+
+
+def _with_pattern(
+    M: sp.csc_matrix, rows: np.ndarray, cols: np.ndarray, shape: tuple[int, int]
+) -> sp.csc_matrix:
+    """Rebuild ``M`` so every (row, col) of the pattern is stored, even if zero."""
+    vals = np.asarray(M[rows, cols]).ravel()
+    out = sp.csc_matrix((np.ones(len(rows)), (rows, cols)), shape)
+    out.sort_indices()
+    # ``out`` stores entries in CSC order equal to the (rows, cols) order by construction.
+    out.data = vals.astype(float)
+    return out

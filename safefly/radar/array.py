@@ -1,0 +1,208 @@
+"""The radar array: exact sector geometry against the world, then faults, then a RadarScan."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from safefly.errors import ConfigError, InputError
+from safefly.radar.config import RadarConfig, RadarFaults, sensor_specs
+from safefly.radar.faults import EMPTY_TARGETS, SensorFrames, corrupt
+from safefly.radar.geometry import (
+    box_ranges,
+    build_pyramids,
+    cylinder_ranges,
+    halfspace_ranges,
+    segment_ranges,
+    sensor_axes,
+)
+from safefly.radar.scan import RadarScan
+from safefly.world.world import World
+
+# Tank walls as half-spaces n·x >= h: x = 0, y = 0, z = 0, then x = Lx, y = Ly, z = Lz.
+_WALL_NORMALS = np.vstack([-np.eye(3), np.eye(3)])
+_WALL_NORMALS.setflags(write=False)
+
+
+class RadarArray:
+    """A ring of radar sectors (plus optional up/down sensors) looking at a :class:`World`.
+
+    Parameters
+    ----------
+    config : RadarConfig
+        Geometry and output level.
+    faults : RadarFaults
+        Noise and fault models (``RadarFaults()`` for a perfect sensor).
+    world : World
+        What the radar sees (the full world, including unknown obstacles).
+
+    Notes
+    -----
+    The array owns one seeded ``numpy.random.Generator`` (``faults.seed``) and
+    the frozen readings of stale sensors; :meth:`reset` restores both.
+    """
+
+    def __init__(self, config: RadarConfig, faults: RadarFaults, world: World) -> None:
+        if not isinstance(config, RadarConfig):
+            raise ConfigError(f"config must be a RadarConfig, got {type(config).__name__}")
+        if not isinstance(faults, RadarFaults):
+            raise ConfigError(f"faults must be a RadarFaults, got {type(faults).__name__}")
+        if not isinstance(world, World):
+            raise ConfigError(f"world must be a World, got {type(world).__name__}")
+        self.config = config
+        self.faults = faults
+        self.world = world
+        self.sensors = sensor_specs(config)
+        faults.check(len(self.sensors))
+        self._pyramids = build_pyramids(self.sensors)
+        axes = [sensor_axes(s.boresight) for s in self.sensors]
+        self._frames = SensorFrames(
+            boresight=np.array([s.boresight for s in self.sensors]),
+            width_axis=np.array([a[0] for a in axes]),
+            height_axis=np.array([a[1] for a in axes]),
+            tan_width=np.tan([s.half_width for s in self.sensors]),
+            tan_height=np.tan([s.half_height for s in self.sensors]),
+            max_range=config.max_range,
+        )
+        n = len(self.sensors)
+        self._dead = np.zeros(n, dtype=bool)
+        self._dead[list(faults.dead)] = True
+        self._stale = np.zeros(n, dtype=bool)
+        self._stale[list(faults.stale)] = True
+        self._healthy = ~self._dead
+        self._healthy.setflags(write=False)
+        self.reset()
+
+    def reset(self) -> None:
+        """Re-seed the generator and forget frozen (stale) readings."""
+        self._rng = np.random.default_rng(self.faults.seed)
+        self._frozen: dict[int, tuple[float, bool, float, np.ndarray]] = {}
+
+    # ------------------------------------------------------------------ geometry
+
+    def true_hits(
+        self, position: np.ndarray, rotation: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Exact per-primitive ranges of every sensor, before faults.
+
+        Parameters
+        ----------
+        position : ndarray, shape (3,)
+            Drone centre, world frame [m].
+        rotation : ndarray, shape (3, 3)
+            Body-to-world rotation.
+
+        Returns
+        -------
+        dist : ndarray, shape (6 + n_obstacles, S)
+            Range [m] from the centre to each primitive inside each sensor's
+            pyramid (rows: the six tank walls x=0, y=0, z=0, x=Lx, y=Ly, z=Lz,
+            then cylinders, segments, boxes); ``inf`` if none within ``max_range``.
+        points : ndarray, shape (6 + n_obstacles, S, 3)
+            The nearest points, world orientation, relative to ``position`` [m].
+        """
+        p = np.asarray(position, dtype=float)
+        rot = np.asarray(rotation, dtype=float)
+        if p.shape != (3,) or not np.all(np.isfinite(p)):
+            raise InputError(f"position must be a finite array of shape (3,), got {p!r}")
+        if rot.shape != (3, 3) or not np.all(np.isfinite(rot)):
+            raise InputError(f"rotation must be a finite (3, 3) array, got shape {rot.shape}")
+        cones = self._pyramids.rotated(rot)
+        pk = self.world.packed
+        rmax = self.config.max_range
+        h = np.concatenate([p, pk.tank_size - p])
+        parts = [halfspace_ranges(_WALL_NORMALS, h, cones)]
+        if len(pk.cyl_index):
+            z = pk.cyl_z - p[2]
+            parts.append(cylinder_ranges(pk.cyl_center - p[:2], pk.cyl_radius, z, cones, rmax))
+        if len(pk.seg_index):
+            parts.append(segment_ranges(pk.seg_a - p, pk.seg_b - p, pk.seg_radius, cones, rmax))
+        if len(pk.box_index):
+            parts.append(box_ranges(pk.box_min - p, pk.box_max - p, cones))
+        dist = np.concatenate([d for d, _ in parts], axis=0)
+        points = np.concatenate([q for _, q in parts], axis=0)
+        dist = np.where(dist <= rmax, dist, np.inf)
+        return dist, points
+
+    # ------------------------------------------------------------------ scan
+
+    def scan(self, t: float, position: np.ndarray, rotation: np.ndarray) -> RadarScan:
+        """One scan of the whole array at time ``t`` [s].
+
+        Parameters
+        ----------
+        t : float
+            Time [s].
+        position : ndarray, shape (3,)
+            Drone centre, world frame [m].
+        rotation : ndarray, shape (3, 3)
+            Body-to-world rotation.
+
+        Returns
+        -------
+        RadarScan
+            Every field filled for the configured output level.
+        """
+        try:
+            t = float(t)
+        except (TypeError, ValueError) as exc:
+            raise InputError(f"t must be a number, got {t!r}") from exc
+        if not np.isfinite(t):
+            raise InputError(f"t must be finite, got {t}")
+        rot = np.asarray(rotation, dtype=float)
+        dist, points = self.true_hits(position, rot)
+        ranges = dist.min(axis=0)
+        mode = self.config.mode
+        targets: list[np.ndarray] | None = None
+        if mode == "targets":
+            targets = self._targets(dist, points, rot)
+        ranges, targets = corrupt(ranges, targets, self.faults, self._frames, self._rng)
+        detected = np.isfinite(ranges)
+        n = len(self.sensors)
+        stamps = np.full(n, t)
+        tgt = targets if targets is not None else [EMPTY_TARGETS] * n
+        for i in np.flatnonzero(self._stale):
+            if t < self.faults.stale_after or i not in self._frozen:
+                self._frozen[int(i)] = (t, bool(detected[i]), float(ranges[i]), tgt[i])
+            stamps[i], detected[i], ranges[i], frozen_t = self._frozen[int(i)]
+            if targets is not None:
+                targets[i] = frozen_t
+        detected[self._dead] = False
+        ranges[self._dead] = np.nan
+        if targets is not None:
+            for i in np.flatnonzero(self._dead):
+                targets[i] = EMPTY_TARGETS
+        if mode == "boolean":
+            ranges = np.full(n, np.nan)
+        ranges.setflags(write=False)
+        detected.setflags(write=False)
+        stamps.setflags(write=False)
+        return RadarScan(
+            t=t,
+            mode=mode,
+            sensors=self.sensors,
+            rotation=rot.copy(),
+            detected=detected,
+            ranges=ranges,
+            stamps=stamps,
+            healthy=self._healthy,
+            targets=tuple(targets) if targets is not None else (),
+        )
+
+    def _targets(self, dist: np.ndarray, points: np.ndarray, rot: np.ndarray) -> list[np.ndarray]:
+        """Per sensor up to ``max_targets`` detections ``[range, u_body]``, nearest first."""
+        out = []
+        k_max = self.config.max_targets
+        order = np.argsort(dist, axis=0, kind="stable")
+        for s in range(dist.shape[1]):
+            rows = [i for i in order[:k_max, s] if np.isfinite(dist[i, s])]
+            if not rows:
+                out.append(EMPTY_TARGETS.copy())
+                continue
+            r = dist[rows, s]
+            pts = points[rows, s] @ rot  # world -> body (row vectors)
+            norm = np.linalg.norm(pts, axis=1, keepdims=True)
+            u = np.where(
+                norm > 1e-12, pts / np.where(norm > 1e-12, norm, 1.0), self.sensors[s].boresight
+            )
+            out.append(np.column_stack([r, u]))
+        return out

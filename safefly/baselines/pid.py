@@ -1,0 +1,147 @@
+"""The thesis' plain PID flight (§5.2) with its wall override (§5.2.1).
+
+The high-level part of the thesis' PID run is a pass-through: the pilot's
+waypoint goes to the reference filter and the position PD (``mode="position"``),
+or the pilot's stick velocity is followed (``mode="velocity"``). When the
+scenario's ``[filter]`` table sets ``d_safe``, the wall override of §5.2.1 is on:
+
+* a waypoint is clamped into the tank shrunk by ``d_safe + radius`` on every
+  side, so the drone stops with its body at least ``d_safe`` from the walls;
+* a stick velocity component pointing at a wall is limited to the speed ``v``
+  that can still stop before that shrunk box after the low-level lag:
+  ``v t_lag + v² / (2 a_brake) = gap``, i.e.
+  ``v = sqrt(2 a_brake gap + (a_brake t_lag)²) − a_brake t_lag``.
+
+Only the tank walls are considered (the thesis' override knows nothing else).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from safefly.errors import ConfigError
+from safefly.sim.protocol import Command, Observation
+
+DEFAULT_A_BRAKE = 1.5
+"""Deceleration the velocity-mode override assumes [m/s²]."""
+
+T_LAG = 1.5
+"""Lag of the reference filter + position loop the velocity override allows for [s]."""
+
+
+def _positive(table: Mapping[str, Any], key: str, default: float | None) -> float | None:
+    if key not in table:
+        return default
+    v = table[key]
+    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) or v < 0:
+        raise ConfigError(f"pid: filter.{key} must be a number >= 0, got {v!r}")
+    return float(v)
+
+
+class PidController:
+    """Pass-through high-level controller with the optional wall override.
+
+    Parameters
+    ----------
+    tank_size : array_like, shape (3,)
+        Tank extent from the origin [m].
+    radius : float
+        Body-sphere radius [m].
+    d_safe : float or None
+        Clearance to keep to the walls [m]; None disables the override.
+    a_brake : float
+        Deceleration assumed by the velocity override [m/s²].
+    """
+
+    def __init__(
+        self,
+        tank_size: np.ndarray,
+        radius: float,
+        d_safe: float | None = None,
+        a_brake: float = DEFAULT_A_BRAKE,
+    ) -> None:
+        size = np.asarray(tank_size, dtype=float).reshape(3)
+        if d_safe is not None:
+            margin = d_safe + radius
+            if np.any(size <= 2.0 * margin):
+                raise ConfigError(
+                    f"pid: tank {size.tolist()} m too small for d_safe + radius = {margin} m"
+                )
+            self._lo: np.ndarray | None = np.full(3, margin)
+            self._hi: np.ndarray | None = size - margin
+        else:
+            self._lo = self._hi = None
+        if not (math.isfinite(a_brake) and a_brake > 0):
+            raise ConfigError(f"pid: a_brake must be positive, got {a_brake!r}")
+        self._a_brake = float(a_brake)
+        self._hold: np.ndarray | None = None
+
+    @classmethod
+    def from_scenario(cls, scenario: Any) -> PidController:
+        """Registry factory helper (reads ``filter.d_safe`` and ``filter.a_brake``)."""
+        from safefly.model.params import QuadParams
+
+        table = scenario.filter
+        d_safe = _positive(table, "d_safe", None)
+        a_brake = _positive(table, "a_brake", DEFAULT_A_BRAKE)
+        radius = QuadParams.preset(scenario.quad).radius
+        return cls(scenario.world.tank.size, radius, d_safe, a_brake or DEFAULT_A_BRAKE)
+
+    @property
+    def override_enabled(self) -> bool:
+        """True when ``d_safe`` was given."""
+        return self._lo is not None
+
+    def safe_box(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """Lower and upper corners (3,) of the box the centre must stay in [m], or None."""
+        if self._lo is None or self._hi is None:
+            return None
+        return self._lo.copy(), self._hi.copy()
+
+    def _stop_speed(self, gap: np.ndarray) -> np.ndarray:
+        """Largest speed (3,) [m/s] that stops within ``gap`` (3,) [m] after :data:`T_LAG`."""
+        a, t = self._a_brake, T_LAG
+        return np.sqrt(2.0 * a * np.maximum(gap, 0.0) + (a * t) ** 2) - a * t
+
+    def reset(self) -> None:
+        """Forget the held position."""
+        self._hold = None
+
+    def update(self, obs: Observation) -> Command:
+        """Pass the pilot's request through, overriding it near the walls."""
+        pilot = obs.pilot
+        if pilot.goal is not None:
+            goal = np.asarray(pilot.goal, dtype=float)
+            if self._lo is not None and self._hi is not None:
+                clamped = np.clip(goal, self._lo, self._hi)
+                changed = bool(np.any(clamped != goal))
+                status = "override" if changed else "pass"
+                return Command("position", clamped, None, {"status": status, "override": changed})
+            return Command("position", goal.copy(), None, {"status": "pass", "override": False})
+        if pilot.velocity is not None:
+            v = np.asarray(pilot.velocity, dtype=float)
+            cmd = v.copy()
+            if self._lo is not None and self._hi is not None:
+                p = obs.state.position
+                up = self._stop_speed(self._hi - p)
+                down = -self._stop_speed(p - self._lo)
+                cmd = np.clip(cmd, down, up)
+            changed = bool(np.any(cmd != v))
+            info = {
+                "status": "override" if changed else "pass",
+                "override": changed,
+                "intervention": float(np.linalg.norm(cmd - v)),
+            }
+            return Command("velocity", cmd, None, info)
+        if self._hold is None:
+            self._hold = np.asarray(obs.state.position, dtype=float).copy()
+        return Command("position", self._hold.copy(), None, {"status": "hold", "override": False})
+
+
+def make_pid(scenario: Any) -> PidController:
+    """Registry factory: :meth:`PidController.from_scenario`."""
+    return PidController.from_scenario(scenario)

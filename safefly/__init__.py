@@ -1,6 +1,17 @@
 """safefly: a safety filter for inspection multirotors flying in confined steel structures."""
 
 from safefly.errors import ConfigError, InputError, SafeflyError, ScenarioError, SolverError
+from safefly.filter import FilterConfig, FilterResult, FilterStatus, SafetyFilter
 
-__all__ = ["ConfigError", "InputError", "SafeflyError", "ScenarioError", "SolverError"]
+__all__ = [
+    "ConfigError",
+    "FilterConfig",
+    "FilterResult",
+    "FilterStatus",
+    "InputError",
+    "SafeflyError",
+    "SafetyFilter",
+    "ScenarioError",
+    "SolverError",
+]
 __version__ = "0.1.0"

@@ -217,7 +217,9 @@ class SafetyFilter:
                 levels += (
                     LevelInfo("min_violation", sol.ok, sol.status, sol.solve_us, float("nan")),
                 )
-                if sol.ok and np.all(np.isfinite(sol.x[:3])):
+                # v = 0 satisfies every braking row (all bounds are >= 0), so an answer
+                # that violates them is worse than stopping and is rejected.
+                if sol.ok and self._accept(lay, sol.x[:3]):
                     v, status = sol.x[:3], FilterStatus.FALLBACK_MIN_VIOLATION
         if v is None:
             v = np.zeros(3)

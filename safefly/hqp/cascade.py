@@ -27,7 +27,6 @@ from safefly.solvers.base import QPSolver
 from safefly.tasks.base import TaskRow
 
 _REG = 1e-6
-_FREEZE_TOL = 1e-7
 
 
 @dataclass(frozen=True)
@@ -92,6 +91,10 @@ class Cascade:
         Pilot tracking weights W (diagonal) [-].
     slack_weight : float
         ρ, price of slack on the soft rows.
+    freeze_tol : float
+        Half-width of the band a frozen quantity may move in at lower levels [m/s]; must
+        exceed the backend's feasibility accuracy (else an inexact level-1 answer makes
+        level 2 infeasible): ~1e-7 for exact solvers, a few ``eps`` for OSQP.
     """
 
     def __init__(
@@ -101,8 +104,10 @@ class Cascade:
         n_tasks: int,
         weights: np.ndarray,
         slack_weight: float,
+        freeze_tol: float = 1e-7,
     ) -> None:
         self.solver = solver
+        self.freeze_tol = float(freeze_tol)
         self.m_hard, self.n_tasks = int(m_hard), int(n_tasks)
         self.r_soft = self.m_hard
         self.r_slack = self.m_hard + 3
@@ -194,8 +199,8 @@ class Cascade:
         if not tasks:
             return CascadeResult(True, v, slack.copy(), tuple(levels))
         # Level 2: freeze slack, minimise the task residuals.
-        l[self.r_slack : self.r_task] = slack - _FREEZE_TOL
-        u[self.r_slack : self.r_task] = slack + _FREEZE_TOL
+        l[self.r_slack : self.r_task] = slack - self.freeze_tol
+        u[self.r_slack : self.r_task] = slack + self.freeze_tol
         J = np.array([t.J for t in tasks], dtype=float)
         e = np.array([t.target for t in tasks], dtype=float)
         P, q = self.P, self.q
@@ -214,8 +219,8 @@ class Cascade:
         k = len(tasks)
         Jv = J @ v2
         A[self.r_task : self.r_task + k, 0:3] = J
-        l[self.r_task : self.r_task + k] = Jv - _FREEZE_TOL
-        u[self.r_task : self.r_task + k] = Jv + _FREEZE_TOL
+        l[self.r_task : self.r_task + k] = Jv - self.freeze_tol
+        u[self.r_task : self.r_task + k] = Jv + self.freeze_tol
         self._pilot_objective(v_pilot, v_prev, smoothing)
         sol3 = self.solver.solve(self.P, self.q, A, l, u)
         levels.append(LevelInfo("pilot", sol3.ok, sol3.status, sol3.solve_us, float("nan")))

@@ -41,8 +41,8 @@ class OsqpSolver:
         self._max_iter = int(max_iter)
         self._prob: object | None = None
         self._solved = {
-            osqp.constant("OSQP_SOLVED"),
-            osqp.constant("OSQP_SOLVED_INACCURATE"),
+            int(osqp.SolverStatus.OSQP_SOLVED),
+            int(osqp.SolverStatus.OSQP_SOLVED_INACCURATE),
         }
 
     def setup(

@@ -1,0 +1,115 @@
+"""The filter as a :class:`~safefly.sim.protocol.HighLevelController` for the simulator."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from safefly.errors import ConfigError
+from safefly.filter.config import FilterConfig
+from safefly.filter.core import SafetyFilter
+from safefly.sim.protocol import Command, Observation
+from safefly.tasks.base import Task
+from safefly.tasks.wall import WallDistance
+
+DEFAULT_RADIUS = 0.3
+
+
+def _preset_radius(quad: object) -> float:
+    """Body radius of a quad preset name; the default when the preset is unknown."""
+    if not isinstance(quad, str) or not quad:
+        return DEFAULT_RADIUS
+    try:
+        from safefly.model import QuadParams  # type: ignore[attr-defined]
+
+        return float(QuadParams.preset(quad).radius)
+    except Exception:  # preset module missing or unknown name: keep the default
+        return DEFAULT_RADIUS
+
+
+class SafetyController:
+    """Pilot velocity (or a goal) → safe velocity command, once per high-level tick.
+
+    Reads only ``scenario.filter`` (raw ``[filter]`` mapping), ``scenario.radar.mode`` and
+    ``scenario.quad`` (preset name; its body radius is used unless ``[filter]`` sets
+    ``radius``).
+
+    Parameters
+    ----------
+    scenario : object
+        Loaded scenario with the attributes above.
+    goal_gain : float
+        Gain of the saturated P-law ``v = sat(k·(goal − p), v_max)`` for waypoint pilots [1/s].
+    wall_gain : float
+        Gain of the wall-distance task [1/s].
+
+    Raises
+    ------
+    ConfigError
+        Bad ``[filter]`` table (names the key).
+    """
+
+    def __init__(self, scenario: Any, goal_gain: float = 1.0, wall_gain: float = 0.8) -> None:
+        table = getattr(scenario, "filter", None)
+        if table is not None and not isinstance(table, Mapping):
+            raise ConfigError(f"[filter] must be a table, got {type(table).__name__}")
+        table = dict(table or {})
+        if "radius" not in table:
+            table["radius"] = _preset_radius(getattr(scenario, "quad", None))
+        self.config = FilterConfig.from_mapping(table)
+        radar = getattr(scenario, "radar", None)
+        self.radar_mode = getattr(radar, "mode", "range")
+        self.goal_gain, self.wall_gain = float(goal_gain), float(wall_gain)
+        self.filter = SafetyFilter(self.config)
+        self._wall: WallDistance | None = None
+
+    def reset(self) -> None:
+        """Forget the filter's smoothing state."""
+        self.filter.reset()
+        self._wall = None
+
+    def _pilot_velocity(self, obs: Observation) -> np.ndarray:
+        pilot = obs.pilot
+        if pilot.goal is not None:
+            err = np.asarray(pilot.goal, dtype=float) - np.asarray(obs.state.position, dtype=float)
+            v = self.goal_gain * err
+            speed = float(np.linalg.norm(v))
+            if speed > self.config.v_max:
+                v *= self.config.v_max / speed
+            return v
+        if pilot.velocity is not None:
+            return np.asarray(pilot.velocity, dtype=float)
+        return np.zeros(3)
+
+    def _tasks(self, obs: Observation) -> list[Task]:
+        side, dist = obs.pilot.wall_side, obs.pilot.wall_distance
+        if side is None or dist is None:
+            return []
+        w = self._wall
+        if w is None or w.side != side or w.distance != dist:
+            w = WallDistance(side, dist, self.wall_gain, self.config.v_max, self.config.radius)
+            self._wall = w
+        return [w]
+
+    def update(self, obs: Observation) -> Command:
+        """Filter this tick's request; with no scan yet, command a stop."""
+        v_pilot = self._pilot_velocity(obs)
+        if obs.scan is None:
+            info = {"status": "no_scan", "intervention": float(np.linalg.norm(v_pilot))}
+            info |= {"solve_us": 0.0, "override": True}
+            return Command(mode="velocity", target=np.zeros(3), info=info)
+        res = self.filter.filter(v_pilot, obs.scan, obs.state, self._tasks(obs))
+        return Command(
+            mode="velocity",
+            target=res.velocity,
+            info={
+                "status": res.status.value,
+                "intervention": res.intervention,
+                "solve_us": res.solve_us,
+                "override": res.override,
+                "ttc": res.ttc,
+                "sensor_fault": res.sensor_fault,
+            },
+        )

@@ -1,0 +1,243 @@
+"""Constraint rows from radar readings against hand geometry, and the sampling-margin proof."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.optimize import linprog
+
+from safefly.constraints import (
+    BrakingCone,
+    ReachableVelocity,
+    SpeedBox,
+    TargetCones,
+    read_scan,
+    sensor_frame,
+    stopping_speed,
+)
+from safefly.errors import ConfigError, InputError
+from safefly.radar.scan import RadarScan, SensorSpec
+
+D_SAFE, RADIUS, A_BRAKE, T_DELAY = 1.0, 0.3, 2.5, 0.15
+
+
+def ring(up_down: bool = True) -> tuple[SensorSpec, ...]:
+    out = [
+        SensorSpec(
+            f"s{i + 1}",
+            np.array([math.cos(i * math.pi / 3), math.sin(i * math.pi / 3), 0.0]),
+            math.pi / 6,
+            math.radians(15),
+            5.0,
+        )
+        for i in range(6)
+    ]
+    if up_down:
+        for name, z in (("up", 1.0), ("down", -1.0)):
+            out.append(
+                SensorSpec(name, np.array([0, 0, z]), math.radians(20), math.radians(20), 5.0)
+            )
+    return tuple(out)
+
+
+def scan_of(ranges, mode="range", healthy=None, stamps=None, R=None, targets=(), t=0.0):
+    s = ring()
+    r = np.asarray(ranges, dtype=float)
+    n = len(s)
+    return RadarScan(
+        t,
+        mode,
+        s,
+        np.eye(3) if R is None else R,
+        np.isfinite(r) if mode != "boolean" else np.asarray(ranges, dtype=bool),
+        r if mode != "boolean" else np.full(n, np.nan),
+        np.zeros(n) if stamps is None else np.asarray(stamps, float),
+        np.ones(n, bool) if healthy is None else np.asarray(healthy, bool),
+        targets,
+    )
+
+
+def readings(scan):
+    return read_scan(scan, D_SAFE, RADIUS, A_BRAKE, T_DELAY, 0.25)
+
+
+def max_along(A, ub, direction, v_max=10.0):
+    """LP: max direction·v s.t. A v <= ub and |v_i| <= v_max."""
+    fin = np.isfinite(ub)
+    res = linprog(
+        -direction, A_ub=A[fin], b_ub=ub[fin], bounds=[(-v_max, v_max)] * 3, method="highs"
+    )
+    assert res.status == 0
+    return -res.fun, res.x
+
+
+def test_stopping_speed_solves_the_braking_equation():
+    d = np.array([0.5, 1.3, 2.0, 3.0, 5.0])
+    v = stopping_speed(d, D_SAFE, RADIUS, A_BRAKE, T_DELAY)
+    room = np.maximum(d - D_SAFE - RADIUS, 0)
+    np.testing.assert_allclose(v * T_DELAY + v**2 / (2 * A_BRAKE), room, atol=1e-12)
+    assert v[0] == 0.0 and v[1] == pytest.approx(0.0, abs=1e-12)
+    assert stopping_speed(np.inf, D_SAFE, RADIUS, A_BRAKE, T_DELAY) == np.inf
+    # no delay: the textbook sqrt(2 a D)
+    assert stopping_speed(3.0, 1.0, 0.0, 2.0, 0.0) == pytest.approx(math.sqrt(8.0))
+
+
+def test_wall_ahead_allows_exactly_v_stop_forward():
+    ranges = np.full(8, np.inf)
+    ranges[0] = 3.0
+    sc = scan_of(ranges)
+    cone = BrakingCone(sc.sensors, RADIUS, 5, 3)
+    rows = cone.rows(readings(sc), sc.rotation)
+    vmax, _ = max_along(rows.A, rows.ub, np.array([1.0, 0, 0]))
+    assert vmax == pytest.approx(stopping_speed(3.0, D_SAFE, RADIUS, A_BRAKE, T_DELAY), abs=1e-9)
+    # moving away and sideways at 90° is unconstrained by this wall
+    back, _ = max_along(rows.A, rows.ub, np.array([-1.0, 0, 0]))
+    side, _ = max_along(rows.A, rows.ub, np.array([0, 1.0, 0]))
+    assert back == pytest.approx(10.0) and side == pytest.approx(10.0)
+    # nothing in range: all bounds +inf
+    assert np.all(np.isinf(rows.ub[rows.sensor != 0]))
+
+
+def test_wall_ahead_rotated_by_yaw():
+    yaw = 0.7
+    R = np.array([[math.cos(yaw), -math.sin(yaw), 0], [math.sin(yaw), math.cos(yaw), 0], [0, 0, 1]])
+    ranges = np.full(8, np.inf)
+    ranges[0] = 3.0
+    sc = scan_of(ranges, R=R)
+    rows = BrakingCone(sc.sensors, RADIUS, 5, 3).rows(readings(sc), R)
+    vmax, _ = max_along(rows.A, rows.ub, R[:, 0])
+    assert vmax == pytest.approx(stopping_speed(3.0, D_SAFE, RADIUS, A_BRAKE, T_DELAY), abs=1e-9)
+
+
+@pytest.mark.parametrize("samples", [(2, 2), (3, 2), (5, 3), (7, 4)])
+@pytest.mark.parametrize("d", [1.5, 2.2, 4.0])
+def test_sampling_margin_keeps_polytope_inside_exact_set(samples, d):
+    """For random unit u in the widened cone, the worst v allowed by the rows has u·v ≤ v_stop."""
+    rng = np.random.default_rng(int(d * 10) + samples[0])
+    ranges = np.full(8, np.inf)
+    ranges[1] = d
+    ranges[6] = d  # the up sensor too
+    R = np.linalg.qr(rng.normal(size=(3, 3)))[0]
+    R *= np.sign(np.linalg.det(R))
+    sc = scan_of(ranges, R=R)
+    cone = BrakingCone(sc.sensors, RADIUS, *samples)
+    rows = cone.rows(readings(sc), R)
+    s = float(stopping_speed(d, D_SAFE, RADIUS, A_BRAKE, T_DELAY))
+    for i in (1, 6):
+        spec = sc.sensors[i]
+        F = sensor_frame(spec.boresight)
+        widen = math.asin(RADIUS / d)
+        a = cone.half_a[i] + widen
+        b = cone.half_b[i] + widen
+        assert a == pytest.approx(max(spec.half_width, spec.half_height) + widen) or i != 6
+        for _ in range(25):
+            w = np.array([1.0, math.tan(a) * rng.uniform(-1, 1), math.tan(b) * rng.uniform(-1, 1)])
+            u = R @ (F @ (w / np.linalg.norm(w)))
+            worst, _ = max_along(rows.A, rows.ub, u, v_max=50.0)
+            assert worst <= s + 1e-9
+
+
+def test_boolean_detection_blocks_sector_but_allows_moving_away():
+    det = np.zeros(8, bool)
+    det[0] = True
+    sc = scan_of(det, mode="boolean")
+    rows = BrakingCone(sc.sensors, RADIUS, 5, 3).rows(readings(sc), sc.rotation)
+    assert np.all(rows.ub[rows.sensor == 0] == 0.0)
+    assert max_along(rows.A, rows.ub, np.array([1.0, 0, 0]))[0] == pytest.approx(0.0, abs=1e-12)
+    assert max_along(rows.A, rows.ub, np.array([-1.0, 0, 0]))[0] == pytest.approx(10.0)
+
+
+def test_dead_and_stale_sensors_are_blocked_and_flagged():
+    ranges = np.full(8, np.inf)
+    healthy = np.ones(8, bool)
+    healthy[2] = False
+    stamps = np.zeros(8)
+    stamps[3] = -1.0  # 1 s old at t = 0
+    sc = scan_of(ranges, healthy=healthy, stamps=stamps)
+    rd = readings(sc)
+    assert rd.fault.tolist() == [False, False, True, True, False, False, False, False]
+    assert np.all(rd.stop[[2, 3]] == 0.0) and np.all(np.isinf(rd.stop[[0, 1, 4, 5]]))
+    rows = BrakingCone(sc.sensors, RADIUS, 5, 3).rows(rd, sc.rotation)
+    bore = sc.sensors[2].boresight
+    assert max_along(rows.A, rows.ub, bore)[0] == pytest.approx(0.0, abs=1e-12)
+    assert max_along(rows.A, rows.ub, -bore)[0] > 1.0
+
+
+def test_nan_range_allowed_only_for_faulty_sensor():
+    ranges = np.full(8, np.inf)
+    ranges[4] = np.nan
+    with pytest.raises(InputError, match="NaN range"):
+        readings(scan_of(ranges))
+    healthy = np.ones(8, bool)
+    healthy[4] = False
+    assert readings(scan_of(ranges, healthy=healthy)).fault[4]
+
+
+def test_bad_scans_raise_input_error_naming_the_problem():
+    sc = scan_of(np.full(8, np.inf))
+    with pytest.raises(InputError, match="ranges"):
+        readings(
+            RadarScan(
+                0, "range", sc.sensors, np.eye(3), sc.detected, np.ones(7), sc.stamps, sc.healthy
+            )
+        )
+    with pytest.raises(InputError, match="negative"):
+        r = np.full(8, np.inf)
+        r[0] = -1
+        readings(scan_of(r))
+    with pytest.raises(InputError, match="mode"):
+        readings(
+            RadarScan(
+                0, "lidar", sc.sensors, np.eye(3), sc.detected, sc.ranges, sc.stamps, sc.healthy
+            )
+        )
+    with pytest.raises(InputError, match="targets"):
+        readings(scan_of(np.full(8, np.inf), mode="targets", targets=()))
+
+
+def test_target_rows_limit_speed_toward_target():
+    d = 2.5
+    u_body = np.array([math.cos(0.2), math.sin(0.2), 0.0])
+    targets = tuple(np.zeros((0, 4)) for _ in range(8))
+    targets = (np.array([[d, *u_body]]), *targets[1:])
+    ranges = np.full(8, np.inf)
+    ranges[0] = d
+    sc = scan_of(ranges, mode="targets", targets=targets)
+    rd = readings(sc)
+    assert rd.use_targets[0] and np.isinf(rd.stop[0])
+    tc = TargetCones(8, 3, math.radians(5), RADIUS, D_SAFE, A_BRAKE, T_DELAY)
+    rows = tc.rows(sc, rd.use_targets)
+    s = float(stopping_speed(d, D_SAFE, RADIUS, A_BRAKE, T_DELAY))
+    assert np.sum(np.isfinite(rows.ub)) == 4
+    along, _ = max_along(rows.A, rows.ub, u_body)
+    assert along == pytest.approx(s, abs=1e-9)  # the bearing itself is the cell's centre
+    # a direction 5° + asin(r/d) off the bearing but inside the cone obeys the exact bound
+    rng = np.random.default_rng(3)
+    alpha = math.radians(5) + math.asin(RADIUS / d)
+    for _ in range(20):
+        off = rng.normal(size=3)
+        off -= off.dot(u_body) * u_body
+        off /= np.linalg.norm(off)
+        u = math.cos(alpha * 0.7) * u_body + math.sin(alpha * 0.7) * off
+        assert max_along(rows.A, rows.ub, u)[0] <= s + 1e-9
+    # moving sideways (90° off the bearing) is free
+    assert max_along(rows.A, rows.ub, np.array([0, 0, 1.0]))[0] == pytest.approx(10.0)
+
+
+def test_speed_box_and_reachable_rows():
+    box = SpeedBox(3.0).rows()
+    np.testing.assert_array_equal(box.ub, [3, 3, 3])
+    assert not box.soft
+    reach = ReachableVelocity(a_max=4.0, dt=0.05).rows(np.array([1.0, 0, 0]))
+    assert reach.soft
+    np.testing.assert_allclose(reach.lb, [0.8, -0.2, -0.2])
+    np.testing.assert_allclose(reach.ub, [1.2, 0.2, 0.2])
+    assert np.all(np.isinf(ReachableVelocity(4.0, 0.05).rows(None).ub))
+    assert box.violation(np.array([3.5, 0, -4.0])).tolist() == pytest.approx([0.5, 0, 1.0])
+
+
+def test_bad_cone_samples():
+    with pytest.raises(ConfigError, match="cone_samples"):
+        BrakingCone(ring(), RADIUS, 1, 3)

@@ -1,0 +1,337 @@
+"""SafetyFilter end to end on hand-built scans: geometry, statuses, fallbacks, faults, errors."""
+
+from __future__ import annotations
+
+import math
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from safefly import FilterConfig, FilterResult, FilterStatus, SafetyFilter
+from safefly.constraints import stopping_speed
+from safefly.errors import ConfigError, InputError, SolverError
+from safefly.model.state import VehicleState
+from safefly.radar.scan import RadarScan, SensorSpec
+from safefly.sim.protocol import Observation, PilotInput
+from safefly.solvers import DaqpSolver, QPSolution
+from safefly.tasks import HoldAltitude, WallDistance
+
+RING = tuple(
+    SensorSpec(
+        f"s{i + 1}",
+        np.array([math.cos(i * math.pi / 3), math.sin(i * math.pi / 3), 0.0]),
+        math.pi / 6,
+        math.radians(15),
+        5.0,
+    )
+    for i in range(6)
+)
+SENSORS = (
+    *RING,
+    SensorSpec("up", np.array([0.0, 0, 1]), math.radians(20), math.radians(20), 5.0),
+    SensorSpec("down", np.array([0.0, 0, -1]), math.radians(20), math.radians(20), 5.0),
+)
+
+
+def scan(ranges=None, mode="range", healthy=None, stamps=None, R=None, t=0.0, targets=()):
+    r = np.full(8, np.inf) if ranges is None else np.asarray(ranges, float)
+    det = np.isfinite(r)
+    if mode == "boolean":
+        det, r = np.asarray(ranges, bool), np.full(8, np.nan)
+    return RadarScan(
+        t,
+        mode,
+        SENSORS,
+        np.eye(3) if R is None else R,
+        det,
+        r,
+        np.zeros(8) if stamps is None else np.asarray(stamps, float),
+        np.ones(8, bool) if healthy is None else np.asarray(healthy, bool),
+        targets,
+    )
+
+
+def wall_ahead(d):
+    r = np.full(8, np.inf)
+    r[0] = d
+    return scan(r)
+
+
+@pytest.mark.parametrize("backend", ["osqp", "daqp", "qpsolvers:quadprog"])
+def test_open_space_passes_pilot_and_wall_limits_forward_speed(backend):
+    f = SafetyFilter(FilterConfig(backend=backend))
+    res = f.filter(np.array([1.0, -0.5, 0.2]), scan())
+    assert isinstance(res, FilterResult)
+    np.testing.assert_allclose(res.velocity, [1.0, -0.5, 0.2], atol=1e-4)
+    assert res.status is FilterStatus.NOMINAL and res.intervention < 1e-4
+    f.reset()
+    res = f.filter(np.array([3.0, 0.0, 0.0]), wall_ahead(3.0))
+    v_stop = float(stopping_speed(3.0, 1.0, 0.3, 2.5, 0.15))
+    assert res.velocity[0] == pytest.approx(v_stop, abs=1e-3)
+    assert res.status is FilterStatus.CONSTRAINED
+    assert "s1" in res.active_sensors and "braking:s1" in res.active
+    assert res.intervention == pytest.approx(3.0 - v_stop, abs=1e-3)
+
+
+def test_speed_box_clips_pilot():
+    res = SafetyFilter().filter(np.array([5.0, -4.0, 0.5]), scan())
+    np.testing.assert_allclose(res.velocity, [3.0, -3.0, 0.5], atol=1e-4)
+    assert "speed:x" in res.active and "speed:y" in res.active
+
+
+def test_slide_along_wall_keeps_tangential_speed():
+    """A wall 2 m to the left: slow approach allowed, the slide along it survives."""
+    r = np.full(8, np.inf)
+    r[1] = r[2] = 2.0  # s2 (60°) and s3 (120°) see the wall on the left at its foot
+    r[0] = r[3] = 4.0  # s1 / s4 see it obliquely (2 / sin 30°)
+    res = SafetyFilter().filter(np.array([1.5, 2.0, 0.0]), scan(r))
+    assert 0.05 < res.velocity[1] <= float(stopping_speed(2.0, 1.0, 0.3, 2.5, 0.15)) + 1e-4
+    assert res.velocity[0] > 0.5
+    # at 1.2 m (inside d_safe + r) nothing may move left, moving right is free
+    r[1] = r[2] = 1.2
+    res = SafetyFilter().filter(np.array([0.0, 1.0, 0.0]), scan(r))
+    assert res.velocity[1] <= 1e-4
+    res = SafetyFilter().filter(np.array([0.0, -1.0, 0.0]), scan(r))
+    assert res.velocity[1] == pytest.approx(-1.0, abs=1e-3)
+
+
+def test_backing_away_from_close_obstacle_is_allowed():
+    res = SafetyFilter().filter(np.array([-2.0, 0.0, 0.0]), wall_ahead(1.0))
+    np.testing.assert_allclose(res.velocity, [-2.0, 0.0, 0.0], atol=1e-4)
+    res = SafetyFilter().filter(np.array([2.0, 0.0, 0.0]), wall_ahead(1.0))
+    assert res.velocity[0] <= 1e-4
+
+
+def test_floor_and_roof_rows():
+    r = np.full(8, np.inf)
+    r[7] = 1.1  # floor 1.1 m below
+    res = SafetyFilter().filter(np.array([0.0, 0.0, -1.0]), scan(r))
+    assert res.velocity[2] >= -1e-4
+    r = np.full(8, np.inf)
+    r[6] = 2.5
+    res = SafetyFilter().filter(np.array([0.0, 0.0, 3.0]), scan(r))
+    assert res.velocity[2] == pytest.approx(
+        float(stopping_speed(2.5, 1.0, 0.3, 2.5, 0.15)), abs=1e-3
+    )
+
+
+def test_boolean_mode_blocks_detected_sector_only():
+    det = np.zeros(8, bool)
+    det[0] = True
+    res = SafetyFilter().filter(np.array([1.0, 1.0, 0.0]), scan(det, mode="boolean"))
+    assert res.velocity[0] <= 1e-4
+    # the blocked cone is ±(30° + asin(0.3/1.3)); a retreat 138° off the boresight is free
+    res = SafetyFilter().filter(np.array([-1.0, 0.9, 0.0]), scan(det, mode="boolean"))
+    np.testing.assert_allclose(res.velocity, [-1.0, 0.9, 0.0], atol=1e-4)
+
+
+def test_dead_and_stale_sensor_flagged_and_blocked_but_can_move_away():
+    healthy = np.ones(8, bool)
+    healthy[0] = False
+    f = SafetyFilter()
+    res = f.filter(np.array([1.0, 0.0, 0.0]), scan(healthy=healthy))
+    assert res.sensor_fault and res.fault_sensors == ("s1",)
+    assert res.velocity[0] <= 1e-4
+    f.reset()
+    res = f.filter(np.array([-1.0, 0.0, 0.0]), scan(healthy=healthy))
+    assert res.velocity[0] == pytest.approx(-1.0, abs=1e-3)
+    stamps = np.zeros(8)
+    stamps[3] = -5.0
+    res = SafetyFilter().filter(np.array([-1.0, 0.0, 0.0]), scan(stamps=stamps))
+    assert res.fault_sensors == ("s4",) and res.velocity[0] >= -1e-4
+    # the other directions stay free (PX4 blocks everything on stale data; we do not)
+    res = SafetyFilter().filter(np.array([1.0, 0.5, 0.3]), scan(stamps=stamps))
+    np.testing.assert_allclose(res.velocity, [1.0, 0.5, 0.3], atol=1e-4)
+
+
+def test_targets_mode_limits_only_near_bearing():
+    tg = [np.zeros((0, 4)) for _ in range(8)]
+    tg[0] = np.array([[2.0, 1.0, 0.0, 0.0]])
+    r = np.full(8, np.inf)
+    r[0] = 2.0
+    f = SafetyFilter()
+    res = f.filter(np.array([2.0, 0.0, 0.0]), scan(r, mode="targets", targets=tuple(tg)))
+    assert res.velocity[0] == pytest.approx(
+        float(stopping_speed(2.0, 1.0, 0.3, 2.5, 0.15)), abs=1e-3
+    )
+    assert "target:s1" in res.active
+    # a target at a 75° bearing limits forward motion far less than a range reading of
+    # the same sector (the target may only be near its bearing, not anywhere in 30°..90°)
+    tg[0] = np.zeros((0, 4))
+    tg[1] = np.array([[2.0, math.cos(1.31), math.sin(1.31), 0.0]])
+    r = np.full(8, np.inf)
+    r[1] = 2.0
+    res_t = SafetyFilter().filter(
+        np.array([3.0, 0.0, 0.0]), scan(r, mode="targets", targets=tuple(tg))
+    )
+    res_r = SafetyFilter().filter(np.array([3.0, 0.0, 0.0]), scan(r))
+    assert res_t.velocity[0] > res_r.velocity[0] + 0.5
+
+
+def test_reachable_rows_soft_with_state():
+    st = VehicleState(0.0, np.zeros(3), np.array([0.0, 0, 0]), np.zeros(3), np.zeros(3))
+    res = SafetyFilter(FilterConfig(a_max=4.0, dt=0.05)).filter(np.array([2.0, 0, 0]), scan(), st)
+    assert res.velocity[0] == pytest.approx(0.2, abs=5e-3)  # a_max·dt, slack ~ 0
+    assert res.status is FilterStatus.CONSTRAINED
+    # moving fast toward a close wall: the reachable set conflicts with braking -> slack used
+    st = VehicleState(0.0, np.zeros(3), np.array([2.5, 0, 0]), np.zeros(3), np.zeros(3))
+    res = SafetyFilter().filter(np.array([2.5, 0, 0]), wall_ahead(1.2), st)
+    assert res.velocity[0] <= 1e-4 and np.linalg.norm(res.slack) > 1.0
+
+
+def test_ttc_and_override():
+    f = SafetyFilter(FilterConfig(t_safe=2.0))
+    res = f.filter(np.array([2.0, 0, 0]), wall_ahead(2.0))
+    assert res.ttc == pytest.approx((2.0 - 0.3) / 2.0, rel=1e-6)
+    assert res.override and res.intervention > 0.4
+    res = SafetyFilter().filter(np.array([0.2, 0, 0]), wall_ahead(4.5))
+    assert res.ttc > 2.0 and not res.override
+    assert SafetyFilter().filter(np.array([-1.0, 0, 0]), wall_ahead(2.0)).ttc == math.inf
+
+
+class FailingSolver:
+    """Delegates to DAQP but fails the first ``n_fail`` solves."""
+
+    def __init__(self, n_fail: int, garbage: bool = False) -> None:
+        self.inner = DaqpSolver()
+        self.name = "failing"
+        self.n_fail, self.garbage = n_fail, garbage
+
+    def setup(self, *args):
+        self.inner.setup(*args)
+
+    def solve(self, P, q, A, lb, ub):
+        if self.n_fail > 0:
+            self.n_fail -= 1
+            x = np.full(len(q), 1e9 if self.garbage else np.nan)
+            return QPSolution(x, self.garbage, "forced failure", 1.0)
+        return self.inner.solve(P, q, A, lb, ub)
+
+
+@pytest.mark.parametrize(
+    ("n_fail", "expected"),
+    [
+        (1, FilterStatus.FALLBACK_NO_SOFT),
+        (2, FilterStatus.FALLBACK_MIN_VIOLATION),
+        (99, FilterStatus.FALLBACK_STOP),
+    ],
+)
+@pytest.mark.parametrize("garbage", [False, True])
+def test_fallback_layers_are_safe_and_named(n_fail, expected, garbage):
+    budget = {"n": n_fail}
+
+    def factory():
+        # the cascade solver fails first; the min-violation solver shares the budget
+        s = FailingSolver(0, garbage)
+        outer_solve = s.solve
+
+        def solve(*a):
+            if budget["n"] > 0:
+                budget["n"] -= 1
+                x = np.full(len(a[1]), 1e9 if garbage else np.nan)
+                return QPSolution(x, garbage, "forced failure", 1.0)
+            return outer_solve(*a)
+
+        s.solve = solve
+        return s
+
+    f = SafetyFilter(solver_factory=factory)
+    res = f.filter(np.array([3.0, 1.0, 0.0]), wall_ahead(2.0))
+    assert res.status is expected
+    assert np.all(np.isfinite(res.velocity)) and np.all(np.abs(res.velocity) <= 3.0)
+    assert res.max_violation <= 1e-4
+    assert res.velocity[0] <= float(stopping_speed(2.0, 1.0, 0.3, 2.5, 0.15)) + 1e-4
+    if expected is FilterStatus.FALLBACK_STOP:
+        np.testing.assert_array_equal(res.velocity, 0.0)
+
+
+def test_wall_distance_task_pulls_toward_set_clearance():
+    r = np.full(8, np.inf)
+    r[4] = r[5] = 3.3  # wall on the right (-y), clearance 3.0 m
+    task = WallDistance("right", 2.0, gain=0.5)
+    res = SafetyFilter().filter(np.array([1.0, 0.0, 0.0]), scan(r), tasks=[task])
+    assert [lv.name for lv in res.levels] == ["safety", "tasks", "pilot"]
+    assert res.velocity[1] == pytest.approx(-0.5, abs=1e-3)  # n·v = k (d - d*) toward the wall
+    assert res.velocity[0] == pytest.approx(1.0, abs=1e-3)
+    # no wall in range: task inactive, single QP
+    res = SafetyFilter().filter(np.array([1.0, 0.0, 0.0]), scan(), tasks=[task])
+    assert len(res.levels) == 1
+
+
+def test_hold_altitude_task_needs_state():
+    st = VehicleState(
+        0.0, np.array([1.0, 1, 5.0]), np.array([0.5, 0, 0.5]), np.zeros(3), np.zeros(3)
+    )
+    res = SafetyFilter().filter(
+        np.array([0.5, 0, 1.0]), scan(), st, tasks=[HoldAltitude(6.0, gain=0.5)]
+    )
+    assert res.velocity[2] == pytest.approx(0.5, abs=5e-3)
+    with pytest.raises(InputError, match="state"):
+        SafetyFilter().filter(np.zeros(3), scan(), None, tasks=[HoldAltitude(6.0)])
+
+
+@pytest.mark.parametrize(
+    "cmd", [np.zeros(2), np.array([np.nan, 0, 0]), np.array([np.inf, 0, 0]), "fast", None]
+)
+def test_bad_pilot_cmd(cmd):
+    with pytest.raises(InputError, match="pilot_cmd"):
+        SafetyFilter().filter(cmd, scan())
+
+
+def test_bad_scan_and_config():
+    with pytest.raises(InputError, match="RadarScan"):
+        SafetyFilter().filter(np.zeros(3), None)
+    with pytest.raises(ConfigError, match="d_safe"):
+        FilterConfig(d_safe=-1.0)
+    with pytest.raises(ConfigError, match="bogus"):
+        FilterConfig.from_mapping({"d_safe": 2.0, "bogus": 1})
+    with pytest.raises(ConfigError, match="cone_samples"):
+        FilterConfig.from_mapping({"cone_samples": [1, 3]})
+    with pytest.raises(SolverError, match="nope"):
+        SafetyFilter(FilterConfig(backend="nope"))
+    cfg = FilterConfig.from_mapping(
+        {"d_safe": 2.0, "weights": [1, 1, 2], "target_angle_noise_deg": 3}
+    )
+    assert cfg.d_safe == 2.0 and cfg.weights == (1.0, 1.0, 2.0)
+    assert cfg.target_angle_noise == pytest.approx(math.radians(3))
+
+
+def test_never_nan_with_degenerate_ranges():
+    r = np.full(8, np.inf)
+    r[:6] = [0.0, 0.1, 0.3, 5.0, 0.29, 1e-9]
+    res = SafetyFilter().filter(np.array([1.0, 1.0, 1.0]), scan(r))
+    assert np.all(np.isfinite(res.velocity)) and res.max_violation <= 1e-4
+
+
+def test_safety_controller_velocity_goal_and_wall_follow():
+    from safefly.filter.controller import SafetyController
+
+    sc = SimpleNamespace(
+        filter={"d_safe": 1.0}, radar=SimpleNamespace(mode="range"), quad="nonexistent"
+    )
+    ctl = SafetyController(sc)
+    st = VehicleState(0.0, np.array([2.0, 2, 5]), np.zeros(3), np.zeros(3), np.zeros(3))
+    obs = Observation(0.0, st, wall_ahead(3.0), PilotInput(velocity=np.array([3.0, 0, 0])), 0.05)
+    cmd = ctl.update(obs)
+    assert (
+        cmd.mode == "velocity"
+        and cmd.target[0] <= float(stopping_speed(3.0, 1, 0.3, 2.5, 0.15)) + 1e-3
+    )
+    assert cmd.info["status"] in {"constrained", "nominal"} and cmd.info["solve_us"] > 0
+    assert isinstance(cmd.info["override"], bool)
+    obs = Observation(0.0, st, scan(), PilotInput(goal=np.array([2.0, 2.0, 6.0])), 0.05)
+    cmd = ctl.update(obs)
+    assert cmd.target[2] > 0 and np.linalg.norm(cmd.target) <= 3.0 * math.sqrt(3) + 1e-6
+    r = np.full(8, np.inf)
+    r[4] = r[5] = 3.3
+    pil = PilotInput(velocity=np.array([1.0, 0, 0]), wall_side="right", wall_distance=2.0)
+    cmd = ctl.update(Observation(0.0, st, scan(r), pil, 0.05))
+    assert cmd.target[1] < -0.1
+    ctl.reset()
+    cmd = ctl.update(Observation(0.0, st, None, PilotInput(velocity=np.array([1.0, 0, 0])), 0.05))
+    np.testing.assert_array_equal(cmd.target, 0.0)
+    with pytest.raises(ConfigError, match="bogus"):
+        SafetyController(
+            SimpleNamespace(filter={"bogus": 1}, radar=SimpleNamespace(mode="range"), quad=None)
+        )

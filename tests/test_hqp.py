@@ -1,0 +1,78 @@
+"""Cascade priorities: level 2 never degrades level 1; level 3 only uses level 2's null space."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from safefly.errors import ConfigError
+from safefly.hqp import Cascade
+from safefly.solvers import make_solver
+from safefly.tasks import TaskRow
+
+INF3 = np.full(3, np.inf)
+
+
+def cascade(backend="daqp", m_hard=4):
+    freeze = 1e-7 if backend == "daqp" else 5e-5
+    return Cascade(make_solver(backend), m_hard, 2, np.ones(3), 1e3, freeze)
+
+
+def set_rows(c, A, ub):
+    c.hard_A[:] = A
+    return np.full(len(ub), -np.inf), np.asarray(ub, float)
+
+
+@pytest.mark.parametrize("backend", ["daqp", "osqp"])
+def test_single_level_is_projection_onto_hard_rows(backend):
+    c = cascade(backend)
+    lb, ub = set_rows(c, np.vstack([[1.0, 0, 0], np.eye(3)]), [1.0, 3, 3, 3])
+    r = c.solve(lb, ub, -INF3, INF3, np.array([2.0, 1.0, 0.0]), np.zeros(3), 0.0)
+    assert r.ok and len(r.levels) == 1
+    np.testing.assert_allclose(r.v, [1.0, 1.0, 0.0], atol=1e-4)
+
+
+@pytest.mark.parametrize("backend", ["daqp", "osqp"])
+def test_task_never_degrades_safety_and_pilot_uses_null_space(backend):
+    c = cascade(backend)
+    # hard: v_x <= 0.5; task asks v_x = 2 (conflicts) and pilot asks (0, 1, 1)
+    lb, ub = set_rows(c, np.vstack([[1.0, 0, 0], np.eye(3)]), [0.5, 3, 3, 3])
+    task = TaskRow("t", np.array([1.0, 0, 0]), 2.0)
+    r = c.solve(lb, ub, -INF3, INF3, np.array([0.0, 1.0, 1.0]), np.zeros(3), 0.0, [task])
+    assert [lv.name for lv in r.levels] == ["safety", "tasks", "pilot"]
+    assert r.v[0] <= 0.5 + 1e-4  # safety kept
+    assert r.v[0] == pytest.approx(0.5, abs=1e-4)  # task as close as safety allows
+    np.testing.assert_allclose(r.v[1:], [1.0, 1.0], atol=1e-4)  # pilot in the null space
+
+
+@pytest.mark.parametrize("backend", ["daqp", "osqp"])
+def test_pilot_cannot_undo_task(backend):
+    c = cascade(backend)
+    lb, ub = set_rows(c, np.vstack([[0, 0, 1.0], np.eye(3)]), [np.inf, 3, 3, 3])
+    n = np.array([0.0, -1.0, 0.0])
+    task = TaskRow("wall", n, 0.4)  # approach the wall at 0.4 m/s
+    r = c.solve(lb, ub, -INF3, INF3, np.array([1.5, 2.0, 0.0]), np.zeros(3), 0.0, [task])
+    assert n @ r.v == pytest.approx(0.4, abs=1e-4)
+    assert r.v[0] == pytest.approx(1.5, abs=1e-4)
+
+
+@pytest.mark.parametrize("backend", ["daqp", "osqp"])
+def test_soft_rows_slack_is_frozen_for_lower_levels(backend):
+    c = cascade(backend)
+    lb, ub = set_rows(c, np.vstack([[1.0, 0, 0], np.eye(3)]), [0.0, 3, 3, 3])
+    # soft: v_x >= 1 conflicts with hard v_x <= 0 -> slack 1 on x
+    soft_lb, soft_ub = np.array([1.0, -1, -1]), np.array([2.0, 1, 1])
+    task = TaskRow("t", np.array([0.0, 1, 0]), 3.0)
+    r = c.solve(lb, ub, soft_lb, soft_ub, np.zeros(3), np.zeros(3), 0.0, [task])
+    assert r.slack[0] == pytest.approx(-1.0, abs=1e-3)
+    assert r.v[0] <= 1e-4
+    # the task (level 2) may not buy its wish by growing the level-1 slack on y
+    assert r.v[1] == pytest.approx(1.0, abs=1e-3)
+
+
+def test_too_many_tasks():
+    c = cascade()
+    lb, ub = set_rows(c, np.vstack([[1.0, 0, 0], np.eye(3)]), [1.0, 3, 3, 3])
+    tasks = [TaskRow("t", np.array([1.0, 0, 0]), 0.0)] * 3
+    with pytest.raises(ConfigError, match="task slots"):
+        c.solve(lb, ub, -INF3, INF3, np.zeros(3), np.zeros(3), 0.0, tasks)

@@ -46,19 +46,32 @@ class BrakingCone:
         self.half_a = np.where(vertical, wide, hw)
         self.half_b = np.where(vertical, wide, hh)
         self.sensor_index = np.repeat(np.arange(self.n), self.k)
+        self._lb = np.full(self.m, -np.inf)
+        self._lb.flags.writeable = False
 
     @property
     def m(self) -> int:
         """Number of rows (constant): ``n·n_az·n_el``."""
         return self.n * self.k
 
-    def body_directions(self, widen_range: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Corner directions (n, k, 3) in the body frame and bound factors (n, k)."""
-        ratio = np.clip(self.radius / np.maximum(widen_range, 1e-12), 0.0, 1.0)
+    def directions(
+        self, widen_range: np.ndarray, rotation: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Corner directions (n, k, 3) and bound factors (n, k) per sensor.
+
+        Parameters
+        ----------
+        widen_range : ndarray, shape (n,)
+            Range used to widen each cone by ``asin(radius / d)`` [m].
+        rotation : ndarray, shape (3, 3), optional
+            Body-to-world rotation; directions are in the body frame without it.
+        """
+        ratio = np.minimum(self.radius / np.maximum(widen_range, 1e-12), 1.0)
         delta = np.arcsin(ratio)
         ta = np.tan(np.minimum(self.half_a + delta, MAX_HALF_ANGLE))
         tb = np.tan(np.minimum(self.half_b + delta, MAX_HALF_ANGLE))
-        return self.grid.directions(self.frames, ta, tb)
+        frames = self.frames if rotation is None else rotation @ self.frames
+        return self.grid.directions(frames, ta, tb)
 
     def rows(self, readings: SensorReadings, rotation: np.ndarray) -> RowBlock:
         """Rows in the world frame.
@@ -75,8 +88,6 @@ class BrakingCone:
         RowBlock
             ``m`` rows; ``ub = v_stop·factor`` (``+inf`` for sensors with nothing in range).
         """
-        dirs, factor = self.body_directions(readings.widen_range)
-        A = dirs.reshape(-1, 3) @ rotation.T
-        ub = (readings.stop[:, None] * factor).ravel()
-        lb = np.full(self.m, -np.inf)
-        return RowBlock(self.kind, A, lb, ub, self.sensor_index)
+        dirs, factor = self.directions(readings.widen_range, rotation)
+        ub = (readings.stop[:, None] * factor).reshape(-1)
+        return RowBlock(self.kind, dirs.reshape(-1, 3), self._lb, ub, self.sensor_index)

@@ -78,29 +78,24 @@ class PyramidGrid:
         Parameters
         ----------
         frames : ndarray, shape (n, 3, 3)
-            Sensor axes in the body frame (columns), see :func:`sensor_frame`.
+            Sensor axes (columns) in the frame the directions are wanted in (body axes
+            from :func:`sensor_frame`, or ``R @ F`` for world directions).
         tan_a, tan_b : ndarray, shape (n,)
             Tangents of the (widened) half-angles about the sensor's z and y axes.
 
         Returns
         -------
         dirs : ndarray, shape (n, k, 3)
-            Unit corner directions ``u_j`` in the body frame.
+            Unit corner directions ``u_j`` in the frame of ``frames``.
         factor : ndarray, shape (n, k)
             ``min_{C∋j} h_C / |w_j|`` in (0, 1]: row ``j`` is ``u_j·v ≤ s·factor_j``.
         """
-        n = frames.shape[0]
-        y = tan_a[:, None] * self.gy[None, :]
-        z = tan_b[:, None] * self.gz[None, :]
-        norm = np.sqrt(1.0 + y * y + z * z)
-        h = np.sqrt(
-            1.0
-            + (tan_a[:, None] * self.ay[None, :]) ** 2
-            + (tan_b[:, None] * self.az[None, :]) ** 2
-        )
-        w = np.empty((n, self.k, 3))
-        w[:, :, 0] = 1.0 / norm
-        w[:, :, 1] = y / norm
-        w[:, :, 2] = z / norm
-        dirs = np.einsum("nab,nkb->nka", frames, w)
-        return dirs, h / norm
+        y = tan_a[:, None] * self.gy
+        z = tan_b[:, None] * self.gz
+        inv = 1.0 / np.sqrt(1.0 + y * y + z * z)
+        ha = tan_a[:, None] * self.ay
+        hb = tan_b[:, None] * self.az
+        h = np.sqrt(1.0 + ha * ha + hb * hb)
+        w = np.stack([inv, y * inv, z * inv], axis=2)
+        dirs = w @ frames.transpose(0, 2, 1)
+        return dirs, h * inv

@@ -8,6 +8,7 @@ still move away from it or sideways, never into it.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -55,22 +56,24 @@ def check_scan(scan: RadarScan) -> None:
     if n == 0:
         raise InputError("radar scan has no sensors")
     for name in ("detected", "ranges", "stamps", "healthy"):
-        arr = np.asarray(getattr(scan, name))
-        if arr.shape != (n,):
+        arr = getattr(scan, name)
+        shape = arr.shape if isinstance(arr, np.ndarray) else np.shape(arr)
+        if shape != (n,):
             raise InputError(
-                f"radar scan field {name!r} has shape {arr.shape}, expected ({n},) "
+                f"radar scan field {name!r} has shape {shape}, expected ({n},) "
                 f"(one entry per sensor)"
             )
-    R = np.asarray(scan.rotation, dtype=float)
-    if R.shape != (3, 3) or not np.all(np.isfinite(R)):
-        raise InputError(f"radar scan rotation must be a finite (3, 3) matrix, got {R.shape}")
-    if not np.isfinite(scan.t):
+    R = scan.rotation
+    if np.shape(R) != (3, 3) or not np.isfinite(R).all():
+        raise InputError(f"radar scan rotation must be a finite (3, 3) matrix, got {np.shape(R)}")
+    if not math.isfinite(scan.t):
         raise InputError(f"radar scan time t = {scan.t} is not finite")
-    if np.any(np.isnan(np.asarray(scan.stamps, dtype=float))):
+    if np.isnan(scan.stamps).any():
         raise InputError("radar scan stamps contain NaN")
     ranges = np.asarray(scan.ranges, dtype=float)
-    if np.any(ranges < 0):
-        bad = [scan.sensors[i].name for i in np.flatnonzero(ranges < 0)]
+    neg = ranges < 0
+    if neg.any():
+        bad = [scan.sensors[i].name for i in np.flatnonzero(neg)]
         raise InputError(f"negative radar range for sensor(s) {bad}")
     if scan.mode == "targets":
         if len(scan.targets) != n:
@@ -131,30 +134,32 @@ def read_scan(
     check_scan(scan)
     n = len(scan.sensors)
     ranges = np.asarray(scan.ranges, dtype=float)
-    healthy = np.asarray(scan.healthy, dtype=bool)
-    fresh = (scan.t - np.asarray(scan.stamps, dtype=float)) <= stale_timeout
-    fault = ~(healthy & fresh)
+    fault = ~np.asarray(scan.healthy, dtype=bool)
+    fault |= (scan.t - np.asarray(scan.stamps, dtype=float)) > stale_timeout
     d_block = d_safe + radius
     if scan.mode == "boolean":
         blocked = np.asarray(scan.detected, dtype=bool) | fault
         eff = np.where(blocked, d_block, np.inf)
-        widen = eff
         stop = np.where(blocked, 0.0, np.inf)
         use_targets = np.zeros(n, dtype=bool)
     else:
-        bad = np.isnan(ranges) & ~fault
-        if np.any(bad):
-            names = [scan.sensors[i].name for i in np.flatnonzero(bad)]
-            raise InputError(
-                f"NaN range in {scan.mode!r} mode for healthy, fresh sensor(s) {names}"
-            )
+        nan = np.isnan(ranges)
+        if nan.any():
+            bad = nan & ~fault
+            if bad.any():
+                names = [scan.sensors[i].name for i in np.flatnonzero(bad)]
+                raise InputError(
+                    f"NaN range in {scan.mode!r} mode for healthy, fresh sensor(s) {names}"
+                )
         eff = np.where(fault, d_block, ranges)
-        widen = eff
-        stop = np.where(fault, 0.0, stopping_speed(eff, d_safe, radius, a_brake, t_delay))
+        stop = stopping_speed(eff, d_safe, radius, a_brake, t_delay)
+        stop[fault] = 0.0
         if scan.mode == "targets":
             has = np.array([np.asarray(tg).size > 0 for tg in scan.targets], dtype=bool)
             use_targets = has & ~fault
         else:
             use_targets = np.zeros(n, dtype=bool)
-    stop = np.where(use_targets, np.inf, stop)
+    widen = eff
+    if use_targets.any():
+        stop = np.where(use_targets, np.inf, stop)
     return SensorReadings(scan.mode, eff, widen, stop, fault, use_targets)

@@ -35,8 +35,7 @@ def stopping_speed(
     ``D = max(d − d_safe − radius, 0)``.
     """
     d = np.asarray(d, dtype=float)
-    D = np.maximum(d - d_safe - radius, 0.0)
+    D = np.maximum(d - (d_safe + radius), 0.0)
     at = a_brake * t_delay
-    with np.errstate(invalid="ignore"):
-        v = np.sqrt(at * at + 2.0 * a_brake * D) - at
-    return np.where(np.isinf(d), np.inf, np.maximum(v, 0.0))
+    v = np.sqrt(at * at + 2.0 * a_brake * D) - at  # inf stays inf
+    return np.maximum(v, 0.0)

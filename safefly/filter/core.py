@@ -27,6 +27,11 @@ HARD_TOL = 1e-4
 #: A row within this of its bound counts as binding [m/s].
 ACTIVE_TOL = 1e-4
 _AXES = ("x", "y", "z")
+_ZERO3 = np.zeros(3)
+_NEG_INF3 = np.full(3, -np.inf)
+_POS_INF3 = np.full(3, np.inf)
+for _a in (_ZERO3, _NEG_INF3, _POS_INF3):
+    _a.flags.writeable = False
 
 
 class _Layout:
@@ -184,47 +189,47 @@ class SafetyFilter:
             tgt = lay.targets.rows(radar, readings.use_targets)
             hard_A[lay.mb : lay.m_brake] = tgt.A
             lay.ub[lay.mb : lay.m_brake] = tgt.ub
-        v_now = None
         if state is not None:
             v_now = np.asarray(state.velocity, dtype=float)
-            if v_now.shape != (3,) or not np.all(np.isfinite(v_now)):
+            if v_now.shape != (3,) or not np.isfinite(v_now).all():
                 raise InputError(f"state.velocity must be finite with shape (3,), got {v_now}")
-        soft = self._reach.rows(v_now)
-        task_rows = [r for r in (t.row(radar, state) for t in tasks) if r is not None]
-        ub_brake = lay.ub[: lay.m_brake]
-        lam = cfg.smoothing if bool(np.isfinite(ub_brake).any()) else 0.0
-        v_prev = self._v_prev if self._v_prev is not None else v_p
-        solve_us = 0.0
-        levels: tuple[LevelInfo, ...] = ()
-        slack = np.zeros(3)
-        v = None
-        status = FilterStatus.FALLBACK_STOP
-        cas = lay.cascade.solve(lay.lb, lay.ub, soft.lb, soft.ub, v_p, v_prev, lam, task_rows)
-        levels += cas.levels
-        solve_us += sum(lv.solve_us for lv in cas.levels)
-        if cas.ok and self._accept(lay, cas.v):
-            v, slack, status = cas.v, cas.slack, FilterStatus.CONSTRAINED
+            soft_lb, soft_ub = v_now - self._reach.reach, v_now + self._reach.reach
         else:
-            inf3 = np.full(3, np.inf)
-            cas = lay.cascade.solve(lay.lb, lay.ub, -inf3, inf3, v_p, v_prev, lam, ())
+            soft_lb, soft_ub = _NEG_INF3, _POS_INF3
+        task_rows = (
+            [r for r in (t.row(radar, state) for t in tasks) if r is not None] if tasks else ()
+        )
+        ub_brake = lay.ub[: lay.m_brake]
+        lam = cfg.smoothing if np.isfinite(ub_brake).any() else 0.0
+        v_prev = self._v_prev if self._v_prev is not None else v_p
+        slack = _ZERO3
+        status = FilterStatus.FALLBACK_STOP
+        cas = lay.cascade.solve(lay.lb, lay.ub, soft_lb, soft_ub, v_p, v_prev, lam, task_rows)
+        levels = cas.levels
+        check = self._check(lay, cas.v) if cas.ok else None
+        if check is not None:
+            slack, status = cas.slack, FilterStatus.CONSTRAINED
+        else:
+            cas = lay.cascade.solve(lay.lb, lay.ub, _NEG_INF3, _POS_INF3, v_p, v_prev, lam, ())
             levels += cas.levels
-            solve_us += sum(lv.solve_us for lv in cas.levels)
-            if cas.ok and self._accept(lay, cas.v):
-                v, status = cas.v, FilterStatus.FALLBACK_NO_SOFT
+            check = self._check(lay, cas.v) if cas.ok else None
+            if check is not None:
+                status = FilterStatus.FALLBACK_NO_SOFT
             else:
                 sol = lay.fallback.solve(hard_A[: lay.m_brake], ub_brake, v_p)
-                solve_us += sol.solve_us
                 levels += (
                     LevelInfo("min_violation", sol.ok, sol.status, sol.solve_us, float("nan")),
                 )
                 # v = 0 satisfies every braking row (all bounds are >= 0), so an answer
                 # that violates them is worse than stopping and is rejected.
-                if sol.ok and self._accept(lay, sol.x[:3]):
-                    v, status = sol.x[:3], FilterStatus.FALLBACK_MIN_VIOLATION
-        if v is None:
-            v = np.zeros(3)
-        v = np.clip(v, -cfg.v_max, cfg.v_max)
-        viol, active_idx = self._violation_and_active(lay, v)
+                check = self._check(lay, sol.x[:3]) if sol.ok else None
+                if check is not None:
+                    status = FilterStatus.FALLBACK_MIN_VIOLATION
+        if check is None:
+            check = self._check(lay, np.zeros(3), accept_any=True)
+        assert check is not None
+        v, viol, active_idx = check
+        solve_us = sum(lv.solve_us for lv in levels)
         active = tuple(dict.fromkeys(self._row_name(lay, i) for i in active_idx))
         act_sensors = tuple(
             dict.fromkeys(lay.names[lay.row_sensor[i]] for i in active_idx if i < lay.m_brake)
@@ -253,20 +258,26 @@ class SafetyFilter:
             levels=levels,
         )
 
-    def _accept(self, lay: _Layout, v: np.ndarray) -> bool:
-        if not np.all(np.isfinite(v)) or np.any(np.abs(v) > self.config.v_max + HARD_TOL):
-            return False
-        viol, _ = self._violation_and_active(lay, np.clip(v, -self.config.v_max, self.config.v_max))
-        return viol <= HARD_TOL
+    def _check(
+        self, lay: _Layout, v: np.ndarray, accept_any: bool = False
+    ) -> tuple[np.ndarray, float, np.ndarray] | None:
+        """``(v clipped to the box, max hard violation, binding row indices)`` or None.
 
-    @staticmethod
-    def _violation_and_active(lay: _Layout, v: np.ndarray) -> tuple[float, np.ndarray]:
+        None when ``v`` is not finite, leaves the box, or violates a hard row by more
+        than :data:`HARD_TOL` (unless ``accept_any``).
+        """
+        vmax = self.config.v_max
+        if not np.isfinite(v).all() or np.abs(v).max() > vmax + HARD_TOL:
+            return None
+        v = np.minimum(np.maximum(v, -vmax), vmax)
         Av = lay.cascade.hard_A @ v
         over = Av - lay.ub
         under = lay.lb - Av
-        viol = float(max(over.max(), under.max(), 0.0))
+        viol = max(float(over.max()), float(under.max()), 0.0)
+        if viol > HARD_TOL and not accept_any:
+            return None
         active = np.flatnonzero((over > -ACTIVE_TOL) | (under > -ACTIVE_TOL))
-        return viol, active
+        return v, viol, active
 
     @staticmethod
     def _row_name(lay: _Layout, i: int) -> str:

@@ -126,6 +126,7 @@ class Cascade:
         self.A[self.r_task :, 0] = 1.0
         self.P = np.zeros((6, 6))
         self.q = np.zeros(6)
+        self._P_cache: dict[float, np.ndarray] = {}
         A_pattern = np.zeros((m, 6), dtype=bool)
         A_pattern[: self.m_hard, 0:3] = True
         A_pattern[self.r_soft : self.r_slack, :] = self.A[self.r_soft : self.r_slack] != 0
@@ -134,21 +135,25 @@ class Cascade:
         P_pattern = np.zeros((6, 6), dtype=bool)
         P_pattern[0:3, 0:3] = True
         P_pattern[3:6, 3:6] = np.eye(3, dtype=bool)
-        self._pilot_objective(np.zeros(3), np.zeros(3), 0.0)
-        solver.setup(self.P, self.q, self.A, self.l, self.u, P_pattern, A_pattern)
+        P0 = self._pilot_objective(np.zeros(3), np.zeros(3), 0.0)
+        solver.setup(P0, self.q, self.A, self.l, self.u, P_pattern, A_pattern)
 
     @property
     def hard_A(self) -> np.ndarray:
         """View of the hard rows' matrix, shape (m_hard, 3) (write into it)."""
         return self.A[: self.m_hard, 0:3]
 
-    def _pilot_objective(self, v_pilot: np.ndarray, v_prev: np.ndarray, lam: float) -> None:
-        P, q = self.P, self.q
-        P[:] = 0.0
-        P[0, 0], P[1, 1], P[2, 2] = 2.0 * (self.W + lam)
-        P[3, 3] = P[4, 4] = P[5, 5] = 2.0 * self.rho
+    def _pilot_objective(self, v_pilot: np.ndarray, v_prev: np.ndarray, lam: float) -> np.ndarray:
+        """Write the pilot level's ``q`` into :attr:`q`; return its (cached) ``P``."""
+        P = self._P_cache.get(lam)
+        if P is None:
+            P = np.diag(np.concatenate([2.0 * (self.W + lam), np.full(3, 2.0 * self.rho)]))
+            if len(self._P_cache) < 8:
+                self._P_cache[lam] = P
+        q = self.q
         q[0:3] = -2.0 * (self.W * v_pilot + lam * v_prev)
         q[3:6] = 0.0
+        return P
 
     def solve(
         self,
@@ -187,8 +192,8 @@ class Cascade:
         u[self.r_soft : self.r_slack] = soft_ub
         l[self.r_slack :] = -np.inf
         u[self.r_slack :] = np.inf
-        self._pilot_objective(v_pilot, v_prev, smoothing)
-        sol = self.solver.solve(self.P, self.q, A, l, u)
+        P1 = self._pilot_objective(v_pilot, v_prev, smoothing)
+        sol = self.solver.solve(P1, self.q, A, l, u)
         slack = sol.x[3:6] if sol.ok else np.full(3, np.nan)
         levels = [
             LevelInfo("safety", sol.ok, sol.status, sol.solve_us, float(np.linalg.norm(slack)))
@@ -221,8 +226,8 @@ class Cascade:
         A[self.r_task : self.r_task + k, 0:3] = J
         l[self.r_task : self.r_task + k] = Jv - self.freeze_tol
         u[self.r_task : self.r_task + k] = Jv + self.freeze_tol
-        self._pilot_objective(v_pilot, v_prev, smoothing)
-        sol3 = self.solver.solve(self.P, self.q, A, l, u)
+        P3 = self._pilot_objective(v_pilot, v_prev, smoothing)
+        sol3 = self.solver.solve(P3, self.q, A, l, u)
         levels.append(LevelInfo("pilot", sol3.ok, sol3.status, sol3.solve_us, float("nan")))
         if not sol3.ok:
             return CascadeResult(True, v2, slack.copy(), tuple(levels))

@@ -67,9 +67,11 @@ class DaqpSolver:
         self._model.settings = settings
 
     def _fill(self, l: np.ndarray, u: np.ndarray) -> None:  # noqa: E741
-        np.clip(l, -_DAQP_INF, _DAQP_INF, out=self._bl)
-        np.clip(u, -_DAQP_INF, _DAQP_INF, out=self._bu)
-        self._sense[:] = np.where(self._bl == self._bu, _EQUALITY, 0)
+        np.maximum(l, -_DAQP_INF, out=self._bl)
+        np.minimum(u, _DAQP_INF, out=self._bu)
+        np.minimum(self._bl, _DAQP_INF, out=self._bl)
+        np.maximum(self._bu, -_DAQP_INF, out=self._bu)
+        np.multiply(self._bl == self._bu, _EQUALITY, out=self._sense, casting="unsafe")
 
     def solve(
         self,

@@ -1,0 +1,141 @@
+"""Latency of ``SafetyFilter.filter`` over a synthetic flight sequence of scans.
+
+A drone flies a slow loop in a 20 m tank with a cylinder (valve) in it; each tick the
+six sectors + up/down sensors report the exact nearest-surface range of walls, floor,
+roof and cylinder (a light-weight stand-in for the radar model), the pilot pushes
+toward a wall, and the filter is called once (OSQP warm-started). Prints median and p99
+of the wall time of ``filter()`` [µs] per backend.
+
+Usage::
+
+    python benchmarks/filter_latency.py [--ticks 2000] [--backends osqp daqp]
+"""
+
+from __future__ import annotations
+
+import argparse
+import gc
+import math
+import time
+
+import numpy as np
+
+from safefly import FilterConfig, SafetyFilter
+from safefly.model.state import rotation_zxy
+from safefly.radar.scan import RadarScan, SensorSpec
+
+TANK = 20.0
+CYL_C, CYL_R = np.array([10.0, 10.0]), 1.0
+
+
+def sensors() -> tuple[SensorSpec, ...]:
+    ring = tuple(
+        SensorSpec(
+            f"s{i + 1}",
+            np.array([math.cos(i * math.pi / 3), math.sin(i * math.pi / 3), 0.0]),
+            math.pi / 6,
+            math.radians(15),
+            5.0,
+        )
+        for i in range(6)
+    )
+    up = SensorSpec("up", np.array([0.0, 0, 1]), math.radians(15), math.radians(15), 5.0)
+    down = SensorSpec("down", np.array([0.0, 0, -1]), math.radians(15), math.radians(15), 5.0)
+    return (*ring, up, down)
+
+
+def ranges_at(p: np.ndarray, R: np.ndarray, specs: tuple[SensorSpec, ...]) -> np.ndarray:
+    """Approximate sector ranges: boresight ray plus ±half-width rays vs walls and cylinder."""
+    out = np.full(len(specs), np.inf)
+    for i, s in enumerate(specs):
+        best = np.inf
+        for da in (-s.half_width, 0.0, s.half_width):
+            b = np.asarray(s.boresight, dtype=float)
+            if abs(b[2]) < 0.9:
+                c, sn = math.cos(da), math.sin(da)
+                b = np.array([c * b[0] - sn * b[1], sn * b[0] + c * b[1], 0.0])
+            d = R @ b
+            for k in range(3):
+                if d[k] > 1e-9:
+                    best = min(best, (TANK - p[k]) / d[k])
+                elif d[k] < -1e-9:
+                    best = min(best, -p[k] / d[k])
+            dxy = d[:2]
+            a = dxy @ dxy
+            if a > 1e-9:
+                f = p[:2] - CYL_C
+                bq = 2 * f @ dxy
+                cq = f @ f - CYL_R**2
+                disc = bq * bq - 4 * a * cq
+                if disc >= 0:
+                    t = (-bq - math.sqrt(disc)) / (2 * a)
+                    if t > 0:
+                        best = min(best, t)
+        out[i] = best if best <= s.max_range else np.inf
+    return out
+
+
+def flight(n: int) -> list[tuple[np.ndarray, RadarScan]]:
+    specs = sensors()
+    seq = []
+    for k in range(n):
+        t = 0.05 * k
+        p = np.array(
+            [
+                10 + 7.5 * math.cos(0.05 * t),
+                10 + 7.5 * math.sin(0.05 * t),
+                3 + 2 * math.sin(0.1 * t),
+            ]
+        )
+        eul = np.array([0.05 * math.sin(t), 0.05 * math.cos(t), 0.05 * t + 1.0])
+        R = rotation_zxy(eul)
+        r = ranges_at(p, R, specs)
+        healthy = np.ones(len(specs), bool)
+        scan = RadarScan(t, "range", specs, R, np.isfinite(r), r, np.full(len(specs), t), healthy)
+        v = np.array([2.5 * math.cos(0.3 * t), 2.5 * math.sin(0.3 * t), -0.5])
+        seq.append((v, scan))
+    return seq
+
+
+def run(
+    backend: str, seq: list[tuple[np.ndarray, RadarScan]]
+) -> tuple[np.ndarray, np.ndarray, dict]:
+    f = SafetyFilter(FilterConfig(backend=backend))
+    for v, s in seq[:50]:
+        f.filter(v, s)
+    f.reset()
+    wall = np.empty(len(seq))
+    qp = np.empty(len(seq))
+    statuses: dict[str, int] = {}
+    gc.disable()
+    for i, (v, s) in enumerate(seq):
+        t0 = time.perf_counter()
+        res = f.filter(v, s)
+        wall[i] = (time.perf_counter() - t0) * 1e6
+        qp[i] = res.solve_us
+        statuses[res.status.value] = statuses.get(res.status.value, 0) + 1
+    gc.enable()
+    return wall, qp, statuses
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--ticks", type=int, default=2000)
+    ap.add_argument("--backends", nargs="+", default=["osqp", "daqp"])
+    args = ap.parse_args()
+    seq = flight(args.ticks)
+    print(f"{args.ticks} ticks, 8 sensors (6 sectors + up/down), range mode")
+    print(
+        f"{'backend':<22}{'median us':>10}{'p95 us':>9}{'p99 us':>10}{'QP med':>9}{'QP p99':>9}  statuses"
+    )
+    for b in args.backends:
+        wall, qp, st = run(b, seq)
+        print(
+            f"{b:<22}{np.median(wall):>10.1f}{np.percentile(wall, 95):>9.1f}"
+            f"{np.percentile(wall, 99):>10.1f}"
+            f"{np.median(qp):>9.1f}{np.percentile(qp, 99):>9.1f}  {st}"
+        )
+
+
+if __name__ == "__main__":
+    main()

@@ -126,7 +126,8 @@ def main() -> None:
     seq = flight(args.ticks)
     print(f"{args.ticks} ticks, 8 sensors (6 sectors + up/down), range mode")
     print(
-        f"{'backend':<22}{'median us':>10}{'p95 us':>9}{'p99 us':>10}{'QP med':>9}{'QP p99':>9}  statuses"
+        f"{'backend':<22}{'median us':>10}{'p95 us':>9}{'p99 us':>10}"
+        f"{'QP med':>9}{'QP p99':>9}  statuses"
     )
     for b in args.backends:
         wall, qp, st = run(b, seq)

@@ -66,7 +66,9 @@ class TTCEstimator:
             fresh = dt > 0.0
             valid = fresh & np.isfinite(ranges) & np.isfinite(self._ranges)
             rate = np.full(ranges.shape, np.nan)
-            np.divide(ranges - self._ranges, dt, out=rate, where=valid)
+            with np.errstate(invalid="ignore"):
+                step = ranges - self._ranges
+            np.divide(step, dt, out=rate, where=valid)
             self._rates = np.where(fresh, rate, self._rates)
         self._ranges = ranges.copy()
         self._stamps = stamps.copy()

@@ -1,7 +1,18 @@
-"""Braking cones: one block of rows per sensor from its range reading."""
+"""Braking cones: one block of rows per sensor from its range reading.
+
+Hot path: everything that depends only on the array geometry is tabulated once. The
+widening ``δ = asin(radius / d)`` is rounded *up* to a grid of levels ``δ_j = j·step``
+(default step 0.25°), and for every sensor and level the body-frame unit corner
+directions and bound factors are stored. Per tick the rows are then one table lookup, one
+``(m, 3) @ R.T`` product and one multiply. Rounding the widening up is safe: a wider cone
+``K' ⊇ K`` has ``sampled(K') ⊆ exact(K') ⊆ exact(K)`` (the margin proof of
+:mod:`safefly.constraints.cone` holds for any cone), it only costs at most ``step`` of
+extra widening.
+"""
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -12,6 +23,11 @@ from safefly.constraints.rows import RowBlock
 from safefly.errors import ConfigError
 from safefly.radar.scan import SensorSpec
 
+#: Default widening quantum [rad].
+WIDEN_STEP = math.radians(0.25)
+#: Largest number of floats the direction tables may hold (the step grows beyond it).
+_TABLE_FLOATS = 1_500_000
+
 
 class BrakingCone:
     """``u·v ≤ v_stop(d)`` for every direction ``u`` in each sensor's widened pyramid.
@@ -21,23 +37,55 @@ class BrakingCone:
     sensors : sequence of SensorSpec
         The array geometry (n sensors).
     radius : float
-        Body radius [m]; cones are widened by ``asin(radius / d)``.
+        Body radius [m]; cones are widened by ``asin(radius / d)`` (rounded up to a
+        multiple of ``widen_step``).
     n_az, n_el : int
-        Grid corners per sensor along its two half-angles (≥ 2 each); rows per sensor
-        ``n_az·n_el``. Vertical (up/down) sensors use ``max(half_width, half_height)``
-        on both axes.
+        Grid corners per sensor along its two half-angles (≥ 2 each). Vertical (up/down)
+        sensors use ``max(half_width, half_height)`` on both axes.
+    widen_step : float, optional
+        Widening quantum [rad] (> 0); enlarged automatically if the tables would exceed
+        about 12 MB (very fine grids).
+    reduce : bool, optional
+        Drop grid corners whose rows are implied by the others (same polytope, see
+        :attr:`PyramidGrid.essential`). Default True.
+
+    Attributes
+    ----------
+    k : int
+        Rows per sensor (kept corners).
+    k_grid : int
+        Grid corners per sensor ``n_az·n_el``.
+    m : int
+        Number of rows ``n·k`` (constant).
+    sensor_index : ndarray of int, shape (m,)
+        Sensor of each row.
+    corner_index : ndarray of int, shape (k,)
+        Grid corner (az-major ravel) of each of a sensor's rows.
     """
 
     kind = "braking"
 
-    def __init__(self, sensors: Sequence[SensorSpec], radius: float, n_az: int, n_el: int) -> None:
+    def __init__(
+        self,
+        sensors: Sequence[SensorSpec],
+        radius: float,
+        n_az: int,
+        n_el: int,
+        widen_step: float = WIDEN_STEP,
+        reduce: bool = True,
+    ) -> None:
         if n_az < 2 or n_el < 2:
             raise ConfigError(f"cone_samples must be at least (2, 2), got ({n_az}, {n_el})")
+        if not (math.isfinite(widen_step) and widen_step > 0):
+            raise ConfigError(f"widen_step must be a positive angle [rad], got {widen_step!r}")
         self.n_az, self.n_el = int(n_az), int(n_el)
         self.radius = float(radius)
         self.n = len(sensors)
         self.grid = PyramidGrid(self.n_az, self.n_el)
-        self.k = self.grid.k
+        self.k_grid = self.grid.k
+        keep = self.grid.essential if reduce else np.ones(self.k_grid, dtype=bool)
+        self.corner_index = np.flatnonzero(keep)
+        self.k = len(self.corner_index)
         self.frames = np.stack([sensor_frame(s.boresight) for s in sensors])
         vertical = np.array([abs(self.frames[i, 2, 0]) >= 0.9 for i in range(self.n)])
         hw = np.array([s.half_width for s in sensors], dtype=float)
@@ -48,23 +96,128 @@ class BrakingCone:
         self.sensor_index = np.repeat(np.arange(self.n), self.k)
         self._lb = np.full(self.m, -np.inf)
         self._lb.flags.writeable = False
+        self._build_tables(float(widen_step))
 
     @property
     def m(self) -> int:
-        """Number of rows (constant): ``n·n_az·n_el``."""
+        """Number of rows (constant): ``n·k``."""
         return self.n * self.k
 
-    def directions(
-        self, widen_range: np.ndarray, rotation: np.ndarray | None = None
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """Corner directions (n, k, 3) and bound factors (n, k) per sensor.
+    def _build_tables(self, step: float) -> None:
+        n = self.n
+        n_lv = math.ceil(0.5 * math.pi / step) + 1
+        per_level = n * (self.k_grid * 3 + self.k * 4)
+        if n_lv * per_level > _TABLE_FLOATS:
+            n_lv = max(_TABLE_FLOATS // per_level, 16)
+            step = 0.5 * math.pi / (n_lv - 1)
+        self.widen_step = step
+        # Levels sorted by increasing range: delta decreasing from pi/2 to 0.
+        deltas = np.minimum(np.arange(n_lv - 1, -1, -1) * step, 0.5 * math.pi)
+        with np.errstate(divide="ignore"):
+            edges = np.where(deltas > 0, self.radius / np.sin(deltas), np.inf)
+        if self.radius <= 0:
+            deltas, edges = np.zeros(1), np.zeros(1)
+        self._deltas = deltas
+        self._edges = edges
+        self.n_levels = len(deltas)
+        ta = np.tan(np.minimum(self.half_a[:, None] + deltas[None, :], MAX_HALF_ANGLE))
+        tb = np.tan(np.minimum(self.half_b[:, None] + deltas[None, :], MAX_HALF_ANGLE))
+        frames = np.repeat(self.frames, self.n_levels, axis=0)
+        dirs, factor = self.grid.directions(frames, ta.ravel(), tb.ravel())
+        nl = n * self.n_levels
+        #: Body-frame unit directions of every grid corner, row ``s·L + level``.
+        self._full = np.ascontiguousarray(dirs.reshape(nl, self.k_grid * 3))
+        self._dirs = np.ascontiguousarray(dirs[:, self.corner_index].reshape(nl, self.k * 3))
+        self._factor = np.ascontiguousarray(factor[:, self.corner_index])
+        self._base = np.arange(n) * self.n_levels
+        for a in (self._full, self._dirs, self._factor, self._base, self._edges):
+            a.flags.writeable = False
+
+    def levels(self, widen_range: np.ndarray) -> np.ndarray:
+        """Table row (sensor × widening level) for each sensor's widening range.
 
         Parameters
         ----------
         widen_range : ndarray, shape (n,)
-            Range used to widen each cone by ``asin(radius / d)`` [m].
+            Range used to widen each cone [m] (``inf`` = no widening).
+
+        Returns
+        -------
+        ndarray of int, shape (n,)
+            Opaque row indices for :meth:`fill`, :meth:`max_approach`, :meth:`widening`.
+        """
+        idx = np.searchsorted(self._edges, widen_range, side="right")
+        idx -= 1
+        np.maximum(idx, 0, out=idx)
+        idx += self._base
+        return idx
+
+    def widening(self, widen_range: np.ndarray) -> np.ndarray:
+        """Widening actually applied to each cone [rad], shape (n,): ``≥ asin(radius/d)``."""
+        idx = self.levels(widen_range) - self._base
+        return self._deltas[idx]
+
+    def fill(
+        self,
+        readings: SensorReadings,
+        rotation: np.ndarray,
+        A_out: np.ndarray,
+        ub_out: np.ndarray,
+    ) -> np.ndarray:
+        """Write the world-frame rows into preallocated arrays (the per-tick hot path).
+
+        Parameters
+        ----------
+        readings : SensorReadings
+            Per-sensor stopping speeds and widening ranges.
+        rotation : ndarray, shape (3, 3)
+            Body-to-world rotation of the scan.
+        A_out : ndarray, shape (m, 3)
+            Receives the unit row directions (any strides).
+        ub_out : ndarray, shape (m,)
+            Receives ``v_stop·factor`` [m/s] (``+inf`` for sensors with nothing in range);
+            must be contiguous.
+
+        Returns
+        -------
+        ndarray of int, shape (n,)
+            The table rows used (see :meth:`levels`).
+        """
+        idx = self.levels(readings.widen_range)
+        A_out[...] = self._dirs[idx].reshape(self.m, 3) @ rotation.T
+        np.multiply(readings.stop[:, None], self._factor[idx], out=ub_out.reshape(self.n, self.k))
+        return idx
+
+    def max_approach(self, idx: np.ndarray, v_body: np.ndarray) -> np.ndarray:
+        """Largest ``u·v`` over each sensor's grid corners (all of them), shape (n,) [m/s].
+
+        Parameters
+        ----------
+        idx : ndarray of int, shape (n,)
+            Table rows from :meth:`levels` / :meth:`fill`.
+        v_body : ndarray, shape (3,)
+            Velocity in the body frame [m/s].
+        """
+        return (self._full[idx].reshape(self.n, self.k_grid, 3) @ v_body).max(axis=1)
+
+    def directions(
+        self, widen_range: np.ndarray, rotation: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Direct (untabulated, unrounded) corner directions and bound factors, all corners.
+
+        The reference computation the tables are checked against.
+
+        Parameters
+        ----------
+        widen_range : ndarray, shape (n,)
+            Range used to widen each cone by exactly ``asin(radius / d)`` [m].
         rotation : ndarray, shape (3, 3), optional
             Body-to-world rotation; directions are in the body frame without it.
+
+        Returns
+        -------
+        dirs : ndarray, shape (n, k_grid, 3)
+        factor : ndarray, shape (n, k_grid)
         """
         ratio = np.minimum(self.radius / np.maximum(widen_range, 1e-12), 1.0)
         delta = np.arcsin(ratio)
@@ -74,7 +227,7 @@ class BrakingCone:
         return self.grid.directions(frames, ta, tb)
 
     def rows(self, readings: SensorReadings, rotation: np.ndarray) -> RowBlock:
-        """Rows in the world frame.
+        """Rows in the world frame (the same rows :meth:`fill` writes).
 
         Parameters
         ----------
@@ -88,6 +241,7 @@ class BrakingCone:
         RowBlock
             ``m`` rows; ``ub = v_stop·factor`` (``+inf`` for sensors with nothing in range).
         """
-        dirs, factor = self.directions(readings.widen_range, rotation)
-        ub = (readings.stop[:, None] * factor).reshape(-1)
-        return RowBlock(self.kind, dirs.reshape(-1, 3), self._lb, ub, self.sensor_index)
+        A = np.empty((self.m, 3))
+        ub = np.empty(self.m)
+        self.fill(readings, np.asarray(rotation, dtype=float), A, ub)
+        return RowBlock(self.kind, A, self._lb, ub, self.sensor_index)

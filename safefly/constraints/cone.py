@@ -13,6 +13,17 @@ the cell). If every corner row holds as ``w_j·v ≤ s·h_C``, then
 row, written with the unit direction ``u_j = w_j/|w_j|``, is
 ``u_j·v ≤ s · min_{C∋j} h_C / |w_j|``: the factor is 1 at the boresight (a wall straight
 ahead allows exactly ``v_stop``) and shrinks towards the pyramid's edges.
+
+Redundant corners (why fewer rows give the same set): in unnormalised form corner ``j``'s
+row is ``w_j·v ≤ s·H_j`` with ``H_j = min_{C∋j} h_C = sqrt(1 + (tan a·Δy_j)² +
+(tan b·Δz_j)²)``, where ``Δy_j``, ``Δz_j`` are the per-axis distances of :func:`unit_grid`.
+If along one axis corner ``j`` lies between its two neighbours and both neighbours have a
+distance ``Δ`` no larger than its own, then ``w_j`` is a convex combination of the
+neighbours' ``w`` and ``H_j`` is at least the same combination of their ``H``, so the row is
+implied by theirs for every ``s ≥ 0``, every widening and every rotation. Such corners are
+dropped (:attr:`PyramidGrid.essential`); no two neighbours along an axis are dropped, so
+every dropped row is implied by kept ones. For the default ``5 × 3`` grid this removes the
+boresight column and the middle elevation row: 8 of 15 rows remain, same polytope.
 """
 
 from __future__ import annotations
@@ -52,6 +63,20 @@ def unit_grid(n: int) -> tuple[np.ndarray, np.ndarray]:
     return g, np.minimum(left, right)
 
 
+def redundant_1d(g: np.ndarray, gmin: np.ndarray) -> np.ndarray:
+    """Corners of a 1-D grid whose rows are implied by their two neighbours, shape (n,) bool.
+
+    Interior corner ``i`` is redundant when ``gmin[i±1] <= gmin[i]`` and its left neighbour
+    was not already dropped (so both neighbours of a dropped corner are kept).
+    """
+    n = len(g)
+    red = np.zeros(n, dtype=bool)
+    for i in range(1, n - 1):
+        if gmin[i - 1] <= gmin[i] and gmin[i + 1] <= gmin[i] and not red[i - 1]:
+            red[i] = True
+    return red
+
+
 class PyramidGrid:
     """Corner grid of an ``n_az × n_el`` sampling (az-major ravel), see module notes.
 
@@ -59,6 +84,17 @@ class PyramidGrid:
     ----------
     n_az, n_el : int
         Corners along the sensor's y (azimuth) and z (elevation) axes, ≥ 2.
+
+    Attributes
+    ----------
+    k : int
+        Number of corners ``n_az·n_el``.
+    gy, gz : ndarray, shape (k,)
+        Corner coordinates in ``[-1, 1]`` (scaled by the half-angle tangents).
+    ay, az : ndarray, shape (k,)
+        Per-axis distance of the nearest adjacent cell to the boresight (``Δ`` above).
+    essential : ndarray of bool, shape (k,)
+        Corners whose rows are not implied by the others'.
     """
 
     def __init__(self, n_az: int, n_el: int) -> None:
@@ -69,6 +105,9 @@ class PyramidGrid:
         self.gz = np.tile(gz, n_az)
         self.ay = np.repeat(ay, n_el)
         self.az = np.tile(az, n_az)
+        red = np.repeat(redundant_1d(gy, ay), n_el) | np.tile(redundant_1d(gz, az), n_az)
+        #: Corners whose rows are not implied by others (see module notes), shape (k,) bool.
+        self.essential = ~red
 
     def directions(
         self, frames: np.ndarray, tan_a: np.ndarray, tan_b: np.ndarray

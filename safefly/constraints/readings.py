@@ -48,54 +48,74 @@ class SensorReadings:
 
 def check_scan(scan: RadarScan) -> None:
     """Raise :class:`InputError` naming what is wrong with ``scan``'s shapes or values."""
+    _check_scan(scan)
+
+
+def _shape(arr: object) -> tuple[int, ...]:
+    return arr.shape if isinstance(arr, np.ndarray) else np.shape(arr)
+
+
+def _check_scan(scan: RadarScan) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`check_scan`; returns ``(ranges, ages)`` as float arrays, shape (n,) each."""
     if not isinstance(scan, RadarScan):
         raise InputError(f"radar scan must be a RadarScan, got {type(scan).__name__}")
-    if scan.mode not in RADAR_MODES:
-        raise InputError(f"unknown radar mode {scan.mode!r}; expected one of {RADAR_MODES}")
+    mode = scan.mode
+    if mode not in RADAR_MODES:
+        raise InputError(f"unknown radar mode {mode!r}; expected one of {RADAR_MODES}")
     n = len(scan.sensors)
     if n == 0:
         raise InputError("radar scan has no sensors")
-    for name in ("detected", "ranges", "stamps", "healthy"):
-        arr = getattr(scan, name)
-        shape = arr.shape if isinstance(arr, np.ndarray) else np.shape(arr)
-        if shape != (n,):
-            raise InputError(
-                f"radar scan field {name!r} has shape {shape}, expected ({n},) "
-                f"(one entry per sensor)"
-            )
+    want = (n,)
+    if (
+        _shape(scan.detected) != want
+        or _shape(scan.ranges) != want
+        or _shape(scan.stamps) != want
+        or _shape(scan.healthy) != want
+    ):
+        for name in ("detected", "ranges", "stamps", "healthy"):
+            shape = _shape(getattr(scan, name))
+            if shape != want:
+                raise InputError(
+                    f"radar scan field {name!r} has shape {shape}, expected ({n},) "
+                    f"(one entry per sensor)"
+                )
     R = scan.rotation
-    if np.shape(R) != (3, 3) or not np.isfinite(R).all():
+    if _shape(R) != (3, 3) or not np.isfinite(R).all():
         raise InputError(f"radar scan rotation must be a finite (3, 3) matrix, got {np.shape(R)}")
     if not math.isfinite(scan.t):
         raise InputError(f"radar scan time t = {scan.t} is not finite")
-    if np.isnan(scan.stamps).any():
+    ages = scan.t - np.asarray(scan.stamps, dtype=float)
+    if np.isnan(ages).any():
         raise InputError("radar scan stamps contain NaN")
     ranges = np.asarray(scan.ranges, dtype=float)
-    neg = ranges < 0
-    if neg.any():
-        bad = [scan.sensors[i].name for i in np.flatnonzero(neg)]
+    if (ranges < 0).any():
+        bad = [scan.sensors[i].name for i in np.flatnonzero(ranges < 0)]
         raise InputError(f"negative radar range for sensor(s) {bad}")
-    if scan.mode == "targets":
-        if len(scan.targets) != n:
+    if mode == "targets":
+        _check_targets(scan, n)
+    return ranges, ages
+
+
+def _check_targets(scan: RadarScan, n: int) -> None:
+    if len(scan.targets) != n:
+        raise InputError(
+            f"targets mode: scan.targets has {len(scan.targets)} entries, expected {n}"
+        )
+    for i, tg in enumerate(scan.targets):
+        tg = np.asarray(tg, dtype=float)
+        if tg.size == 0:
+            continue
+        if tg.ndim != 2 or tg.shape[1] != 4:
             raise InputError(
-                f"targets mode: scan.targets has {len(scan.targets)} entries, expected {n}"
+                f"targets of sensor {scan.sensors[i].name!r} have shape {tg.shape}, "
+                "expected (k, 4) [range, ux, uy, uz]"
             )
-        for i, tg in enumerate(scan.targets):
-            tg = np.asarray(tg, dtype=float)
-            if tg.size == 0:
-                continue
-            if tg.ndim != 2 or tg.shape[1] != 4:
-                raise InputError(
-                    f"targets of sensor {scan.sensors[i].name!r} have shape {tg.shape}, "
-                    "expected (k, 4) [range, ux, uy, uz]"
-                )
-            if not np.all(np.isfinite(tg)) or np.any(tg[:, 0] < 0):
-                raise InputError(
-                    f"targets of sensor {scan.sensors[i].name!r} contain NaN/inf or a "
-                    "negative range"
-                )
-            if np.any(np.linalg.norm(tg[:, 1:], axis=1) < 1e-9):
-                raise InputError(f"targets of sensor {scan.sensors[i].name!r}: zero direction")
+        if not np.all(np.isfinite(tg)) or np.any(tg[:, 0] < 0):
+            raise InputError(
+                f"targets of sensor {scan.sensors[i].name!r} contain NaN/inf or a negative range"
+            )
+        if np.any(np.linalg.norm(tg[:, 1:], axis=1) < 1e-9):
+            raise InputError(f"targets of sensor {scan.sensors[i].name!r}: zero direction")
 
 
 def read_scan(
@@ -131,11 +151,11 @@ def read_scan(
         Inconsistent array lengths, negative ranges, unknown mode, or a NaN range in
         ``range``/``targets`` mode for a healthy, fresh sensor.
     """
-    check_scan(scan)
+    ranges, ages = _check_scan(scan)
     n = len(scan.sensors)
-    ranges = np.asarray(scan.ranges, dtype=float)
-    fault = ~np.asarray(scan.healthy, dtype=bool)
-    fault |= (scan.t - np.asarray(scan.stamps, dtype=float)) > stale_timeout
+    fault = ages > stale_timeout
+    fault |= ~np.asarray(scan.healthy, dtype=bool)
+    any_fault = bool(fault.any())
     d_block = d_safe + radius
     if scan.mode == "boolean":
         blocked = np.asarray(scan.detected, dtype=bool) | fault
@@ -151,15 +171,15 @@ def read_scan(
                 raise InputError(
                     f"NaN range in {scan.mode!r} mode for healthy, fresh sensor(s) {names}"
                 )
-        eff = np.where(fault, d_block, ranges)
+        eff = np.where(fault, d_block, ranges) if any_fault else ranges.copy()
         stop = stopping_speed(eff, d_safe, radius, a_brake, t_delay)
-        stop[fault] = 0.0
+        if any_fault:
+            stop[fault] = 0.0
         if scan.mode == "targets":
             has = np.array([np.asarray(tg).size > 0 for tg in scan.targets], dtype=bool)
             use_targets = has & ~fault
+            if use_targets.any():
+                stop = np.where(use_targets, np.inf, stop)
         else:
             use_targets = np.zeros(n, dtype=bool)
-    widen = eff
-    if use_targets.any():
-        stop = np.where(use_targets, np.inf, stop)
-    return SensorReadings(scan.mode, eff, widen, stop, fault, use_targets)
+    return SensorReadings(scan.mode, eff, eff, stop, fault, use_targets)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable, Sequence
 
@@ -35,7 +36,11 @@ for _a in (_ZERO3, _NEG_INF3, _POS_INF3):
 
 
 class _Layout:
-    """Everything that depends on the array geometry and mode (rebuilt when they change)."""
+    """Everything that depends on the array geometry and mode (rebuilt when they change).
+
+    Besides the constraint builders and the solvers it holds the per-row lookup tables the
+    hot path uses instead of per-tick Python work: row names, row → sensor names.
+    """
 
     def __init__(self, scan: RadarScan, cfg: FilterConfig, make: Callable[[], QPSolver]) -> None:
         self.sensors = scan.sensors
@@ -63,15 +68,22 @@ class _Layout:
             + ([self.targets.sensor_index] if self.targets is not None else [])
         )
         self.row_kind = np.array(["braking"] * self.mb + ["target"] * self.mt)
+        self.row_names = tuple(
+            f"{self.row_kind[i]}:{self.names[self.row_sensor[i]]}" for i in range(self.m_brake)
+        ) + tuple(f"speed:{a}" for a in _AXES)
+        self.row_sensor_names = tuple(self.names[j] for j in self.row_sensor) + (None,) * 3
         self.cascade = Cascade(
             make(), self.m_hard, cfg.max_tasks, np.array(cfg.weights), cfg.slack_weight
         )
         self.cascade.hard_A[self.m_brake :, :] = np.eye(3)
         self.fallback = MinViolation(make(), self.m_brake, cfg.v_max)
-        self.lb = np.full(self.m_hard, -np.inf)
-        self.ub = np.full(self.m_hard, np.inf)
+        self.lb = self.cascade.hard_l
+        self.ub = self.cascade.hard_u
+        self.lb[:] = -np.inf
+        self.ub[:] = np.inf
         self.lb[self.m_brake :] = -cfg.v_max
         self.ub[self.m_brake :] = cfg.v_max
+        self.margin = np.empty(self.m_hard)
 
 
 def _layout_key(scan: RadarScan) -> tuple:
@@ -180,43 +192,46 @@ class SafetyFilter:
             radar, cfg.d_safe, cfg.radius, cfg.a_brake, cfg.t_delay, cfg.stale_timeout
         )
         lay = self._layout_for(radar)
-        R = np.asarray(radar.rotation, dtype=float)
-        brk = lay.braking.rows(readings, R)
+        R = radar.rotation
+        if not (isinstance(R, np.ndarray) and R.dtype == np.float64):
+            R = np.asarray(R, dtype=float)
         hard_A = lay.cascade.hard_A
-        hard_A[: lay.mb] = brk.A
-        lay.ub[: lay.mb] = brk.ub
+        ub = lay.ub
+        levels_idx = lay.braking.fill(readings, R, hard_A[: lay.mb], ub[: lay.mb])
+        constrained = bool((readings.stop < math.inf).any())
         if lay.targets is not None:
             tgt = lay.targets.rows(radar, readings.use_targets)
             hard_A[lay.mb : lay.m_brake] = tgt.A
-            lay.ub[lay.mb : lay.m_brake] = tgt.ub
+            ub[lay.mb : lay.m_brake] = tgt.ub
+            constrained = constrained or bool(readings.use_targets.any())
         if state is not None:
             v_now = np.asarray(state.velocity, dtype=float)
             if v_now.shape != (3,) or not np.isfinite(v_now).all():
                 raise InputError(f"state.velocity must be finite with shape (3,), got {v_now}")
-            soft_lb, soft_ub = v_now - self._reach.reach, v_now + self._reach.reach
+            reach = self._reach.reach
+            soft_lb, soft_ub = v_now - reach, v_now + reach
         else:
             soft_lb, soft_ub = _NEG_INF3, _POS_INF3
         task_rows = (
             [r for r in (t.row(radar, state) for t in tasks) if r is not None] if tasks else ()
         )
-        ub_brake = lay.ub[: lay.m_brake]
-        lam = cfg.smoothing if np.isfinite(ub_brake).any() else 0.0
+        lam = cfg.smoothing if constrained else 0.0
         v_prev = self._v_prev if self._v_prev is not None else v_p
         slack = _ZERO3
         status = FilterStatus.FALLBACK_STOP
-        cas = lay.cascade.solve(lay.lb, lay.ub, soft_lb, soft_ub, v_p, v_prev, lam, task_rows)
+        cas = lay.cascade.solve(lay.lb, ub, soft_lb, soft_ub, v_p, v_prev, lam, task_rows)
         levels = cas.levels
         check = self._check(lay, cas.v) if cas.ok else None
         if check is not None:
             slack, status = cas.slack, FilterStatus.CONSTRAINED
         else:
-            cas = lay.cascade.solve(lay.lb, lay.ub, _NEG_INF3, _POS_INF3, v_p, v_prev, lam, ())
+            cas = lay.cascade.solve(lay.lb, ub, _NEG_INF3, _POS_INF3, v_p, v_prev, lam, ())
             levels += cas.levels
             check = self._check(lay, cas.v) if cas.ok else None
             if check is not None:
                 status = FilterStatus.FALLBACK_NO_SOFT
             else:
-                sol = lay.fallback.solve(hard_A[: lay.m_brake], ub_brake, v_p)
+                sol = lay.fallback.solve(hard_A[: lay.m_brake], ub[: lay.m_brake], v_p)
                 levels += (
                     LevelInfo("min_violation", sol.ok, sol.status, sol.solve_us, float("nan")),
                 )
@@ -229,17 +244,27 @@ class SafetyFilter:
             check = self._check(lay, np.zeros(3), accept_any=True)
         assert check is not None
         v, viol, active_idx = check
-        solve_us = sum(lv.solve_us for lv in levels)
-        active = tuple(dict.fromkeys(self._row_name(lay, i) for i in active_idx))
-        act_sensors = tuple(
-            dict.fromkeys(lay.names[lay.row_sensor[i]] for i in active_idx if i < lay.m_brake)
-        )
-        if status is FilterStatus.CONSTRAINED and not active and float(np.abs(slack).max()) <= 1e-4:
+        solve_us = sum(lv.solve_us for lv in levels) if len(levels) > 1 else levels[0].solve_us
+        if active_idx:
+            rn, rs = lay.row_names, lay.row_sensor_names
+            active = tuple(dict.fromkeys(rn[i] for i in active_idx))
+            act_sensors = tuple(dict.fromkeys(rs[i] for i in active_idx if i < lay.m_brake))
+        else:
+            active = act_sensors = ()
+        if status is FilterStatus.CONSTRAINED and not active and max(map(abs, slack)) <= 1e-4:
             status = FilterStatus.NOMINAL
         self._v_prev = v.copy()
-        intervention = float(np.linalg.norm(v - v_p))
-        ttc = _time_to_collision(brk.A, lay.braking.k, readings, cfg.radius, v_p)
-        fault_names = tuple(lay.names[i] for i in np.flatnonzero(readings.fault))
+        d = v - v_p
+        intervention = math.sqrt(float(d @ d))
+        ttc = (
+            _time_to_collision(lay.braking, levels_idx, readings, cfg.radius, v_p, R)
+            if constrained
+            else math.inf
+        )
+        if readings.fault.any():
+            fault_names = tuple(lay.names[i] for i in np.flatnonzero(readings.fault))
+        else:
+            fault_names = ()
         return FilterResult(
             velocity=v,
             status=status,
@@ -248,7 +273,7 @@ class SafetyFilter:
             fault_sensors=fault_names,
             active=active,
             active_sensors=act_sensors,
-            slack=np.asarray(slack, dtype=float).copy(),
+            slack=slack.copy(),
             intervention=intervention,
             ttc=ttc,
             override=bool(ttc < cfg.t_safe and intervention > 1e-3),
@@ -260,30 +285,31 @@ class SafetyFilter:
 
     def _check(
         self, lay: _Layout, v: np.ndarray, accept_any: bool = False
-    ) -> tuple[np.ndarray, float, np.ndarray] | None:
+    ) -> tuple[np.ndarray, float, list[int]] | None:
         """``(v clipped to the box, max hard violation, binding row indices)`` or None.
 
         None when ``v`` is not finite, leaves the box, or violates a hard row by more
         than :data:`HARD_TOL` (unless ``accept_any``).
         """
         vmax = self.config.v_max
-        if not np.isfinite(v).all() or np.abs(v).max() > vmax + HARD_TOL:
+        # NaN compares False, so a non-finite v is rejected here too.
+        if not float(np.abs(v).max()) <= vmax + HARD_TOL:
             return None
-        v = np.minimum(np.maximum(v, -vmax), vmax)
-        Av = lay.cascade.hard_A @ v
-        over = Av - lay.ub
-        under = lay.lb - Av
-        viol = max(float(over.max()), float(under.max()), 0.0)
+        v = np.clip(v, -vmax, vmax)
+        # Margin of every hard row (>= 0: satisfied); the box rows are two-sided.
+        margin = lay.margin
+        np.matmul(lay.cascade.hard_A, v, out=margin)
+        np.subtract(lay.ub, margin, out=margin)
+        margin[lay.m_brake :] = vmax - np.abs(v)
+        viol = max(-float(margin.min()), 0.0)
         if viol > HARD_TOL and not accept_any:
             return None
-        active = np.flatnonzero((over > -ACTIVE_TOL) | (under > -ACTIVE_TOL))
+        active = np.flatnonzero(margin < ACTIVE_TOL).tolist()
         return v, viol, active
 
     @staticmethod
     def _row_name(lay: _Layout, i: int) -> str:
-        if i < lay.m_brake:
-            return f"{lay.row_kind[i]}:{lay.names[lay.row_sensor[i]]}"
-        return f"speed:{_AXES[i - lay.m_brake]}"
+        return lay.row_names[i]
 
 
 def _check_pilot(pilot_cmd: np.ndarray) -> np.ndarray:
@@ -299,16 +325,21 @@ def _check_pilot(pilot_cmd: np.ndarray) -> np.ndarray:
 
 
 def _time_to_collision(
-    A_brake: np.ndarray, k: int, readings: SensorReadings, radius: float, v_p: np.ndarray
+    braking: BrakingCone,
+    levels_idx: np.ndarray,
+    readings: SensorReadings,
+    radius: float,
+    v_p: np.ndarray,
+    rotation: np.ndarray,
 ) -> float:
     """Worst-case time to collision along ``v_p`` (thesis eq. 4.2, ``t_c = ρ / ρ̇``) [s].
 
     ``ρ`` is each sensor's clearance ``range − radius`` and ``ρ̇`` the largest approach
-    speed ``u·v_p`` over the sensor's cone corners.
+    speed ``u·v_p`` over the sensor's (widened) cone grid corners.
     """
-    rate = (A_brake @ v_p).reshape(-1, k).max(axis=1)
-    clearance = np.maximum(readings.ranges - radius, 0.0)
-    ok = np.isfinite(clearance) & (rate > 1e-9)
-    if not np.any(ok):
-        return float("inf")
-    return float((clearance[ok] / rate[ok]).min())
+    rate = braking.max_approach(levels_idx, v_p @ rotation)
+    clearance = readings.ranges - radius
+    ok = (clearance < math.inf) & (rate > 1e-9)
+    if not ok.any():
+        return math.inf
+    return max(float((clearance[ok] / rate[ok]).min()), 0.0)

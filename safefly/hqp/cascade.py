@@ -18,11 +18,13 @@ null space. A failed lower level keeps the higher level's answer.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
+from safefly.errors import ConfigError
 from safefly.solvers.base import QPSolver
 from safefly.tasks.base import TaskRow
 
@@ -137,6 +139,20 @@ class Cascade:
         P_pattern[3:6, 3:6] = np.eye(3, dtype=bool)
         P0 = self._pilot_objective(np.zeros(3), np.zeros(3), 0.0)
         solver.setup(P0, self.q, self.A, self.l, self.u, P_pattern, A_pattern)
+        self._hard_l = self.l[: self.m_hard]
+        self._hard_u = self.u[: self.m_hard]
+        self._lower_dirty = False  # slack/task rows hold a previous cascade's bounds
+
+    @property
+    def hard_l(self) -> np.ndarray:
+        """View of the hard rows' lower bounds, shape (m_hard,) (write into it and pass it
+        to :meth:`solve` to skip a copy)."""
+        return self._hard_l
+
+    @property
+    def hard_u(self) -> np.ndarray:
+        """View of the hard rows' upper bounds, shape (m_hard,) (as :attr:`hard_l`)."""
+        return self._hard_u
 
     @property
     def hard_A(self) -> np.ndarray:
@@ -181,29 +197,37 @@ class Cascade:
         tasks : sequence of TaskRow
             Level-2 rows (at most ``n_tasks``).
         """
-        from safefly.errors import ConfigError
-
         if len(tasks) > self.n_tasks:
             raise ConfigError(f"{len(tasks)} tasks given but only {self.n_tasks} task slots")
         l, u, A = self.l, self.u, self.A  # noqa: E741
-        l[: self.m_hard] = hard_lb
-        u[: self.m_hard] = hard_ub
+        if hard_lb is not self._hard_l:
+            l[: self.m_hard] = hard_lb
+        if hard_ub is not self._hard_u:
+            u[: self.m_hard] = hard_ub
         l[self.r_soft : self.r_slack] = soft_lb
         u[self.r_soft : self.r_slack] = soft_ub
-        l[self.r_slack :] = -np.inf
-        u[self.r_slack :] = np.inf
+        if self._lower_dirty:
+            l[self.r_slack :] = -np.inf
+            u[self.r_slack :] = np.inf
+            self._lower_dirty = False
         P1 = self._pilot_objective(v_pilot, v_prev, smoothing)
         sol = self.solver.solve(P1, self.q, A, l, u)
-        slack = sol.x[3:6] if sol.ok else np.full(3, np.nan)
-        levels = [
-            LevelInfo("safety", sol.ok, sol.status, sol.solve_us, float(np.linalg.norm(slack)))
-        ]
+        x = sol.x
         if not sol.ok:
-            return CascadeResult(False, np.full(3, np.nan), slack, tuple(levels))
-        v = sol.x[0:3].copy()
+            nan3 = np.full(3, np.nan)
+            levels = [LevelInfo("safety", False, sol.status, sol.solve_us, math.nan)]
+            return CascadeResult(False, nan3, nan3.copy(), tuple(levels))
+        v = x[0:3].copy()
+        slack = x[3:6].copy()
+        levels = [
+            LevelInfo(
+                "safety", True, sol.status, sol.solve_us, math.hypot(slack[0], slack[1], slack[2])
+            )
+        ]
         if not tasks:
-            return CascadeResult(True, v, slack.copy(), tuple(levels))
+            return CascadeResult(True, v, slack, (levels[0],))
         # Level 2: freeze slack, minimise the task residuals.
+        self._lower_dirty = True
         l[self.r_slack : self.r_task] = slack - self.freeze_tol
         u[self.r_slack : self.r_task] = slack + self.freeze_tol
         J = np.array([t.J for t in tasks], dtype=float)

@@ -12,6 +12,9 @@ import scipy.sparse as sp
 from safefly.errors import SolverError
 from safefly.solvers.base import QPSolution, check_problem
 
+#: OSQP's own infinity (``OSQP_INFTY``); bounds beyond it are clipped to it.
+_OSQP_INF = 1e30
+
 
 class OsqpSolver:
     """Native OSQP backend with a fixed sparsity pattern.
@@ -74,8 +77,8 @@ class OsqpSolver:
                 P_csc,
                 q,
                 A_csc,
-                np.maximum(l, -1e30),
-                np.minimum(u, 1e30),
+                np.clip(l, -_OSQP_INF, _OSQP_INF),
+                np.clip(u, -_OSQP_INF, _OSQP_INF),
                 eps_abs=self._eps,
                 eps_rel=self._eps,
                 polishing=False,
@@ -84,8 +87,13 @@ class OsqpSolver:
                 max_iter=self._max_iter,
             )
         self._prob = prob
+        self._core = getattr(prob, "_solver", None)
         self._n = n
         self._m = m
+        self._l = np.empty(m)
+        self._u = np.empty(m)
+        self._Px = P_csc.data.copy()
+        self._Ax = A_csc.data.copy()
 
     def solve(
         self,
@@ -95,24 +103,48 @@ class OsqpSolver:
         l: np.ndarray,  # noqa: E741
         u: np.ndarray,
     ) -> QPSolution:
-        """Update the data in place (values only) and solve, warm-started."""
+        """Update the data in place (values only) and solve, warm-started.
+
+        The matrices are sent (and OSQP refactorises) only when their values changed.
+        """
         if self._prob is None:
             raise SolverError("OsqpSolver.solve called before setup")
-        prob = self._prob
         t0 = time.perf_counter()
-        prob.update(
-            q=q,
-            l=np.maximum(l, -1e30),
-            u=np.minimum(u, 1e30),
-            Px=P[self._p_rows, self._p_cols],
-            Ax=A[self._a_rows, self._a_cols],
-        )
-        res = prob.solve(raise_error=False)
+        np.clip(l, -_OSQP_INF, _OSQP_INF, out=self._l)
+        np.clip(u, -_OSQP_INF, _OSQP_INF, out=self._u)
+        Px = P[self._p_rows, self._p_cols]
+        Ax = A[self._a_rows, self._a_cols]
+        new_P = not np.array_equal(Px, self._Px)
+        new_A = not np.array_equal(Ax, self._Ax)
+        core = self._core
+        if core is not None:
+            core.update_data_vec(q=q, l=self._l, u=self._u)
+            if new_P or new_A:
+                core.update_data_mat(
+                    P_x=Px if new_P else None, P_i=None, A_x=Ax if new_A else None, A_i=None
+                )
+            core.solve()
+            info = core.info
+            x = core.solution.x
+            status_val, status, iters = info.status_val, info.status, info.iter
+        else:  # pragma: no cover - other OSQP wrappers without the ``_solver`` core
+            kw = {"q": q, "l": self._l, "u": self._u}
+            if new_P:
+                kw["Px"] = Px
+            if new_A:
+                kw["Ax"] = Ax
+            self._prob.update(**kw)
+            res = self._prob.solve(raise_error=False)
+            x = np.array(res.x, dtype=float)
+            status_val, status, iters = res.info.status_val, res.info.status, res.info.iter
+        if new_P:
+            self._Px = Px
+        if new_A:
+            self._Ax = Ax
         dt = (time.perf_counter() - t0) * 1e6
-        x = np.asarray(res.x, dtype=float)
-        ok = res.info.status_val in self._solved and bool(np.all(np.isfinite(x)))
-        ok = ok and bool(np.all(np.abs(x) < 1e8))
-        return QPSolution(x.copy(), ok, str(res.info.status), dt, int(res.info.iter))
+        ok = status_val in self._solved and bool(np.isfinite(x).all())
+        ok = ok and float(np.abs(x).max()) < 1e8
+        return QPSolution(x, ok, str(status), dt, int(iters))
 
 
 def _with_pattern(

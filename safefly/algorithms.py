@@ -17,7 +17,8 @@ from safefly.sim.protocol import HighLevelController
 
 ALGORITHMS: Mapping[str, str] = MappingProxyType(
     {
-        "safefly": "safefly.filter.controller:SafetyController",
+        "safefly": "safefly.hybrid.controller:make_safefly",
+        "safefly-global": "safefly.hybrid.controller:make_global",
         "pid": "safefly.baselines.pid:make_pid",
         "nsb": "safefly.baselines.nsb:make_nsb",
         "reactive": "safefly.baselines.reactive:make_reactive",

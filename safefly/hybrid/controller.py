@@ -1,0 +1,282 @@
+"""The hybrid controller (thesis §2.2.3, §6.4): known map globally, radar filter locally.
+
+Per tick, for a waypoint pilot:
+
+1. the local map (:mod:`safefly.hybrid.local_map`) adds the radar readings the known map
+   does not explain and forgets the ones a newer scan sees through;
+2. every ``replan_period`` the straight path to the current waypoint is checked against the
+   known map and the local map; when blocked, :class:`~safefly.hybrid.planner.GridPlanner`
+   gives an intermediate waypoint around it (this is what undoes a head-on deadlock);
+3. the reach-goal velocity toward that waypoint goes through the set-based NSB cascade
+   :class:`~safefly.hybrid.global_hqp.GlobalHQP` (known primitives and the nearest local
+   points are level-1 inequality tasks);
+4. the result goes through the radar :class:`~safefly.filter.SafetyFilter`, which has the
+   last word on anything the maps missed.
+
+``HybridController(scenario, global_only=True)`` (registry name ``"safefly-global"``) is
+step 3 alone on the known map: the pure NSB-as-HQP, no radar, no planner.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+from types import MappingProxyType, SimpleNamespace
+from typing import Any
+
+import numpy as np
+
+from safefly.errors import ConfigError
+from safefly.filter.config import FilterConfig
+from safefly.filter.controller import SafetyController, _preset_radius
+from safefly.filter.core import SafetyFilter
+from safefly.hybrid.global_hqp import GlobalHQP, GlobalHQPConfig
+from safefly.hybrid.local_map import LocalMap, LocalMapConfig
+from safefly.hybrid.planner import GridPlanner, PlannerConfig
+from safefly.sim.pilots import WaypointSpec
+from safefly.sim.protocol import Command, Observation
+
+
+@dataclass(frozen=True)
+class HybridOptions:
+    """Options of :class:`HybridController` (the ``[filter.hybrid]`` table).
+
+    Attributes
+    ----------
+    goal_gain : float
+        Reach-goal gain Λ2 of ``v = sat(Λ2·(x_d − x), v_cruise)`` [1/s].
+    v_cruise : float
+        Speed of the reach-goal task [m/s].
+    margin : float
+        Extra clearance the planner keeps beyond ``d_safe`` [m].
+    replan_period : float
+        How often the straight path is re-checked and re-planned [s].
+    ttl : float
+        Lifetime of a local-map point not seen again [s].
+    tolerance : float
+        Local-map "unexplained reading" threshold [m].
+    point_influence : float
+        Local points farther than this give no cascade row [m].
+    use_filter : bool
+        Pass the result through the radar safety filter.
+    use_planner : bool
+        Re-plan around blocked straight paths.
+    """
+
+    goal_gain: float = 1.0
+    v_cruise: float = 2.0
+    margin: float = 0.6
+    replan_period: float = 0.25
+    ttl: float = 30.0
+    tolerance: float = 0.3
+    point_influence: float = 4.0
+    use_filter: bool = True
+    use_planner: bool = True
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            val = getattr(self, f.name)
+            if f.type in ("bool", bool):
+                if not isinstance(val, bool):
+                    raise ConfigError(f"filter.hybrid.{f.name} must be true or false, got {val!r}")
+                continue
+            if isinstance(val, bool) or not isinstance(val, int | float) or not math.isfinite(val):
+                raise ConfigError(f"filter.hybrid.{f.name} must be a finite number, got {val!r}")
+            if val <= 0:
+                raise ConfigError(f"filter.hybrid.{f.name} must be > 0, got {val!r}")
+
+    @classmethod
+    def from_mapping(cls, table: Mapping[str, Any] | None) -> HybridOptions:
+        """Build from the raw ``[filter.hybrid]`` table; unknown keys raise ConfigError."""
+        if table is None:
+            return cls()
+        if not isinstance(table, Mapping):
+            raise ConfigError(f"filter.hybrid must be a table, got {table!r}")
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(table) - names)
+        if unknown:
+            raise ConfigError(
+                f"filter.hybrid: unknown option(s) {', '.join(unknown)} (known: {sorted(names)})"
+            )
+        return cls(**dict(table))
+
+
+FILTER_DEFAULTS: Mapping[str, float] = MappingProxyType(
+    {"a_brake": 1.5, "t_delay": 2.5, "a_max": 10.0}
+)
+"""``[filter]`` values used unless the scenario sets them: the simulated velocity loop lags a
+command by ≈ 0.75 s, so the radar filter needs a long effective delay, and reachable-velocity
+rows measured against the lagging velocity must be loose (same values as the closed-loop
+tuning of the filter's own controller)."""
+
+
+def _filter_table(scenario: Any) -> dict[str, Any]:
+    """The scenario's ``[filter]`` scalars (sub-tables belong to other controllers)."""
+    raw = getattr(scenario, "filter", None) or {}
+    if not isinstance(raw, Mapping):
+        raise ConfigError(f"[filter] must be a table, got {type(raw).__name__}")
+    table = {k: v for k, v in raw.items() if not isinstance(v, Mapping)}
+    if "radius" not in table:
+        table["radius"] = _preset_radius(getattr(scenario, "quad", None))
+    for key, value in FILTER_DEFAULTS.items():
+        table.setdefault(key, value)
+    return table
+
+
+class HybridController:
+    """Known-map NSB cascade + local-map re-planner + radar safety filter.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Uses ``world.known_only()``, ``radar``, ``filter`` (scalars and ``[filter.hybrid]``)
+        and ``quad``.
+    global_only : bool
+        Only the NSB cascade on the known map (no radar, no planner, no filter).
+
+    Raises
+    ------
+    ConfigError
+        Bad ``[filter]`` or ``[filter.hybrid]`` values (named).
+    """
+
+    def __init__(self, scenario: Any, global_only: bool = False) -> None:
+        table = _filter_table(scenario)
+        self.filter_config = fc = FilterConfig.from_mapping(table)
+        raw = getattr(scenario, "filter", None) or {}
+        self.options = opt = HybridOptions.from_mapping(raw.get("hybrid"))
+        self.global_only = bool(global_only)
+        known = scenario.world.known_only()
+        self.hqp = GlobalHQP(
+            known,
+            GlobalHQPConfig(d_safe=fc.d_safe, radius=fc.radius, v_max=fc.v_max, dt=fc.dt),
+        )
+        self.planner = GridPlanner(
+            known, PlannerConfig(clearance=fc.d_safe + opt.margin, radius=fc.radius)
+        )
+        self.radar_config = getattr(scenario, "radar", None)
+        self.local_map: LocalMap | None = None
+        if self.radar_config is not None and not self.global_only:
+            from safefly.radar import RadarArray, RadarFaults
+
+            predictor = RadarArray(self.radar_config, RadarFaults(), known)
+            self.local_map = LocalMap(
+                predictor, LocalMapConfig(ttl=opt.ttl, tolerance=opt.tolerance)
+            )
+        self.filter = SafetyFilter(fc) if opt.use_filter and not self.global_only else None
+        # for ticks without a goal: the plain filter controller on the same [filter] scalars
+        self._fallback = SafetyController(
+            SimpleNamespace(filter=table, radar=self.radar_config, quad=scenario.quad)
+        )
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the local map, the plan and the filter's smoothing state."""
+        if self.local_map is not None:
+            self.local_map.reset()
+        if self.filter is not None:
+            self.filter.reset()
+        self._fallback.reset()
+        self._goal: np.ndarray | None = None
+        self._target: np.ndarray | None = None
+        self._next_check = -math.inf
+        self.replans = 0
+
+    # ---------------------------------------------------------------- pieces
+    def _points(self) -> np.ndarray | None:
+        return None if self.local_map is None else self.local_map.points()
+
+    def _waypoint(self, t: float, p: np.ndarray, goal: np.ndarray) -> np.ndarray:
+        """Current target: the goal, or the planner's intermediate waypoint."""
+        if self._goal is None or not np.array_equal(goal, self._goal):
+            self._goal = goal.copy()
+            self._target = None
+            self._next_check = -math.inf
+        if self.global_only or not self.options.use_planner:
+            return goal
+        if t >= self._next_check:
+            self._next_check = t + self.options.replan_period
+            pts = self._points()
+            if not self.planner.blocked(p, goal, pts):
+                self._target = None
+            else:
+                plan = self.planner.plan(p, goal, pts)
+                self.replans += 1
+                self._target = plan.waypoint if plan.ok else None
+        return goal if self._target is None else self._target
+
+    def _goal_velocity(self, p: np.ndarray, target: np.ndarray, goal: np.ndarray) -> np.ndarray:
+        err = target - p
+        dist = float(np.linalg.norm(err))
+        if dist < 1e-9:
+            return np.zeros(3)
+        remaining = dist + float(np.linalg.norm(goal - target))
+        speed = min(self.options.v_cruise, self.options.goal_gain * remaining)
+        return err * (speed / dist)
+
+    def _ground_phase(self, p: np.ndarray, goal: np.ndarray) -> bool:
+        """Take-off or landing: near the floor with a goal (nearly) straight above/below."""
+        low = self.filter_config.d_safe + self.filter_config.radius + 0.5
+        vertical = float(np.linalg.norm(goal[0:2] - p[0:2])) < 0.5
+        return vertical and (float(p[2]) < low or float(goal[2]) < low)
+
+    # ---------------------------------------------------------------- tick
+    def update(self, obs: Observation) -> Command:
+        """One tick: see the module docstring. Without a goal, acts as SafetyController."""
+        if obs.pilot.goal is None:
+            return self._fallback.update(obs)
+        state = obs.state
+        p = np.asarray(state.position, dtype=float)
+        v_now = np.asarray(state.velocity, dtype=float)
+        goal = np.asarray(obs.pilot.goal, dtype=float)
+        if self.local_map is not None and obs.scan is not None:
+            self.local_map.update(obs.scan, p)
+        target = self._waypoint(obs.t, p, goal)
+        v_goal = self._goal_velocity(p, target, goal)
+        ground = self._ground_phase(p, goal)
+        pts = None
+        if self.local_map is not None:
+            pts = self.local_map.near(p, self.options.point_influence)
+        step = self.hqp.solve(p, v_now, v_goal, pts, ignore_floor=ground)
+        v = step.velocity
+        info: dict[str, Any] = {
+            "status": f"global:{step.status}",
+            "solve_us": step.solve_us,
+            "global_binding": ",".join(step.binding),
+            "replans": self.replans,
+            "target": target.copy(),
+        }
+        if self.filter is not None and obs.scan is not None and not ground:
+            res = self.filter.filter(v, obs.scan, state)
+            v = res.velocity
+            info |= {
+                "status": res.status.value,
+                "solve_us": step.solve_us + res.solve_us,
+                "override": res.override,
+                "ttc": res.ttc,
+                "sensor_fault": res.sensor_fault,
+            }
+        elif self.filter is not None and obs.scan is None and self.radar_config is not None:
+            v = np.zeros(3)
+            info["status"] = "no_scan"
+        info["intervention"] = float(np.linalg.norm(v - v_goal))
+        return Command(mode="velocity", target=v, info=info)
+
+
+def make_hybrid(scenario: Any) -> HybridController:
+    """Registry factory of the hybrid controller."""
+    return HybridController(scenario)
+
+
+def make_global(scenario: Any) -> HybridController:
+    """Registry factory of the pure NSB-as-HQP on the known map (``"safefly-global"``)."""
+    return HybridController(scenario, global_only=True)
+
+
+def make_safefly(scenario: Any) -> Any:
+    """Registry factory of ``"safefly"``: hybrid for waypoint pilots, else SafetyController."""
+    if isinstance(getattr(scenario, "pilot", None), WaypointSpec):
+        return HybridController(scenario)
+    return SafetyController(scenario)

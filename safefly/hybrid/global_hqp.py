@@ -1,0 +1,310 @@
+"""NSB on a known map as a hierarchical QP with set-based (inequality) obstacle tasks.
+
+The thesis' NSB (§4.4) has an equality obstacle task ``‖x − x_o‖ = R_thresh`` that must be
+switched on and off by hand (task activation, §4.4.6) and locks where the null-space
+contribution of the goal task vanishes (§5.3.1). Here the obstacle task is a *set*:
+``clearance_i(p) ≥ d_safe`` for every known primitive, written at the velocity level as
+the braking half-plane ::
+
+    −n_i · v ≤ v_ok(c_i) = min( v_brake(c_i − d_safe), k_c · (c_i − d_safe) )
+
+where ``c_i`` is the body clearance to primitive ``i`` [m], ``n_i`` the unit normal
+pointing away from it, ``v_brake(s)`` the speed from which the drone stops within ``s``
+after a reaction delay ``t_delay`` at deceleration ``a_brake`` (exact root of
+``v·t_delay + v²/(2·a_brake) = s``), and ``k_c`` a linear cap that makes the approach to the
+boundary smooth. Inside the margin (``c_i < d_safe``) the bound is negative, i.e. the drone
+backs out at up to ``recover_speed``.
+
+These rows are level 1 (hard) of :class:`safefly.hqp.Cascade`; optional level-2 tasks
+follow; the reach-goal task ``v = v_goal`` is the lowest level. An inactive set task has no
+effect at all (no activation rule), and the goal task slides along a binding one, so there
+is no "lock" unless the goal pulls exactly into the obstacle normal (then the planner in
+:mod:`safefly.hybrid.planner` supplies an intermediate waypoint).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from safefly.errors import ConfigError, InputError
+from safefly.hqp.cascade import Cascade
+from safefly.solvers.registry import make_solver
+from safefly.tasks.base import TaskRow
+
+_FD_STEP = 1e-4
+_FACE_NAMES = ("wall_x0", "wall_x1", "wall_y0", "wall_y1", "floor", "roof")
+
+
+@dataclass(frozen=True)
+class GlobalHQPConfig:
+    """Parameters of :class:`GlobalHQP` (SI units).
+
+    Attributes
+    ----------
+    d_safe : float
+        Clearance to keep to every known surface [m].
+    radius : float
+        Body radius [m].
+    a_brake : float
+        Deceleration assumed for stopping [m/s²].
+    t_delay : float
+        Reaction delay before braking [s].
+    k_clear : float
+        Linear cap ``k_c`` of the allowed approach speed per metre of spare clearance [1/s].
+    recover_speed : float
+        Largest back-off speed asked for inside the margin [m/s].
+    v_max : float
+        Speed box per world axis [m/s].
+    a_max : float
+        Reachable-velocity bound ``|v − v_now| ≤ a_max·dt`` (soft rows) [m/s²].
+    dt : float
+        Controller period [s].
+    influence : float
+        Primitives with a clearance above this get no row this tick [m].
+    n_points : int
+        Row slots for extra point obstacles (the local radar map).
+    n_tasks : int
+        Level-2 task slots.
+    backend : str
+        QP backend name for :func:`safefly.solvers.registry.make_solver`.
+    """
+
+    d_safe: float = 1.0
+    radius: float = 0.3
+    a_brake: float = 1.5
+    t_delay: float = 0.8
+    k_clear: float = 0.5
+    recover_speed: float = 0.5
+    v_max: float = 3.0
+    a_max: float = 10.0
+    dt: float = 0.05
+    influence: float = 6.0
+    n_points: int = 8
+    n_tasks: int = 2
+    backend: str = "osqp"
+
+    def __post_init__(self) -> None:
+        positive = ("radius", "a_brake", "k_clear", "v_max", "a_max", "dt", "influence")
+        nonneg = ("d_safe", "t_delay", "recover_speed")
+        for name in positive + nonneg:
+            val = getattr(self, name)
+            if isinstance(val, bool) or not isinstance(val, int | float) or not math.isfinite(val):
+                raise ConfigError(f"hybrid.{name} must be a finite number, got {val!r}")
+            if name in positive and val <= 0:
+                raise ConfigError(f"hybrid.{name} must be > 0, got {val!r}")
+            if name in nonneg and val < 0:
+                raise ConfigError(f"hybrid.{name} must be >= 0, got {val!r}")
+        for name in ("n_points", "n_tasks"):
+            val = getattr(self, name)
+            if isinstance(val, bool) or not isinstance(val, int) or not 0 <= val <= 64:
+                raise ConfigError(f"hybrid.{name} must be an integer in [0, 64], got {val!r}")
+
+
+@dataclass(frozen=True)
+class GlobalStep:
+    """One solve of :class:`GlobalHQP`.
+
+    Attributes
+    ----------
+    velocity : ndarray, shape (3,)
+        Commanded world velocity [m/s] (zeros when no level could be solved).
+    ok : bool
+        Level 1 was solved with the nominal bounds.
+    status : str
+        ``"free"`` (no row binding), ``"sliding"`` (some set task binding), ``"relaxed"``
+        (nominal rows infeasible, solved without back-off), ``"stop"`` (nothing solved).
+    binding : tuple of str
+        Names of the obstacle rows at their bound.
+    min_clearance : float
+        Smallest body clearance to the known map and the extra points this tick [m].
+    solve_us : float
+        Total backend time over the levels [µs].
+    """
+
+    velocity: np.ndarray
+    ok: bool
+    status: str
+    binding: tuple[str, ...]
+    min_clearance: float
+    solve_us: float
+
+
+def approach_limit(clearance: np.ndarray, cfg: GlobalHQPConfig) -> np.ndarray:
+    """Allowed approach speed ``v_ok`` [m/s] for body clearances ``clearance`` (k,) [m].
+
+    ``v_ok = min(v_brake(s), k_c·s)`` with ``s = c − d_safe``; for ``s < 0`` it is
+    ``max(k_c·s, −recover_speed)`` (a back-off request).
+    """
+    s = np.asarray(clearance, dtype=float) - cfg.d_safe
+    sp = np.maximum(s, 0.0)
+    a, td = cfg.a_brake, cfg.t_delay
+    v_brake = a * (-td + np.sqrt(td * td + 2.0 * sp / a))
+    inside = np.maximum(cfg.k_clear * s, -cfg.recover_speed)
+    return np.where(s >= 0.0, np.minimum(v_brake, cfg.k_clear * s), inside)
+
+
+class GlobalHQP:
+    """Set-based NSB on a known map, solved as a cascade of QPs.
+
+    Parameters
+    ----------
+    world : safefly.world.World
+        The map (pass ``world.known_only()``: only what the drawing shows).
+    config : GlobalHQPConfig, optional
+        Parameters.
+
+    Raises
+    ------
+    ConfigError
+        Bad config or unknown backend.
+    """
+
+    def __init__(self, world: object, config: GlobalHQPConfig | None = None) -> None:
+        self.config = cfg = config or GlobalHQPConfig()
+        self.world = world
+        self.size = np.asarray(getattr(world, "tank").size, dtype=float)  # noqa: B009
+        self.n_obs = len(getattr(world, "obstacles"))  # noqa: B009
+        self.names = (
+            _FACE_NAMES
+            + tuple(f"obstacle{i}" for i in range(self.n_obs))
+            + tuple(f"point{i}" for i in range(cfg.n_points))
+        )
+        self.m_obst = len(self.names)
+        self.m_hard = self.m_obst + 3
+        try:
+            solver = make_solver(cfg.backend)
+        except Exception as exc:  # any backend failure becomes a ConfigError naming it
+            raise ConfigError(f"hybrid.backend: {exc}") from None
+        tol = 1e-7 if cfg.backend == "daqp" else 1e-4
+        self.cascade = Cascade(solver, self.m_hard, cfg.n_tasks, np.ones(3), 1e3, freeze_tol=tol)
+        self.cascade.hard_A[self.m_obst :, :] = np.eye(3)
+        self.lb = np.full(self.m_hard, -np.inf)
+        self.ub = np.full(self.m_hard, np.inf)
+        self.lb[self.m_obst :] = -cfg.v_max
+        self.ub[self.m_obst :] = cfg.v_max
+        # inward unit normals of the six tank faces, in _FACE_NAMES order
+        self._face_n = np.array(
+            [[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], dtype=float
+        )
+        self._fd = np.vstack([np.zeros(3), _FD_STEP * np.eye(3), -_FD_STEP * np.eye(3)])
+
+    def clearances(
+        self, position: np.ndarray, points: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Body clearances and away-normals of every obstacle row.
+
+        Parameters
+        ----------
+        position : ndarray, shape (3,)
+            Drone position [m].
+        points : ndarray, shape (k, 3), optional
+            Extra point obstacles (at most ``n_points`` are used: the nearest).
+
+        Returns
+        -------
+        clearance : ndarray, shape (m_obst,)
+            Body clearance [m] (``inf`` for unused point slots).
+        normal : ndarray, shape (m_obst, 3)
+            Unit vector pointing away from the obstacle.
+        """
+        p = np.asarray(position, dtype=float).reshape(3)
+        r = self.config.radius
+        c = np.full(self.m_obst, np.inf)
+        n = np.zeros((self.m_obst, 3))
+        c[0:6] = np.concatenate([p, self.size - p])[[0, 3, 1, 4, 2, 5]] - r
+        n[0:6] = self._face_n
+        if self.n_obs:
+            d = np.asarray(self.world.obstacle_distances(p + self._fd), dtype=float)[:, 1:]  # type: ignore[attr-defined]
+            grad = (d[1:4] - d[4:7]) / (2.0 * _FD_STEP)
+            norm = np.linalg.norm(grad, axis=0)
+            norm = np.where(norm > 1e-9, norm, 1.0)
+            c[6 : 6 + self.n_obs] = d[0] - r
+            n[6 : 6 + self.n_obs] = (grad / norm).T
+        k = self.config.n_points
+        if points is not None and k:
+            q = np.asarray(points, dtype=float).reshape(-1, 3)
+            if q.shape[0]:
+                diff = p - q
+                dist = np.linalg.norm(diff, axis=1)
+                order = np.argsort(dist)[:k]
+                j0 = 6 + self.n_obs
+                dd = np.maximum(dist[order], 1e-9)
+                c[j0 : j0 + order.size] = dd - r
+                n[j0 : j0 + order.size] = diff[order] / dd[:, None]
+        return c, n
+
+    def solve(
+        self,
+        position: np.ndarray,
+        velocity: np.ndarray,
+        v_goal: np.ndarray,
+        points: np.ndarray | None = None,
+        tasks: Sequence[TaskRow] = (),
+        ignore_floor: bool = False,
+    ) -> GlobalStep:
+        """One tick of the cascade.
+
+        Parameters
+        ----------
+        position, velocity : ndarray, shape (3,)
+            Drone position [m] and velocity [m/s].
+        v_goal : ndarray, shape (3,)
+            Reach-goal velocity (lowest-priority task) [m/s].
+        points : ndarray, shape (k, 3), optional
+            Extra point obstacles (local radar map), world frame [m].
+        tasks : sequence of TaskRow
+            Level-2 tasks (e.g. altitude hold).
+        ignore_floor : bool
+            Drop the floor row (take-off and landing).
+
+        Raises
+        ------
+        InputError
+            Non-finite or wrongly shaped inputs.
+        """
+        p = _vec3(position, "position")
+        v_now = _vec3(velocity, "velocity")
+        vg = _vec3(v_goal, "v_goal")
+        cfg = self.config
+        c, n = self.clearances(p, points)
+        use = c < cfg.influence
+        if ignore_floor:
+            use[4] = False
+        vok = approach_limit(c, cfg)
+        A = self.cascade.hard_A
+        A[: self.m_obst] = -n
+        self.ub[: self.m_obst] = np.where(use, vok, np.inf)
+        self.lb[: self.m_obst] = -np.inf
+        reach = cfg.a_max * cfg.dt
+        soft_lb, soft_ub = v_now - reach, v_now + reach
+        res = self.cascade.solve(self.lb, self.ub, soft_lb, soft_ub, vg, v_now, 0.0, tasks)
+        status = "free"
+        ok = res.ok
+        if not res.ok:
+            # corner between back-off requests: keep position instead of pushing away
+            self.ub[: self.m_obst] = np.where(use, np.maximum(vok, 0.0), np.inf)
+            res = self.cascade.solve(self.lb, self.ub, soft_lb, soft_ub, vg, v_now, 0.0, tasks)
+            status = "relaxed"
+        us = float(sum(lv.solve_us for lv in res.levels))
+        cmin = float(np.min(np.where(use | np.isfinite(c), c, np.inf)))
+        if ignore_floor:
+            cmin = float(np.min(np.delete(c, 4)))
+        if not res.ok or not np.all(np.isfinite(res.v)):
+            return GlobalStep(np.zeros(3), False, "stop", (), cmin, us)
+        v = np.clip(res.v, -cfg.v_max, cfg.v_max)
+        slack = self.ub[: self.m_obst] - A[: self.m_obst] @ v
+        binding = tuple(self.names[i] for i in np.flatnonzero(use & (slack < 1e-4)))
+        if binding and status == "free":
+            status = "sliding"
+        return GlobalStep(v, ok, status, binding, cmin, us)
+
+
+def _vec3(x: np.ndarray, what: str) -> np.ndarray:
+    a = np.asarray(x, dtype=float).reshape(-1)
+    if a.shape != (3,) or not np.all(np.isfinite(a)):
+        raise InputError(f"GlobalHQP: {what} must be 3 finite numbers, got {x!r}")
+    return a

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Mapping
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
@@ -15,6 +16,21 @@ from safefly.tasks.base import Task
 from safefly.tasks.wall import WallDistance
 
 DEFAULT_RADIUS = 0.3
+
+CLOSED_LOOP_DEFAULTS: Mapping[str, float] = MappingProxyType(
+    {"a_brake": 1.5, "t_delay": 2.5, "a_max": 10.0}
+)
+"""``[filter]`` values the controller uses unless the scenario sets them.
+
+Measured in the closed loop (``docs/demos.md``, ``benchmarks/closed_loop_sweep.py``):
+the velocity loop (reference filter ω0 = 2 rad/s, a_max 2 m/s², j_max 4 m/s³, then
+the PD cascade) lags a velocity command by ≈ 0.75 s, so the filter's own defaults
+(a_brake 2.5 m/s², t_delay 0.15 s) let a 3 m/s push hit the wall (clearance −0.47 m).
+Near the margin ``v_stop ≈ (d − d_safe − r)/t_delay``; with that lag the approach is
+free of overshoot only for ``t_delay ≳ 2 s`` (linearised: quadruple pole at −2 rad/s
+for 2 s). ``a_max`` 10 m/s²: the reachable-velocity rows are measured against the
+lagging actual velocity, and 5 m/s² throttled the stick to ≈ 0.3 m/s².
+"""
 
 
 def _preset_radius(quad: object) -> float:
@@ -34,7 +50,9 @@ class SafetyController:
 
     Reads only ``scenario.filter`` (raw ``[filter]`` mapping), ``scenario.radar.mode`` and
     ``scenario.quad`` (preset name; its body radius is used unless ``[filter]`` sets
-    ``radius``).
+    ``radius``). ``a_brake``, ``t_delay`` and ``a_max`` default to
+    :data:`CLOSED_LOOP_DEFAULTS` (tuned for the simulated vehicle) instead of the
+    :class:`FilterConfig` defaults.
 
     Parameters
     ----------
@@ -58,6 +76,8 @@ class SafetyController:
         table = dict(table or {})
         if "radius" not in table:
             table["radius"] = _preset_radius(getattr(scenario, "quad", None))
+        for key, value in CLOSED_LOOP_DEFAULTS.items():
+            table.setdefault(key, value)
         self.config = FilterConfig.from_mapping(table)
         radar = getattr(scenario, "radar", None)
         self.radar_mode = getattr(radar, "mode", "range")
@@ -93,6 +113,17 @@ class SafetyController:
             self._wall = w
         return [w]
 
+    def _wall_heading(self, obs: Observation, v_pilot: np.ndarray) -> float | None:
+        """Heading [rad] held during a wall-follow: along the pilot's horizontal velocity.
+
+        The wall task's side ("left"/"right") is relative to the heading, so the drone
+        must not turn towards its (deviating) direction of travel while following a
+        wall; None (face the direction of travel) otherwise.
+        """
+        if obs.pilot.wall_side is None or float(np.hypot(v_pilot[0], v_pilot[1])) < 1e-6:
+            return None
+        return float(np.arctan2(v_pilot[1], v_pilot[0]))
+
     def update(self, obs: Observation) -> Command:
         """Filter this tick's request; with no scan yet, command a stop."""
         v_pilot = self._pilot_velocity(obs)
@@ -104,6 +135,7 @@ class SafetyController:
         return Command(
             mode="velocity",
             target=res.velocity,
+            yaw=self._wall_heading(obs, v_pilot),
             info={
                 "status": res.status.value,
                 "intervention": res.intervention,

@@ -9,6 +9,8 @@ from safefly.model.state import VehicleState
 from safefly.radar.scan import RadarScan
 from safefly.tasks.base import TaskRow
 
+SIDE_CONE = np.radians(45.0)
+"""Targets within this angle of the side direction count for the wall distance [rad]."""
 _SIDES = {"left": np.array([0.0, 1.0, 0.0]), "right": np.array([0.0, -1.0, 0.0])}
 
 
@@ -60,10 +62,35 @@ class WallDistance:
                 idx.append(i)
         return np.asarray(idx, dtype=int)
 
+    def _target_distance(self, scan: RadarScan) -> float | None:
+        """Smallest distance [m] (centre to surface) measured *along the side direction*.
+
+        ``targets`` mode: each detection ``[r, u]`` of a horizontal, healthy sensor whose
+        bearing is within :data:`SIDE_CONE` of the side contributes ``r·(u·side)``. Unlike
+        a sector's range this ignores the wall behind or ahead (a sector that contains
+        the side direction also sees those at its other edge). None without such a target.
+        """
+        if not scan.targets:
+            return None
+        best = np.inf
+        cos_max = float(np.cos(SIDE_CONE))
+        for s, tg, ok in zip(scan.sensors, scan.targets, scan.healthy, strict=False):
+            if not ok or abs(float(s.boresight[2])) >= 0.9 or len(tg) == 0:
+                continue
+            tg = np.asarray(tg, dtype=float)
+            c = tg[:, 1:4] @ self._side_body
+            sel = c >= cos_max
+            if np.any(sel):
+                best = min(best, float(np.min(tg[sel, 0] * c[sel])))
+        return best if np.isfinite(best) else None
+
     def row(self, scan: RadarScan | None, state: VehicleState | None) -> TaskRow | None:
         """Row from the scan; None without a usable range on that side."""
         if scan is None or scan.mode == "boolean":
             return None
+        d_side = self._target_distance(scan) if scan.mode == "targets" else None
+        if d_side is not None:
+            return self._make_row(scan, d_side - self.radius)
         idx = self._sensors_on_side(scan)
         if idx.size == 0:
             return None
@@ -72,7 +99,10 @@ class WallDistance:
         r = r[np.isfinite(r)]
         if r.size == 0:
             return None
-        d = float(r.min()) - self.radius
+        return self._make_row(scan, float(r.min()) - self.radius)
+
+    def _make_row(self, scan: RadarScan, d: float) -> TaskRow | None:
+        """``n·v = sat(k·(d − d*))`` with ``n`` the side direction in the world [-]."""
         n = np.asarray(scan.rotation, dtype=float) @ self._side_body
         n[2] = 0.0
         norm = float(np.linalg.norm(n))

@@ -21,7 +21,8 @@ Prints markdown tables (overall, and per cascade level) and writes
 Usage::
 
     python benchmarks/solvers.py [--random 6] [--repeats 3] [--out benchmarks/results]
-                                 [--backends osqp daqp ...] [--quick] [--save-notebook-data]
+                                 [--backends osqp daqp ...] [--demos filter-valve ...]
+                                 [--quick] [--save-notebook-data]
 """
 
 from __future__ import annotations
@@ -654,7 +655,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     from safefly.scenarios import load_scenario
 
     duration = 4.0 if args.quick else None
-    demos = [load_scenario(n) for n in _demo_names()]
+    demos = [load_scenario(n) for n in (args.demos if args.demos is not None else _demo_names())]
     rand_dur = 4.0 if args.quick else 8.0
     scenarios = demos + [random_scenario(s, rand_dur) for s in range(args.random)]
     t0 = time.perf_counter()
@@ -665,7 +666,10 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
         raise SolverError("no QPs were recorded (did the flights have a radar?)")
     refs, method = reference_solutions(problems)
     backends, missing = available_backends(args.backends)
-    results = [replay(b, problems, rec.structures, refs, args.repeats) for b in backends]
+    results = []
+    for b in backends:
+        with _quiet():  # some backends print banners (HiGHS through qpsolvers)
+            results.append(replay(b, problems, rec.structures, refs, args.repeats))
     rows = [summarise(r, problems, refs) for r in results]
     by_level: dict[str, int] = {}
     for p in problems:
@@ -693,6 +697,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--random", type=int, default=6, help="random flights (default 6)")
     ap.add_argument("--repeats", type=int, default=3, help="timed replays (default 3)")
     ap.add_argument("--backends", nargs="+", default=None, help="only these backends")
+    ap.add_argument(
+        "--demos", nargs="*", default=None, help="demo scenarios (default: every filter-*)"
+    )
     ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results")
     ap.add_argument("--quick", action="store_true", help="4 s flights (for smoke tests)")
     ap.add_argument("--no-plot", action="store_true")

@@ -148,7 +148,8 @@ def test_benchmark_main_prints_table_and_writes_json(tmp_path, capsys):
     nb = tmp_path / "nb.json"
     code = bench.main(
         ["--quick", "--random", "1", "--repeats", "1", "--out", str(tmp_path),
-         "--backends", "osqp", "daqp", "no-such", "--no-plot", "--save-notebook-data", str(nb)]
+         "--demos", "filter-valve", "--backends", "osqp", "daqp", "no-such", "--no-plot",
+         "--save-notebook-data", str(nb)]
     )  # fmt: skip
     assert code == 0
     out = capsys.readouterr().out
@@ -158,6 +159,7 @@ def test_benchmark_main_prints_table_and_writes_json(tmp_path, capsys):
     assert data == json.loads((tmp_path / "solvers.json").read_text())
     assert {r["backend"] for r in data["rows"]} <= {"osqp", "daqp"}
     assert data["n_problems"] > 0 and len(data["rows"][0]["quantiles_us"]) == 101
+    assert data["demos"] == ["filter-valve"] and data["flights"] == ["filter-valve", "random-0"]
 
 
 def test_benchmark_rejects_bad_arguments():

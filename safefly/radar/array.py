@@ -70,6 +70,12 @@ class RadarArray:
         self._stale[list(faults.stale)] = True
         self._healthy = ~self._dead
         self._healthy.setflags(write=False)
+        pk = world.packed
+        counts = np.cumsum([6, len(pk.cyl_index), len(pk.seg_index), len(pk.box_index)])
+        self._n_rows = int(counts[-1])
+        self._cyl_rows = np.arange(counts[0], counts[1])
+        self._seg_rows = np.arange(counts[1], counts[2])
+        self._box_rows = np.arange(counts[2], counts[3])
         self.reset()
 
     def reset(self) -> None:
@@ -109,17 +115,41 @@ class RadarArray:
         cones = self._pyramids.rotated(rot)
         pk = self.world.packed
         rmax = self.config.max_range
+        n_s = len(self.sensors)
+        dist = np.full((self._n_rows, n_s), np.inf)
+        points = np.zeros((self._n_rows, n_s, 3))
+
+        def put(rows: np.ndarray, result: tuple[np.ndarray, np.ndarray]) -> None:
+            dist[rows], points[rows] = result
+
+        # Only primitives whose nearest point is within range can be seen at all.
         h = np.concatenate([p, pk.tank_size - p])
-        parts = [halfspace_ranges(_WALL_NORMALS, h, cones)]
+        near = np.flatnonzero(h <= rmax)
+        if len(near):
+            put(near, halfspace_ranges(_WALL_NORMALS[near], h[near], cones))
         if len(pk.cyl_index):
+            c = pk.cyl_center - p[:2]
             z = pk.cyl_z - p[2]
-            parts.append(cylinder_ranges(pk.cyl_center - p[:2], pk.cyl_radius, z, cones, rmax))
+            gap_r = np.maximum(np.linalg.norm(c, axis=1) - pk.cyl_radius, 0.0)
+            gap_z = np.maximum(np.maximum(z[:, 0], -z[:, 1]), 0.0)
+            near = np.flatnonzero(np.hypot(gap_r, gap_z) <= rmax)
+            if len(near):
+                res = cylinder_ranges(c[near], pk.cyl_radius[near], z[near], cones, rmax)
+                put(self._cyl_rows[near], res)
         if len(pk.seg_index):
-            parts.append(segment_ranges(pk.seg_a - p, pk.seg_b - p, pk.seg_radius, cones, rmax))
+            a0, b0 = pk.seg_a - p, pk.seg_b - p
+            dv = b0 - a0
+            tau = np.clip(-np.einsum("mc,mc->m", a0, dv) / np.einsum("mc,mc->m", dv, dv), 0, 1)
+            gap = np.linalg.norm(a0 + tau[:, None] * dv, axis=1) - pk.seg_radius
+            near = np.flatnonzero(gap <= rmax)
+            if len(near):
+                res = segment_ranges(a0[near], b0[near], pk.seg_radius[near], cones, rmax)
+                put(self._seg_rows[near], res)
         if len(pk.box_index):
-            parts.append(box_ranges(pk.box_min - p, pk.box_max - p, cones))
-        dist = np.concatenate([d for d, _ in parts], axis=0)
-        points = np.concatenate([q for _, q in parts], axis=0)
+            lo, hi = pk.box_min - p, pk.box_max - p
+            near = np.flatnonzero(np.linalg.norm(np.clip(0.0, lo, hi), axis=1) <= rmax)
+            if len(near):
+                put(self._box_rows[near], box_ranges(lo[near], hi[near], cones))
         dist = np.where(dist <= rmax, dist, np.inf)
         return dist, points
 

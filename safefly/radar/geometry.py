@@ -39,7 +39,7 @@ from safefly.radar.scan import SensorSpec
 
 _EPS = 1e-12
 _CONE_TOL = 1e-9
-_BISECT_ITERS = 40
+_MAX_ITERS = 60
 
 
 @dataclass(frozen=True)
@@ -147,18 +147,45 @@ def _combine(
     return _best(dist, pts)
 
 
-def _bisect_min(
-    deriv: Callable[[np.ndarray], np.ndarray], lo: np.ndarray, hi: np.ndarray
+def _newton_min(
+    derivs: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]],
+    lo: np.ndarray,
+    hi: np.ndarray,
+    x0: np.ndarray,
+    tol: float = 1e-10,
 ) -> np.ndarray:
-    """Minimiser of convex 1-D functions on ``[lo, hi]`` from the sign of their derivative."""
-    lo = lo.copy()
-    hi = hi.copy()
-    for _ in range(_BISECT_ITERS):
-        mid = 0.5 * (lo + hi)
-        down = deriv(mid) < 0.0
-        lo = np.where(down, mid, lo)
-        hi = np.where(down, hi, mid)
-    return 0.5 * (lo + hi)
+    """Minimiser of convex 1-D functions on ``[lo, hi]``: Newton safeguarded by bisection.
+
+    ``derivs(x)`` returns the first and second derivatives. The bracket keeps
+    ``f'(lo) < 0 <= f'(hi)``; a Newton step leaving it is replaced by the midpoint.
+    An end point is returned directly when the derivative does not change sign there.
+    """
+    end_lo = derivs(lo)[0] >= 0.0
+    end_hi = derivs(hi)[0] <= 0.0
+    fixed = np.where(end_lo, lo, hi)
+    ends = end_lo | end_hi
+    a = np.where(ends, fixed, lo)
+    b = np.where(ends, fixed, hi)
+    x = np.where((x0 > a) & (x0 < b), x0, 0.5 * (a + b))
+    last = b - a
+    for _ in range(_MAX_ITERS):
+        g1, g2 = derivs(x)
+        down = g1 < 0.0
+        a = np.where(down, x, a)
+        b = np.where(down, b, x)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            dx = g1 / g2
+        xn = x - dx
+        # Newton only if it stays in the bracket and at least halves the previous step
+        # (rtsafe's rule); otherwise bisect. This also rescues slow steps near end points.
+        small = np.abs(dx) <= tol * (1.0 + np.abs(x))
+        ok = small | ((xn > a) & (xn < b) & (np.abs(dx) <= 0.5 * last))
+        xn = np.where(ok, xn, 0.5 * (a + b))
+        last = np.abs(xn - x)
+        x = xn
+        if small.all():
+            break
+    return np.where(end_lo, lo, np.where(end_hi, hi, x))
 
 
 # ----------------------------------------------------------------------------- half-spaces
@@ -338,13 +365,18 @@ def cylinder_ranges(
             lam = np.clip(0.0, ct - w, ct + w)
             return u, w, lam, k * zeta
 
-        def deriv(zeta: np.ndarray) -> np.ndarray:
-            u, w, lam, sig = chord(zeta)
-            sw = np.maximum(w, 1e-15)
-            dlam = np.where(ct - w > 0.0, u * k / sw, np.where(ct + w < 0.0, -u * k / sw, 0.0))
-            return k * sig + zeta + lam * dlam
+        kk = k * k + 1.0
 
-        zeta = _bisect_min(deriv, lo, hi)
+        def derivs(zeta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            u, w, lam, _ = chord(zeta)
+            sw = np.maximum(w, 1e-15)
+            low, up = ct - w > 0.0, ct + w < 0.0
+            sgn = np.where(low, 1.0, np.where(up, -1.0, 0.0))
+            d1 = sgn * u * k / sw
+            d2 = sgn * k * k * r * r / sw**3
+            return kk * zeta + lam * d1, kk + d1 * d1 + lam * d2
+
+        zeta = _newton_min(derivs, lo, hi, np.clip(0.0, lo, hi))
         _, _, lam, sig = chord(zeta)
         xy = sig[..., None] * nh + lam[..., None] * th
         pts = np.concatenate([xy, zeta[..., None]], axis=-1)
@@ -427,14 +459,24 @@ def segment_ranges(
         lo = np.where(feasible, lo, 0.0)
         hi = np.where(feasible, hi, 0.0)
 
-        def deriv(t: np.ndarray) -> np.ndarray:
+        ddq = 2.0 * (s_dd - h_d * h_d)
+
+        def derivs(t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
             hh = h_a + t * h_d
-            q = s_aa + 2.0 * t * s_ad + t * t * s_dd - hh * hh
+            sq = np.sqrt(np.maximum(s_aa + 2.0 * t * s_ad + t * t * s_dd - hh * hh, 1e-30))
             dq = 2.0 * (s_ad + t * s_dd) - 2.0 * hh * h_d
             rad = np.sqrt(np.maximum(r * r - hh * hh, 1e-30))
-            return dq / (2.0 * np.sqrt(np.maximum(q, 1e-30))) + hh * h_d / rad
+            f1 = dq / (2.0 * sq) + hh * h_d / rad
+            f2 = (
+                ddq / (2.0 * sq)
+                - dq * dq / (4.0 * sq**3)
+                + h_d * h_d / rad * (1.0 + (hh / rad) ** 2)
+            )
+            return f1, f2
 
-        t = _bisect_min(deriv, lo, hi)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t0 = -(s_ad - h_a * h_d) / np.where(ddq > 0.0, ddq / 2.0, 1.0)
+        t = _newton_min(derivs, lo, hi, np.where(np.isfinite(t0), t0, 0.5 * (lo + hi)))
         hh = h_a + t * h_d
         sp = p0 + t[..., None] * pd
         cproj = sp - hh[..., None] * pa

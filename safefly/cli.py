@@ -101,20 +101,25 @@ def cmd_list(args: argparse.Namespace) -> int:
     return 0
 
 
+DEMO_SCENARIOS = ("filter-wall", "filter-valve", "filter-wallfollow", "pid-step")
+"""``safefly demo``: 7a (full stick into a wall and a valve), 7b (wall-follow), thesis y-step."""
+
+
 def cmd_demo(args: argparse.Namespace) -> int:
-    """``safefly demo``: the thesis' PID y-step with its plot."""
+    """``safefly demo``: the thesis' two demonstrations, metrics and plots in ``--out``."""
     out = Path(args.out)
-    scenario, log, m = _run_one("pid-step", None, None)
-    print(summary(m))
     from safefly.plot import plot_run
 
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise SafeflyError(f"{out}: cannot create directory: {exc.strerror}") from None
-    png = plot_run(log, scenario, out / "pid-step.png")
-    _write_json(str(out / "pid-step.json"), m)
-    print(f"plot written to {png}")
+    for name in DEMO_SCENARIOS:
+        scenario, log, m = _run_one(name, None, None)
+        print(summary(m))
+        png = plot_run(log, scenario, out / f"{name}.png")
+        _write_json(str(out / f"{name}.json"), m)
+        print(f"plot written to {png}")
     return 0
 
 

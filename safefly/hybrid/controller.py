@@ -11,7 +11,13 @@ Per tick, for a waypoint pilot:
    :class:`~safefly.hybrid.global_hqp.GlobalHQP` (known primitives and the nearest local
    points are level-1 inequality tasks);
 4. the result goes through the radar :class:`~safefly.filter.SafetyFilter`, which has the
-   last word on anything the maps missed.
+   last word on anything the maps missed. With bearings (``targets`` mode) the filter gets
+   the scan with the detections the known map explains removed
+   (:func:`~safefly.hybrid.local_map.mask_known`): mapped surfaces are the cascade's job,
+   exactly, and an unmapped object still shows as its own target behind or beside them.
+   In ``range`` mode nothing is removed: a sector reports only its nearest surface, so a
+   mapped wall can hide an unmapped valve just beyond it, and the filter must assume the
+   worst (this is why ``range`` mode flies slowly along walls at inspection distance).
 
 ``HybridController(scenario, global_only=True)`` (registry name ``"safefly-global"``) is
 step 3 alone on the known map: the pure NSB-as-HQP, no radar, no planner.
@@ -33,7 +39,7 @@ from safefly.filter.config import FilterConfig
 from safefly.filter.controller import SafetyController, _preset_radius
 from safefly.filter.core import SafetyFilter
 from safefly.hybrid.global_hqp import GlobalHQP, GlobalHQPConfig
-from safefly.hybrid.local_map import LocalMap, LocalMapConfig
+from safefly.hybrid.local_map import LocalMap, LocalMapConfig, mask_known
 from safefly.hybrid.planner import GridPlanner, PlannerConfig
 from safefly.sim.pilots import WaypointSpec
 from safefly.sim.protocol import Command, Observation
@@ -163,7 +169,7 @@ class HybridController:
 
             predictor = RadarArray(self.radar_config, RadarFaults(), known)
             self.local_map = LocalMap(
-                predictor, LocalMapConfig(ttl=opt.ttl, tolerance=opt.tolerance)
+                predictor, known, LocalMapConfig(ttl=opt.ttl, tolerance=opt.tolerance)
             )
         self.filter = SafetyFilter(fc) if opt.use_filter and not self.global_only else None
         # for ticks without a goal: the plain filter controller on the same [filter] scalars
@@ -181,7 +187,9 @@ class HybridController:
         self._fallback.reset()
         self._goal: np.ndarray | None = None
         self._target: np.ndarray | None = None
+        self._path: np.ndarray | None = None
         self._next_check = -math.inf
+        self._next_improve = -math.inf
         self.replans = 0
 
     # ---------------------------------------------------------------- pieces
@@ -189,22 +197,53 @@ class HybridController:
         return None if self.local_map is None else self.local_map.points()
 
     def _waypoint(self, t: float, p: np.ndarray, goal: np.ndarray) -> np.ndarray:
-        """Current target: the goal, or the planner's intermediate waypoint."""
+        """Current target: the goal, or a lookahead point on the current detour plan.
+
+        A plan is kept while its remaining path stays clear (hysteresis: a symmetric
+        obstacle must not make the drone flip between the two ways around); it is replaced
+        when blocked, or every ``4·replan_period`` by a new plan at least 10 % shorter.
+        """
         if self._goal is None or not np.array_equal(goal, self._goal):
             self._goal = goal.copy()
+            self._path = None
             self._target = None
             self._next_check = -math.inf
+            self._next_improve = -math.inf
         if self.global_only or not self.options.use_planner:
             return goal
-        if t >= self._next_check:
-            self._next_check = t + self.options.replan_period
-            pts = self._points()
-            if not self.planner.blocked(p, goal, pts):
-                self._target = None
-            else:
-                plan = self.planner.plan(p, goal, pts)
+        if t < self._next_check:
+            return goal if self._target is None else self._target
+        self._next_check = t + self.options.replan_period
+        pts = self._points()
+        planner = self.planner
+        if not planner.blocked(p, goal, pts):
+            self._path = None
+            self._target = None
+            return goal
+        path = self._path
+        if path is not None:
+            rest = path[np.argmin(np.sum((path - p) ** 2, axis=1)) :]
+            clear = rest.shape[0] > 0 and bool(
+                np.all(planner.clearance(rest[1:-1], pts) >= planner.config.clearance - 1e-6)
+            )
+            if not clear:
+                path = None
+            elif t >= self._next_improve:
+                self._next_improve = t + 4.0 * self.options.replan_period
+                remaining = float(
+                    np.linalg.norm(np.diff(np.vstack([p, rest]), axis=0), axis=1).sum()
+                )
+                plan = planner.plan(p, goal, pts)
                 self.replans += 1
-                self._target = plan.waypoint if plan.ok else None
+                if plan.ok and plan.length < 0.9 * remaining:
+                    path = plan.path
+        if path is None:
+            plan = planner.plan(p, goal, pts)
+            self.replans += 1
+            self._next_improve = t + 4.0 * self.options.replan_period
+            path = plan.path if plan.ok else None
+        self._path = path
+        self._target = None if path is None else planner.lookahead(p, path, pts)
         return goal if self._target is None else self._target
 
     def _goal_velocity(self, p: np.ndarray, target: np.ndarray, goal: np.ndarray) -> np.ndarray:
@@ -249,7 +288,11 @@ class HybridController:
             "target": target.copy(),
         }
         if self.filter is not None and obs.scan is not None and not ground:
-            res = self.filter.filter(v, obs.scan, state)
+            scan = obs.scan
+            lm = self.local_map
+            if scan.mode == "targets" and lm is not None and lm.predicted is not None:
+                scan = mask_known(scan, lm, p)
+            res = self.filter.filter(v, scan, state)
             v = res.velocity
             info |= {
                 "status": res.status.value,

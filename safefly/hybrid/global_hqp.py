@@ -76,8 +76,8 @@ class GlobalHQPConfig:
     d_safe: float = 1.0
     radius: float = 0.3
     a_brake: float = 1.5
-    t_delay: float = 0.8
-    k_clear: float = 0.5
+    t_delay: float = 1.0
+    k_clear: float = 0.4
     recover_speed: float = 0.5
     v_max: float = 3.0
     a_max: float = 10.0

@@ -6,7 +6,10 @@ Each scan is compared with the ranges the same radar *would* report in the known
 than ``tolerance`` is something the drawing lacks; its points go into the map in the world
 frame:
 
-* ``targets`` mode: one point per such detection, at its range along its bearing;
+* ``targets`` mode: one point per detection that does not lie on a known surface (its
+  known-map distance exceeds ``tolerance + angle_slope·range``, the slope covering the
+  bearing noise), at its range along its bearing. A per-sector prediction is not enough
+  here: a mapped wall nearer in the same sector must not hide an unmapped valve behind it;
 * ``range`` mode: the bearing inside the sector is unknown, so the reading becomes an arc
   of ``arc_points`` points across the sector's azimuth at the measured range (a
   conservative guess: the surface is somewhere on it);
@@ -18,6 +21,7 @@ seconds after they were last seen.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -42,14 +46,19 @@ class LocalMapConfig:
         than this [m] (cover range noise: ≳ 3·noise_std).
     arc_points : int
         Points per range-mode reading, spread over the sector's azimuth (≥ 1).
+    angle_slope : float
+        Extra tolerance per metre of range for targets (bearing noise) [m/m].
     """
 
     cell: float = 0.25
     ttl: float = 30.0
     tolerance: float = 0.3
     arc_points: int = 5
+    angle_slope: float = 0.1
 
     def __post_init__(self) -> None:
+        if not (isinstance(self.angle_slope, int | float) and 0 <= self.angle_slope < 1):
+            raise ConfigError(f"local_map.angle_slope must be in [0, 1), got {self.angle_slope!r}")
         for name in ("cell", "ttl", "tolerance"):
             val = getattr(self, name)
             if isinstance(val, bool) or not isinstance(val, int | float) or not math.isfinite(val):
@@ -71,16 +80,23 @@ class LocalMap:
         Anything with ``true_hits(position, rotation) -> (dist (P, S), points)``, normally a
         :class:`safefly.radar.RadarArray` over ``world.known_only()`` with perfect faults;
         ``S`` must equal the number of sensors in the scans.
+    known_world : safefly.world.World
+        The known map (``distance(points)``), to tell mapped from unmapped targets.
     config : LocalMapConfig, optional
         Parameters.
     """
 
-    def __init__(self, predictor: object, config: LocalMapConfig | None = None) -> None:
+    def __init__(
+        self, predictor: object, known_world: object, config: LocalMapConfig | None = None
+    ) -> None:
         self.predictor = predictor
+        self.known_world = known_world
         self.config = config or LocalMapConfig()
         self._cells: dict[tuple[int, int, int], tuple[np.ndarray, float]] = {}
         self._cache: np.ndarray | None = None
         self._arc_cache: dict[tuple[int, float], np.ndarray] = {}
+        self.predicted: np.ndarray | None = None
+        """Known-map ranges (S,) predicted for the last scan given to :meth:`update` [m]."""
 
     def reset(self) -> None:
         """Forget every point."""
@@ -135,6 +151,7 @@ class LocalMap:
         rot = np.asarray(scan.rotation, dtype=float)
         dist, _ = self.predictor.true_hits(p, rot)  # type: ignore[attr-defined]
         pred = np.asarray(dist, dtype=float).min(axis=0)
+        self.predicted = pred
         if pred.shape[0] != scan.n:
             raise InputError(
                 f"LocalMap.update: scan has {scan.n} sensors, the predictor {pred.shape[0]}"
@@ -147,11 +164,11 @@ class LocalMap:
             for k, tg in enumerate(scan.targets):
                 if not healthy[k] or tg.shape[0] == 0:
                     continue
-                r = tg[:, 0]
-                sel = np.isfinite(r) & (r < pred[k] - tol)
+                q = p + (tg[:, 1:4] @ rot.T) * tg[:, 0:1]
+                sel = self.unmapped(q, tg[:, 0])
                 if np.any(sel):
                     count += int(sel.sum())
-                    new.append(p + (tg[sel, 1:4] @ rot.T) * r[sel, None])
+                    new.append(q[sel])
         else:
             ranges = np.asarray(scan.ranges, dtype=float)
             for k in np.flatnonzero(healthy & np.isfinite(ranges) & (ranges < pred - tol)):
@@ -197,6 +214,19 @@ class LocalMap:
                 del self._cells[keys[i]]
             self._cache = None
 
+    def unmapped(self, points: np.ndarray, ranges: np.ndarray) -> np.ndarray:
+        """Which target points (k, 3) [m] seen at ``ranges`` (k,) [m] lie on no known surface.
+
+        Returns
+        -------
+        ndarray of bool, shape (k,)
+        """
+        q = np.asarray(points, dtype=float).reshape(-1, 3)
+        r = np.asarray(ranges, dtype=float).reshape(-1)
+        d = np.asarray(self.known_world.distance(q), dtype=float)  # type: ignore[attr-defined]
+        cfg = self.config
+        return np.isfinite(r) & (d > cfg.tolerance + cfg.angle_slope * r)
+
     def _add(self, pts: np.ndarray, t: float) -> None:
         keys = np.floor(pts / self.config.cell).astype(np.int64)
         for key, q in zip(map(tuple, keys), pts, strict=True):
@@ -227,3 +257,54 @@ class LocalMap:
             return pts
         d2 = np.sum((pts - np.asarray(position, dtype=float)) ** 2, axis=1)
         return pts[d2 <= radius * radius]
+
+
+def mask_known(scan: RadarScan, local_map: LocalMap, position: np.ndarray) -> RadarScan:
+    """The scan with every reading the known map explains removed.
+
+    A sector whose range is not shorter than the known-map prediction
+    (``local_map.predicted``, from the last :meth:`LocalMap.update`) by more than the
+    tolerance sees nothing nearer than a mapped surface, which the global layer keeps its
+    distance to: it is reported as seeing nothing. Targets on a known surface
+    (:meth:`LocalMap.unmapped` False) are dropped; a sector keeps its range only if an
+    unmapped target or an unexplained range remains (then its range is the nearest of
+    those). What is left is what the drawing lacks, for the radar safety filter.
+
+    Parameters
+    ----------
+    scan : RadarScan
+        The measured scan (the one last given to ``local_map.update``).
+    local_map : LocalMap
+        Its ``predicted`` ranges, known map and tolerances are used.
+    position : ndarray, shape (3,)
+        Drone centre at scan time [m].
+
+    Raises
+    ------
+    InputError
+        ``local_map`` has no prediction for a scan of this many sensors.
+    """
+    pred = local_map.predicted
+    if pred is None or pred.shape[0] != scan.n:
+        raise InputError("mask_known: the local map has no prediction for this scan")
+    if scan.mode == "boolean":
+        return scan
+    tol = local_map.config.tolerance
+    ranges = np.asarray(scan.ranges, dtype=float)
+    unknown = np.isfinite(ranges) & (ranges < pred - tol)
+    new_ranges = np.where(unknown, ranges, np.inf)
+    targets = scan.targets
+    if scan.mode == "targets" and targets:
+        p = np.asarray(position, dtype=float).reshape(3)
+        rot = np.asarray(scan.rotation, dtype=float)
+        kept = []
+        for k, tg in enumerate(targets):
+            if tg.shape[0]:
+                q = p + (tg[:, 1:4] @ rot.T) * tg[:, 0:1]
+                tg = tg[local_map.unmapped(q, tg[:, 0])]
+                if tg.shape[0]:
+                    new_ranges[k] = min(new_ranges[k], float(tg[:, 0].min()))
+            kept.append(tg)
+        targets = tuple(kept)
+    detected = np.asarray(scan.detected, dtype=bool) & np.isfinite(new_ranges)
+    return dataclasses.replace(scan, ranges=new_ranges, detected=detected, targets=targets)

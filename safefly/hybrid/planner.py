@@ -52,6 +52,8 @@ class PlannerConfig:
     climb_cost : float
         Cost factor of vertical grid moves (> 1: go around at the same height rather than
         over or under, as an inspection at a set level should).
+    horizon : float
+        Farthest path vertex tried as the lookahead waypoint [m].
     """
 
     clearance: float = 1.5
@@ -60,9 +62,10 @@ class PlannerConfig:
     slab: float = 2.0
     step: float = 0.1
     climb_cost: float = 3.0
+    horizon: float = 6.0
 
     def __post_init__(self) -> None:
-        for name in ("clearance", "radius", "cell", "slab", "step", "climb_cost"):
+        for name in ("clearance", "radius", "cell", "slab", "step", "climb_cost", "horizon"):
             val = getattr(self, name)
             if isinstance(val, bool) or not isinstance(val, int | float) or not math.isfinite(val):
                 raise ConfigError(f"planner.{name} must be a finite number, got {val!r}")
@@ -209,7 +212,7 @@ class GridPlanner:
             chain.append(int(pred[chain[-1]]))
         path = np.vstack([p0, grid[chain[::-1]], g])
         length = float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
-        return Plan(True, self._lookahead(path, points), path, length)
+        return Plan(True, self.lookahead(p0, path, points), path, length)
 
     def _nearest_free(self, grid: np.ndarray, free: np.ndarray, p: np.ndarray) -> int:
         cand = np.flatnonzero(free)
@@ -219,10 +222,23 @@ class GridPlanner:
         j = int(np.argmin(d))
         return int(cand[j]) if d[j] <= (3.0 * self.config.clearance) ** 2 else -1
 
-    def _lookahead(self, path: np.ndarray, points: np.ndarray | None) -> np.ndarray:
-        """Farthest path vertex in clear straight-line sight of ``path[0]``."""
-        p0 = path[0]
-        for j in range(len(path) - 1, 0, -1):
+    def lookahead(
+        self, position: np.ndarray, path: np.ndarray, points: np.ndarray | None = None
+    ) -> np.ndarray:
+        """Farthest vertex of ``path`` (k, 3) in clear straight-line sight of ``position``.
+
+        Only vertices after the one nearest ``position`` and within ``horizon`` of it are
+        tried (far to near); the nearest later vertex when none is clear.
+        """
+        p0 = np.asarray(position, dtype=float)
+        path = np.asarray(path, dtype=float).reshape(-1, 3)
+        d2 = np.sum((path - p0) ** 2, axis=1)
+        i0 = int(np.argmin(d2))
+        later = np.arange(i0 + 1, path.shape[0])
+        if later.size == 0:
+            return path[-1].copy()
+        near = later[d2[later] <= self.config.horizon**2]
+        for j in near[::-1]:
             if not self.blocked(p0, path[j], points):
                 return path[j].copy()
-        return path[1].copy()
+        return path[later[0]].copy()

@@ -48,7 +48,7 @@ import numpy as np
 
 from safefly.errors import SafeflyError, SolverError
 from safefly.solvers.base import INF_BOUND, QPSolution, QPSolver
-from safefly.solvers.recording import QPProblem, QPRecorder, QPStructure, record_filter
+from safefly.solvers.recording import QPProblem, QPRecorder, QPStructure
 
 ROOT = Path(__file__).resolve().parents[1]
 NOTEBOOK_DATA = ROOT / "notebooks" / "data" / "solver_results.json"
@@ -155,27 +155,60 @@ def random_scenario(seed: int, duration: float = 8.0) -> Any:
     return parse_scenario(data, f"random-{seed}.toml")
 
 
+def instrument(controller: Any, recorder: QPRecorder, backend: str = "osqp") -> int:
+    """Replace every :class:`SafetyFilter` a controller holds by a recording one.
+
+    Looks at the controller's attributes and, one level down, at those of any
+    :class:`SafetyController` it holds (the hybrid controller keeps one as a fallback).
+    Returns the number of filters replaced.
+    """
+    from safefly.filter.controller import SafetyController
+    from safefly.filter.core import SafetyFilter
+    from safefly.solvers.recording import LabellingFilter
+
+    count = 0
+    holders = [controller] + [
+        v for v in vars(controller).values() if isinstance(v, SafetyController)
+    ]
+    for obj in holders:
+        for name, val in list(vars(obj).items()):
+            if isinstance(val, SafetyFilter):
+                rec_filter = SafetyFilter(val.config, recorder.factory(backend, val.config.eps))
+                setattr(obj, name, LabellingFilter(rec_filter, recorder))
+                count += 1
+    return count
+
+
 def record_flights(
     scenarios: Sequence[Any], backend: str = "osqp", duration: float | None = None
 ) -> QPRecorder:
-    """Fly each scenario with a recording filter; return the recorder.
+    """Fly each scenario with its registry controller, recording the filter's QPs.
 
     Parameters
     ----------
     scenarios : sequence of Scenario
-        Flights (``algorithm`` is ignored: the safety filter flies all of them).
+        Flights; each is flown by ``make_controller(scenario.algorithm)`` with its safety
+        filter(s) swapped for recording ones (see :func:`instrument`).
     backend : str
         Backend that solves during the flights.
     duration : float, optional
         Simulated time per flight [s] (default: each scenario's).
+
+    Raises
+    ------
+    ScenarioError
+        A scenario whose controller holds no safety filter.
     """
-    from safefly.filter.controller import SafetyController
+    from safefly.algorithms import make_controller
+    from safefly.errors import ScenarioError
     from safefly.sim import simulate
 
     rec = QPRecorder()
     for sc in scenarios:
-        ctrl = SafetyController(sc)
-        ctrl.filter = record_filter(ctrl.config, rec, source=sc.name, backend=backend)
+        ctrl = make_controller(sc.algorithm, sc)
+        if instrument(ctrl, rec, backend) == 0:
+            raise ScenarioError(f"{sc.name}: algorithm {sc.algorithm!r} has no safety filter")
+        rec.source, rec.tick = sc.name, 0
         simulate(sc, controller=ctrl, duration=duration)
     return rec
 

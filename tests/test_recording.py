@@ -165,3 +165,23 @@ def test_benchmark_main_prints_table_and_writes_json(tmp_path, capsys):
 def test_benchmark_rejects_bad_arguments():
     with pytest.raises(SystemExit):
         bench.main(["--repeats", "0"])
+
+
+def test_record_flights_needs_a_safety_filter():
+    from safefly.errors import ScenarioError
+    from safefly.scenarios import load_scenario
+
+    with pytest.raises(ScenarioError, match=r"pid-step.*no safety filter"):
+        bench.record_flights([load_scenario("pid-step")], duration=0.1)
+
+
+def test_instrument_finds_the_filters_of_the_registry_controllers():
+    from safefly.algorithms import make_controller
+    from safefly.scenarios import load_scenario
+    from safefly.solvers.recording import LabellingFilter
+
+    ctrl = make_controller("safefly", load_scenario("filter-valve"))
+    assert bench.instrument(ctrl, QPRecorder()) == 1
+    assert isinstance(ctrl.filter, LabellingFilter)
+    hybrid = make_controller("safefly", load_scenario("hybrid-headon"))
+    assert bench.instrument(hybrid, QPRecorder()) >= 1

@@ -3,8 +3,10 @@
 A drone flies a slow loop in a 20 m tank with a cylinder (valve) in it; each tick the
 six sectors + up/down sensors report the exact nearest-surface range of walls, floor,
 roof and cylinder (a light-weight stand-in for the radar model), the pilot pushes
-toward a wall, and the filter is called once (OSQP warm-started). Prints median and p99
-of the wall time of ``filter()`` [µs] per backend.
+toward a wall, and the filter is called once (OSQP warm-started). Prints median, p95 and
+p99 of the wall time of ``filter()`` [µs] per backend, its thread CPU time (robust to other
+processes on a shared machine), and the split into the QP backend time and the Python /
+numpy work outside it. Targets: median ≤ 100 µs, p99 ≤ 500 µs.
 
 Usage::
 
@@ -16,6 +18,7 @@ from __future__ import annotations
 import argparse
 import gc
 import math
+import os
 import time
 
 import numpy as np
@@ -97,25 +100,34 @@ def flight(n: int) -> list[tuple[np.ndarray, RadarScan]]:
     return seq
 
 
-def run(
-    backend: str, seq: list[tuple[np.ndarray, RadarScan]]
-) -> tuple[np.ndarray, np.ndarray, dict]:
+def run(backend: str, seq: list[tuple[np.ndarray, RadarScan]]) -> dict[str, np.ndarray | dict]:
+    """Filter every tick once; wall and CPU time of each call [µs] and the QP split."""
     f = SafetyFilter(FilterConfig(backend=backend))
     for v, s in seq[:50]:
         f.filter(v, s)
     f.reset()
     wall = np.empty(len(seq))
+    cpu = np.empty(len(seq))
     qp = np.empty(len(seq))
     statuses: dict[str, int] = {}
     gc.disable()
     for i, (v, s) in enumerate(seq):
+        c0 = time.thread_time()
         t0 = time.perf_counter()
         res = f.filter(v, s)
         wall[i] = (time.perf_counter() - t0) * 1e6
+        cpu[i] = (time.thread_time() - c0) * 1e6
         qp[i] = res.solve_us
         statuses[res.status.value] = statuses.get(res.status.value, 0) + 1
     gc.enable()
-    return wall, qp, statuses
+    return {"wall": wall, "cpu": cpu, "qp": qp, "outside": wall - qp, "statuses": statuses}
+
+
+def _load() -> str:
+    try:
+        return "load average " + " ".join(f"{x:.2f}" for x in os.getloadavg())
+    except OSError:  # pragma: no cover - not on every platform
+        return "load average unknown"
 
 
 def main() -> None:
@@ -124,18 +136,26 @@ def main() -> None:
     ap.add_argument("--backends", nargs="+", default=["osqp", "daqp"])
     args = ap.parse_args()
     seq = flight(args.ticks)
-    print(f"{args.ticks} ticks, 8 sensors (6 sectors + up/down), range mode")
+    print(f"{args.ticks} ticks, 8 sensors (6 sectors + up/down), range mode; {_load()}")
     print(
-        f"{'backend':<22}{'median us':>10}{'p95 us':>9}{'p99 us':>10}"
-        f"{'QP med':>9}{'QP p99':>9}  statuses"
+        "wall = filter() wall time; cpu = its thread CPU time (insensitive to preemption by "
+        "other processes); QP = backend time; outside = wall - QP  [µs]"
+    )
+    print(
+        f"{'backend':<10}{'wall p50':>9}{'p95':>8}{'p99':>8}{'cpu p50':>9}{'p99':>8}"
+        f"{'QP p50':>8}{'p99':>8}{'out p50':>9}{'p99':>8}  statuses"
     )
     for b in args.backends:
-        wall, qp, st = run(b, seq)
+        r = run(b, seq)
+        w, c, q, o = r["wall"], r["cpu"], r["qp"], r["outside"]
+        pct = np.percentile
         print(
-            f"{b:<22}{np.median(wall):>10.1f}{np.percentile(wall, 95):>9.1f}"
-            f"{np.percentile(wall, 99):>10.1f}"
-            f"{np.median(qp):>9.1f}{np.percentile(qp, 99):>9.1f}  {st}"
+            f"{b:<10}{np.median(w):>9.1f}{pct(w, 95):>8.1f}{pct(w, 99):>8.1f}"
+            f"{np.median(c):>9.1f}{pct(c, 99):>8.1f}"
+            f"{np.median(q):>8.1f}{pct(q, 99):>8.1f}{np.median(o):>9.1f}{pct(o, 99):>8.1f}"
+            f"  {r['statuses']}"
         )
+    print(_load())
 
 
 if __name__ == "__main__":

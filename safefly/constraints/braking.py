@@ -118,19 +118,31 @@ class BrakingCone:
         if self.radius <= 0:
             deltas, edges = np.zeros(1), np.zeros(1)
         self._deltas = deltas
-        self._edges = edges
+        # The first level (widening pi/2) also takes every range below ``radius``.
+        self._edges = np.concatenate([[-np.inf], edges[1:]])
         self.n_levels = len(deltas)
         ta = np.tan(np.minimum(self.half_a[:, None] + deltas[None, :], MAX_HALF_ANGLE))
         tb = np.tan(np.minimum(self.half_b[:, None] + deltas[None, :], MAX_HALF_ANGLE))
         frames = np.repeat(self.frames, self.n_levels, axis=0)
         dirs, factor = self.grid.directions(frames, ta.ravel(), tb.ravel())
         nl = n * self.n_levels
-        #: Body-frame unit directions of every grid corner, row ``s·L + level``.
-        self._full = np.ascontiguousarray(dirs.reshape(nl, self.k_grid * 3))
-        self._dirs = np.ascontiguousarray(dirs[:, self.corner_index].reshape(nl, self.k * 3))
-        self._factor = np.ascontiguousarray(factor[:, self.corner_index])
-        self._base = np.arange(n) * self.n_levels
-        for a in (self._full, self._dirs, self._factor, self._base, self._edges):
+        k, kg = self.k, self.k_grid
+        # One table row per (sensor, level): [kept unit dirs (k·3) | factors (k) |
+        # all grid unit dirs (k_grid·3)], body frame, so a tick needs one gather.
+        self._table = np.ascontiguousarray(
+            np.concatenate(
+                [
+                    dirs[:, self.corner_index].reshape(nl, k * 3),
+                    factor[:, self.corner_index],
+                    dirs.reshape(nl, kg * 3),
+                ],
+                axis=1,
+            )
+        )
+        self._c_fac = k * 3
+        self._c_full = k * 4
+        self._offset = np.arange(n) * self.n_levels - 1
+        for a in (self._table, self._offset, self._edges):
             a.flags.writeable = False
 
     def levels(self, widen_range: np.ndarray) -> np.ndarray:
@@ -144,18 +156,15 @@ class BrakingCone:
         Returns
         -------
         ndarray of int, shape (n,)
-            Opaque row indices for :meth:`fill`, :meth:`max_approach`, :meth:`widening`.
+            Opaque row indices into the direction tables.
         """
         idx = np.searchsorted(self._edges, widen_range, side="right")
-        idx -= 1
-        np.maximum(idx, 0, out=idx)
-        idx += self._base
+        idx += self._offset
         return idx
 
     def widening(self, widen_range: np.ndarray) -> np.ndarray:
         """Widening actually applied to each cone [rad], shape (n,): ``≥ asin(radius/d)``."""
-        idx = self.levels(widen_range) - self._base
-        return self._deltas[idx]
+        return self._deltas[self.levels(widen_range) - self._offset - 1]
 
     def fill(
         self,
@@ -180,25 +189,31 @@ class BrakingCone:
 
         Returns
         -------
-        ndarray of int, shape (n,)
-            The table rows used (see :meth:`levels`).
+        ndarray, shape (n, ·)
+            The table rows used this tick; pass them to :meth:`max_approach`.
         """
-        idx = self.levels(readings.widen_range)
-        A_out[...] = self._dirs[idx].reshape(self.m, 3) @ rotation.T
-        np.multiply(readings.stop[:, None], self._factor[idx], out=ub_out.reshape(self.n, self.k))
-        return idx
+        rows = self._table[self.levels(readings.widen_range)]
+        n, k = self.n, self.k
+        np.matmul(rows[:, : self._c_fac].reshape(n, k, 3), rotation.T, out=A_out.reshape(n, k, 3))
+        np.multiply(
+            readings.stop[:, None],
+            rows[:, self._c_fac : self._c_full],
+            out=ub_out.reshape(n, k),
+        )
+        return rows
 
-    def max_approach(self, idx: np.ndarray, v_body: np.ndarray) -> np.ndarray:
+    def max_approach(self, rows: np.ndarray, v_body: np.ndarray) -> np.ndarray:
         """Largest ``u·v`` over each sensor's grid corners (all of them), shape (n,) [m/s].
 
         Parameters
         ----------
-        idx : ndarray of int, shape (n,)
-            Table rows from :meth:`levels` / :meth:`fill`.
+        rows : ndarray
+            Table rows returned by :meth:`fill` this tick.
         v_body : ndarray, shape (3,)
             Velocity in the body frame [m/s].
         """
-        return (self._full[idx].reshape(self.n, self.k_grid, 3) @ v_body).max(axis=1)
+        full = rows[:, self._c_full :].reshape(self.n, self.k_grid, 3)
+        return (full @ v_body).max(axis=1)
 
     def directions(
         self, widen_range: np.ndarray, rotation: np.ndarray | None = None

@@ -34,8 +34,13 @@ def stopping_speed(
     Closed form of the quadratic: ``v = −a·t + sqrt((a·t)² + 2·a·D)`` with
     ``D = max(d − d_safe − radius, 0)``.
     """
-    d = np.asarray(d, dtype=float)
-    D = np.maximum(d - (d_safe + radius), 0.0)
+    D = np.array(d, dtype=float)  # a copy, worked on in place
+    D -= d_safe + radius
+    np.maximum(D, 0.0, out=D)
     at = a_brake * t_delay
-    v = np.sqrt(at * at + 2.0 * a_brake * D) - at  # inf stays inf
-    return np.maximum(v, 0.0)
+    D *= 2.0 * a_brake
+    D += at * at
+    np.sqrt(D, out=D)
+    D -= at  # inf stays inf
+    np.maximum(D, 0.0, out=D)
+    return D if D.ndim else D[()]

@@ -197,8 +197,8 @@ class SafetyFilter:
             R = np.asarray(R, dtype=float)
         hard_A = lay.cascade.hard_A
         ub = lay.ub
-        levels_idx = lay.braking.fill(readings, R, hard_A[: lay.mb], ub[: lay.mb])
-        constrained = bool((readings.stop < math.inf).any())
+        table_rows = lay.braking.fill(readings, R, hard_A[: lay.mb], ub[: lay.mb])
+        constrained = bool(readings.stop.min() < math.inf)
         if lay.targets is not None:
             tgt = lay.targets.rows(radar, readings.use_targets)
             hard_A[lay.mb : lay.m_brake] = tgt.A
@@ -257,7 +257,7 @@ class SafetyFilter:
         d = v - v_p
         intervention = math.sqrt(float(d @ d))
         ttc = (
-            _time_to_collision(lay.braking, levels_idx, readings, cfg.radius, v_p, R)
+            _time_to_collision(lay.braking, table_rows, readings, cfg.radius, v_p, R)
             if constrained
             else math.inf
         )
@@ -292,15 +292,21 @@ class SafetyFilter:
         than :data:`HARD_TOL` (unless ``accept_any``).
         """
         vmax = self.config.v_max
+        a = np.abs(v)
+        amax = float(a.max())
         # NaN compares False, so a non-finite v is rejected here too.
-        if not float(np.abs(v).max()) <= vmax + HARD_TOL:
+        if not amax <= vmax + HARD_TOL:
             return None
-        v = np.clip(v, -vmax, vmax)
+        if amax > vmax:
+            v = np.clip(v, -vmax, vmax)
+            a = np.abs(v)
+        else:
+            v = v.copy()
         # Margin of every hard row (>= 0: satisfied); the box rows are two-sided.
         margin = lay.margin
         np.matmul(lay.cascade.hard_A, v, out=margin)
         np.subtract(lay.ub, margin, out=margin)
-        margin[lay.m_brake :] = vmax - np.abs(v)
+        np.subtract(vmax, a, out=margin[lay.m_brake :])
         viol = max(-float(margin.min()), 0.0)
         if viol > HARD_TOL and not accept_any:
             return None
@@ -313,20 +319,23 @@ class SafetyFilter:
 
 
 def _check_pilot(pilot_cmd: np.ndarray) -> np.ndarray:
-    try:
-        v = np.asarray(pilot_cmd, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise InputError(f"pilot_cmd must be a numeric array of shape (3,): {exc}") from exc
+    if type(pilot_cmd) is np.ndarray and pilot_cmd.dtype == np.float64:
+        v = pilot_cmd.copy()  # the common case: skip the conversion machinery
+    else:
+        try:
+            v = np.array(pilot_cmd, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise InputError(f"pilot_cmd must be a numeric array of shape (3,): {exc}") from exc
     if v.shape != (3,):
         raise InputError(f"pilot_cmd must have shape (3,), got {v.shape}")
-    if not np.all(np.isfinite(v)):
+    if not np.isfinite(v).all():
         raise InputError(f"pilot_cmd must be finite, got {v}")
-    return v.copy()
+    return v
 
 
 def _time_to_collision(
     braking: BrakingCone,
-    levels_idx: np.ndarray,
+    table_rows: np.ndarray,
     readings: SensorReadings,
     radius: float,
     v_p: np.ndarray,
@@ -337,9 +346,8 @@ def _time_to_collision(
     ``ρ`` is each sensor's clearance ``range − radius`` and ``ρ̇`` the largest approach
     speed ``u·v_p`` over the sensor's (widened) cone grid corners.
     """
-    rate = braking.max_approach(levels_idx, v_p @ rotation)
+    rate = braking.max_approach(table_rows, v_p @ rotation)
     clearance = readings.ranges - radius
-    ok = (clearance < math.inf) & (rate > 1e-9)
-    if not ok.any():
-        return math.inf
-    return max(float((clearance[ok] / rate[ok]).min()), 0.0)
+    t = np.full(len(rate), math.inf)
+    np.divide(clearance, rate, out=t, where=rate > 1e-9)
+    return max(float(t.min()), 0.0)

@@ -116,6 +116,7 @@ class Cascade:
         self.r_task = self.m_hard + 6
         self.m = self.r_task + self.n_tasks
         self.W = np.asarray(weights, dtype=float)
+        self._m2W = -2.0 * self.W
         self.rho = float(slack_weight)
         m = self.m
         self.A = np.zeros((m, 6))
@@ -167,7 +168,9 @@ class Cascade:
             if len(self._P_cache) < 8:
                 self._P_cache[lam] = P
         q = self.q
-        q[0:3] = -2.0 * (self.W * v_pilot + lam * v_prev)
+        np.multiply(self._m2W, v_pilot, out=q[0:3])
+        if lam:
+            q[0:3] -= (2.0 * lam) * v_prev
         q[3:6] = 0.0
         return P
 

@@ -50,9 +50,11 @@ class DaqpSolver:
         self._sense = np.zeros(m, dtype=np.int32)
         self._bl = np.empty(m)
         self._bu = np.empty(m)
+        self._eq: np.ndarray | None = None
         self._fill(l, u)
+        self._H = np.array(P, dtype=float)
         flag = self._model.setup(
-            np.ascontiguousarray(P, dtype=float),
+            self._H.copy(),
             np.ascontiguousarray(q, dtype=float),
             np.ascontiguousarray(A, dtype=float),
             self._bu,
@@ -66,12 +68,16 @@ class DaqpSolver:
         settings["primal_tol"] = self._primal_tol
         self._model.settings = settings
 
-    def _fill(self, l: np.ndarray, u: np.ndarray) -> None:  # noqa: E741
-        np.maximum(l, -_DAQP_INF, out=self._bl)
-        np.minimum(u, _DAQP_INF, out=self._bu)
-        np.minimum(self._bl, _DAQP_INF, out=self._bl)
-        np.maximum(self._bu, -_DAQP_INF, out=self._bu)
-        np.multiply(self._bl == self._bu, _EQUALITY, out=self._sense, casting="unsafe")
+    def _fill(self, l: np.ndarray, u: np.ndarray) -> bool:  # noqa: E741
+        """Clip the bounds into the buffers; True if the equality pattern changed."""
+        np.clip(l, -_DAQP_INF, _DAQP_INF, out=self._bl)
+        np.clip(u, -_DAQP_INF, _DAQP_INF, out=self._bu)
+        eq = self._bl == self._bu
+        if self._eq is not None and not (eq != self._eq).any():
+            return False
+        self._eq = eq
+        np.multiply(eq, _EQUALITY, out=self._sense, casting="unsafe")
+        return True
 
     def solve(
         self,
@@ -81,22 +87,42 @@ class DaqpSolver:
         l: np.ndarray,  # noqa: E741
         u: np.ndarray,
     ) -> QPSolution:
-        """Update all data and solve."""
+        """Update the data and solve, warm-started from the previous working set.
+
+        ``H`` is sent only when it changed; the constraint senses only when the set of
+        equality rows changed (sending them resets DAQP's working set).
+        """
         if self._model is None:
             raise SolverError("DaqpSolver.solve called before setup")
         t0 = time.perf_counter()
-        self._fill(l, u)
+        new_sense = self._fill(l, u)
+        if (self._bl > self._bu).any():
+            # DAQP's update path does not detect a row with l > u (it answers "solved").
+            dt = (time.perf_counter() - t0) * 1e6
+            return QPSolution(np.full(self._n, np.nan), False, "daqp: l > u (infeasible)", dt)
+        new_H = bool((P != self._H).any())
+        if new_H:
+            self._H = np.array(P, dtype=float)
         self._model.update(
-            H=np.ascontiguousarray(P, dtype=float),
-            f=np.ascontiguousarray(q, dtype=float),
-            A=np.ascontiguousarray(A, dtype=float),
+            H=self._H if new_H else None,
+            f=_dense(q),
+            A=_dense(A),
             bupper=self._bu,
             blower=self._bl,
-            sense=self._sense,
+            sense=self._sense if new_sense else None,
         )
         x, _fval, exitflag, info = self._model.solve()
         dt = (time.perf_counter() - t0) * 1e6
         x = np.array(x, dtype=float)
-        ok = exitflag >= 1 and bool(np.all(np.isfinite(x)))
+        ok = exitflag >= 1 and bool(np.isfinite(x).all())
+        if not ok:
+            self._eq = None  # cold start next time: the working set may be meaningless
         iters = int(info.get("iterations", -1)) if isinstance(info, dict) else -1
         return QPSolution(x, ok, f"daqp exitflag {exitflag}", dt, iters)
+
+
+def _dense(a: np.ndarray) -> np.ndarray:
+    """``a`` itself if already C-contiguous float64, else a converted copy."""
+    if a.dtype == np.float64 and a.flags.c_contiguous:
+        return a
+    return np.ascontiguousarray(a, dtype=float)

@@ -25,6 +25,19 @@ class OsqpSolver:
         Absolute and relative tolerance (default 1e-5).
     max_iter : int
         Iteration limit.
+    check_termination : int
+        Check the stopping criteria every this many iterations (OSQP default 25; warm
+        started, the filter's QPs converge in 10–25, so 5 saves up to 20 iterations).
+    adaptive_rho_interval : int
+        Iterations between step-size (ρ) adaptations; a fixed interval keeps runs
+        reproducible (OSQP's default 0 adapts by measured set-up time).
+    scaling : int
+        Ruiz equilibration iterations. Default 0: the filter's rows are unit vectors and
+        the box identity rows, and the scaling would be computed once, at set-up, from
+        placeholder data anyway; without it the warm-started solves take fewer
+        iterations at the same accuracy (measured by ``benchmarks/filter_latency.py``).
+    **settings
+        Any further OSQP setting, passed to ``setup`` as is.
 
     Notes
     -----
@@ -34,7 +47,15 @@ class OsqpSolver:
 
     name = "osqp"
 
-    def __init__(self, eps: float = 1e-5, max_iter: int = 4000) -> None:
+    def __init__(
+        self,
+        eps: float = 1e-5,
+        max_iter: int = 4000,
+        check_termination: int = 5,
+        adaptive_rho_interval: int = 10,
+        scaling: int = 0,
+        **settings: object,
+    ) -> None:
         try:
             import osqp
         except ImportError as exc:  # pragma: no cover - osqp is a hard dependency
@@ -42,6 +63,12 @@ class OsqpSolver:
         self._osqp = osqp
         self._eps = float(eps)
         self._max_iter = int(max_iter)
+        self._settings: dict[str, object] = {
+            "check_termination": int(check_termination),
+            "adaptive_rho_interval": int(adaptive_rho_interval),
+            "scaling": int(scaling),
+            **settings,
+        }
         self._prob: object | None = None
         self._solved = {
             int(osqp.SolverStatus.OSQP_SOLVED),
@@ -85,6 +112,7 @@ class OsqpSolver:
                 verbose=False,
                 warm_starting=True,
                 max_iter=self._max_iter,
+                **self._settings,
             )
         self._prob = prob
         self._core = getattr(prob, "_solver", None)
@@ -114,8 +142,8 @@ class OsqpSolver:
         np.clip(u, -_OSQP_INF, _OSQP_INF, out=self._u)
         Px = P[self._p_rows, self._p_cols]
         Ax = A[self._a_rows, self._a_cols]
-        new_P = not np.array_equal(Px, self._Px)
-        new_A = not np.array_equal(Ax, self._Ax)
+        new_P = bool((Px != self._Px).any())
+        new_A = bool((Ax != self._Ax).any())
         core = self._core
         if core is not None:
             core.update_data_vec(q=q, l=self._l, u=self._u)

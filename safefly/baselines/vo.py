@@ -47,6 +47,8 @@ from safefly.errors import ConfigError, InputError
 from safefly.radar.scan import RadarScan
 from safefly.sim.protocol import Command, Observation
 
+RV_CENTERS = ("command", "measured")
+
 
 @dataclass(frozen=True)
 class Circle:
@@ -211,8 +213,14 @@ class VOController:
         ``a_max · dt`` around the current velocity.
     n_radial, n_angle : int
         Samples of the RV disc (radii, angles).
+    rv_center : {"command", "measured"}
+        Centre of the RV disc: the previous command (default; our low-level stack
+        lags the command, so centring on the measured velocity limits the
+        commanded acceleration to far below ``a_max``) or the measured velocity
+        ``v_A(t)`` as eq. 4.27 writes it.
     assumed_radius : float
-        Radius given to each detected obstacle [m].
+        Radius given to each detected obstacle [m] (thesis: the obstacles'
+        dimensions are known; its cylinders have radius 1 m).
     margin : float or None
         Extra enlargement of the obstacles [m] (the thesis' threshold); None = d_safe.
     k_goal, k_z : float
@@ -229,8 +237,9 @@ class VOController:
         a_max: float = 4.0,
         n_radial: int = 8,
         n_angle: int = 72,
-        assumed_radius: float = 0.5,
+        assumed_radius: float = 1.0,
         margin: float | None = None,
+        rv_center: str = "command",
         k_goal: float = 1.0,
         k_z: float = 1.0,
         v_max: float = V_MAX,
@@ -241,6 +250,10 @@ class VOController:
             raise ConfigError(f"vo: need n_radial ≥ 1 and n_angle ≥ 3, got {n_radial}, {n_angle}")
         self.n_radial, self.n_angle = int(n_radial), int(n_angle)
         self.assumed_radius = positive("assumed_radius", assumed_radius)
+        if rv_center not in RV_CENTERS:
+            raise ConfigError(f"vo rv_center: expected one of {RV_CENTERS}, got {rv_center!r}")
+        self.rv_center = rv_center
+        self._v_prev: np.ndarray | None = None
         self.margin = filter_value(scenario, "d_safe", 1.0) if margin is None else float(margin)
         if not (np.isfinite(self.margin) and self.margin >= 0.0):
             raise ConfigError(f"vo margin: expected a number ≥ 0, got {margin!r}")
@@ -250,7 +263,8 @@ class VOController:
         self.v_max = positive("v_max", v_max)
 
     def reset(self) -> None:
-        """No internal state (the VO is rebuilt from every scan)."""
+        """Forget the previous command (the VO itself is rebuilt from every scan)."""
+        self._v_prev = None
 
     def update(self, obs: Observation) -> Command:
         """Pick the reachable velocity outside the VO nearest the desired one [m/s]."""
@@ -262,6 +276,8 @@ class VOController:
                 obs.scan, p, self.assumed_radius, self.drone_radius + self.margin
             )
         v_now = np.asarray(obs.state.velocity, dtype=float)[:2]
+        if self.rv_center == "command" and self._v_prev is not None:
+            v_now = self._v_prev
         cand = reachable_grid(v_now, self.a_max * obs.dt, self.n_radial, self.n_angle, self.v_max)
         blocked = in_velocity_obstacle(cand, p[:2], circles, self.time_horizon)
         v_h, trapped = choose_velocity(cand, blocked, v_des3[:2])
@@ -269,6 +285,7 @@ class VOController:
         if obs.pilot.goal is not None:
             v_z = float(np.clip(self.k_z * (obs.pilot.goal[2] - p[2]), -self.v_max, self.v_max))
         v_cmd = saturate(np.array([v_h[0], v_h[1], v_z]), self.v_max)
+        self._v_prev = v_cmd[:2].copy()
         return Command(
             mode="velocity",
             target=v_cmd,
@@ -289,6 +306,7 @@ VO_OPTIONS = (
     "n_angle",
     "assumed_radius",
     "margin",
+    "rv_center",
     "k_goal",
     "k_z",
     "v_max",

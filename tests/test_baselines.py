@@ -263,7 +263,9 @@ def test_circles_from_targets_and_range():
 
 
 def fine_vo(**kw) -> vo.VOController:
-    base = dict(a_max=80.0, n_radial=80, n_angle=720, time_horizon=np.inf, margin=0.7)
+    base = dict(
+        a_max=80.0, n_radial=80, n_angle=720, time_horizon=np.inf, margin=0.7, assumed_radius=0.5
+    )
     base.update(kw)
     return vo.VOController(None, **base)
 

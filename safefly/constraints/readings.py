@@ -13,7 +13,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from safefly.constraints.stopping import stopping_speed
 from safefly.errors import InputError
 from safefly.radar.scan import RADAR_MODES, RadarScan
 
@@ -80,8 +79,10 @@ def _check_scan(scan: RadarScan) -> tuple[np.ndarray, np.ndarray]:
                     f"(one entry per sensor)"
                 )
     R = scan.rotation
+    if _shape(R) != (3, 3):
+        raise InputError(f"radar scan rotation must be a finite (3, 3) matrix, got {np.shape(R)}")
     # A sum is finite iff every entry is (entries near 1e308 count as not finite).
-    if _shape(R) != (3, 3) or not math.isfinite(np.sum(R)):
+    if not math.isfinite(sum(np.asarray(R, dtype=float).ravel().tolist())):
         raise InputError(f"radar scan rotation must be a finite (3, 3) matrix, got {np.shape(R)}")
     if not math.isfinite(scan.t):
         raise InputError(f"radar scan time t = {scan.t} is not finite")
@@ -89,8 +90,8 @@ def _check_scan(scan: RadarScan) -> tuple[np.ndarray, np.ndarray]:
     if math.isnan(ages.sum()) and np.isnan(ages).any():  # cheap test first (+inf - inf)
         raise InputError("radar scan stamps contain NaN")
     ranges = np.asarray(scan.ranges, dtype=float)
-    low = ranges.min()
-    if low < 0 or (math.isnan(low) and (ranges < 0).any()):
+    low = min(ranges.tolist())
+    if low < 0 or (low != low and (ranges < 0).any()):  # min() may stop at a NaN
         bad = [scan.sensors[i].name for i in np.flatnonzero(ranges < 0)]
         raise InputError(f"negative radar range for sensor(s) {bad}")
     if mode == "targets":
@@ -155,34 +156,42 @@ def read_scan(
     """
     ranges, ages = _check_scan(scan)
     n = len(scan.sensors)
-    fault = ages > stale_timeout
-    healthy = np.asarray(scan.healthy, dtype=bool)
-    if not healthy.all():
-        fault |= ~healthy
-    any_fault = bool(fault.any())
+    mode = scan.mode
+    # Per-sensor work on Python floats: for n ≈ 8 this is several times cheaper than a
+    # dozen numpy calls on tiny arrays (same formulas as :func:`stopping_speed`).
+    age_l = ages.tolist()
+    healthy_l = np.asarray(scan.healthy, dtype=bool).tolist()
+    fault_l = [not h or a > stale_timeout for h, a in zip(healthy_l, age_l, strict=True)]
     d_block = d_safe + radius
-    if scan.mode == "boolean":
-        blocked = np.asarray(scan.detected, dtype=bool) | fault
-        eff = np.where(blocked, d_block, np.inf)
-        stop = np.where(blocked, 0.0, np.inf)
-        use_targets = np.zeros(n, dtype=bool)
+    at = a_brake * t_delay
+    at2, two_a = at * at, 2.0 * a_brake
+    if mode == "boolean":
+        det_l = np.asarray(scan.detected, dtype=bool).tolist()
+        blocked = [d or f for d, f in zip(det_l, fault_l, strict=True)]
+        eff_l = [d_block if b else math.inf for b in blocked]
+        stop_l = [0.0 if b else math.inf for b in blocked]
     else:
-        if math.isnan(ranges.min()):
-            bad = np.isnan(ranges) & ~fault
-            if bad.any():
-                names = [scan.sensors[i].name for i in np.flatnonzero(bad)]
-                raise InputError(
-                    f"NaN range in {scan.mode!r} mode for healthy, fresh sensor(s) {names}"
-                )
-        eff = np.where(fault, d_block, ranges) if any_fault else ranges.copy()
-        stop = stopping_speed(eff, d_safe, radius, a_brake, t_delay)
-        if any_fault:
-            stop[fault] = 0.0
-        if scan.mode == "targets":
-            has = np.array([np.asarray(tg).size > 0 for tg in scan.targets], dtype=bool)
-            use_targets = has & ~fault
-            if use_targets.any():
-                stop = np.where(use_targets, np.inf, stop)
-        else:
-            use_targets = np.zeros(n, dtype=bool)
-    return SensorReadings(scan.mode, eff, eff, stop, fault, use_targets)
+        eff_l, stop_l, nan_bad = [], [], []
+        for i, (r, f) in enumerate(zip(ranges.tolist(), fault_l, strict=True)):
+            if f:
+                eff_l.append(d_block)
+                stop_l.append(0.0)
+                continue
+            if r != r:
+                nan_bad.append(scan.sensors[i].name)
+            eff_l.append(r)
+            room = r - d_block
+            stop_l.append(max(math.sqrt(at2 + two_a * room) - at, 0.0) if room > 0 else 0.0)
+        if nan_bad:
+            raise InputError(f"NaN range in {mode!r} mode for healthy, fresh sensor(s) {nan_bad}")
+    fault = np.array(fault_l, dtype=bool)
+    eff = np.array(eff_l)
+    stop = np.array(stop_l)
+    if mode == "targets":
+        has = np.array([np.asarray(tg).size > 0 for tg in scan.targets], dtype=bool)
+        use_targets = has & ~fault
+        if use_targets.any():
+            stop = np.where(use_targets, np.inf, stop)
+    else:
+        use_targets = np.zeros(n, dtype=bool)
+    return SensorReadings(mode, eff, eff, stop, fault, use_targets)

@@ -198,7 +198,7 @@ class SafetyFilter:
         hard_A = lay.cascade.hard_A
         ub = lay.ub
         table_rows = lay.braking.fill(readings, R, hard_A[: lay.mb], ub[: lay.mb])
-        constrained = bool(readings.stop.min() < math.inf)
+        constrained = min(readings.stop.tolist()) < math.inf
         if lay.targets is not None:
             tgt = lay.targets.rows(radar, readings.use_targets)
             hard_A[lay.mb : lay.m_brake] = tgt.A
@@ -251,20 +251,23 @@ class SafetyFilter:
             act_sensors = tuple(dict.fromkeys(rs[i] for i in active_idx if i < lay.m_brake))
         else:
             active = act_sensors = ()
-        if status is FilterStatus.CONSTRAINED and not active and max(map(abs, slack)) <= 1e-4:
+        if (
+            status is FilterStatus.CONSTRAINED
+            and not active
+            and max(map(abs, slack.tolist())) <= 1e-4
+        ):
             status = FilterStatus.NOMINAL
         self._v_prev = v.copy()
-        d = v - v_p
-        intervention = math.sqrt(float(d @ d))
+        intervention = math.dist(v.tolist(), v_p.tolist())
         ttc = (
             _time_to_collision(lay.braking, table_rows, readings, cfg.radius, v_p, R)
             if constrained
             else math.inf
         )
-        if readings.fault.any():
-            fault_names = tuple(lay.names[i] for i in np.flatnonzero(readings.fault))
-        else:
-            fault_names = ()
+        fault_l = readings.fault.tolist()
+        fault_names = (
+            tuple(nm for nm, f in zip(lay.names, fault_l, strict=True) if f) if any(fault_l) else ()
+        )
         return FilterResult(
             velocity=v,
             status=status,
@@ -292,25 +295,27 @@ class SafetyFilter:
         than :data:`HARD_TOL` (unless ``accept_any``).
         """
         vmax = self.config.v_max
-        a = np.abs(v)
-        amax = float(a.max())
+        x, y, z = v.tolist()
+        ax, ay, az = abs(x), abs(y), abs(z)
         # NaN compares False, so a non-finite v is rejected here too.
-        if not amax <= vmax + HARD_TOL:
+        if not max(ax, ay, az) <= vmax + HARD_TOL:
             return None
-        if amax > vmax:
-            v = np.clip(v, -vmax, vmax)
-            a = np.abs(v)
-        else:
-            v = v.copy()
+        if ax > vmax or ay > vmax or az > vmax:
+            x, y, z = (min(max(c, -vmax), vmax) for c in (x, y, z))
+            ax, ay, az = abs(x), abs(y), abs(z)
+        v = np.array((x, y, z))
         # Margin of every hard row (>= 0: satisfied); the box rows are two-sided.
         margin = lay.margin
         np.matmul(lay.cascade.hard_A, v, out=margin)
         np.subtract(lay.ub, margin, out=margin)
-        np.subtract(vmax, a, out=margin[lay.m_brake :])
+        mb = lay.m_brake
+        margin[mb] = vmax - ax
+        margin[mb + 1] = vmax - ay
+        margin[mb + 2] = vmax - az
         viol = max(-float(margin.min()), 0.0)
         if viol > HARD_TOL and not accept_any:
             return None
-        active = np.flatnonzero(margin < ACTIVE_TOL).tolist()
+        active = (margin < ACTIVE_TOL).nonzero()[0].tolist()
         return v, viol, active
 
     @staticmethod
@@ -328,7 +333,8 @@ def _check_pilot(pilot_cmd: np.ndarray) -> np.ndarray:
             raise InputError(f"pilot_cmd must be a numeric array of shape (3,): {exc}") from exc
     if v.shape != (3,):
         raise InputError(f"pilot_cmd must have shape (3,), got {v.shape}")
-    if not np.isfinite(v).all():
+    x, y, z = v.tolist()
+    if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
         raise InputError(f"pilot_cmd must be finite, got {v}")
     return v
 
@@ -346,8 +352,9 @@ def _time_to_collision(
     ``ρ`` is each sensor's clearance ``range − radius`` and ``ρ̇`` the largest approach
     speed ``u·v_p`` over the sensor's (widened) cone grid corners.
     """
-    rate = braking.max_approach(table_rows, v_p @ rotation)
-    clearance = readings.ranges - radius
-    t = np.full(len(rate), math.inf)
-    np.divide(clearance, rate, out=t, where=rate > 1e-9)
-    return max(float(t.min()), 0.0)
+    rate = braking.max_approach(table_rows, v_p @ rotation).tolist()
+    best = math.inf
+    for d, r in zip(readings.ranges.tolist(), rate, strict=True):
+        if r > 1e-9 and d < math.inf:
+            best = min(best, max(d - radius, 0.0) / r)
+    return best

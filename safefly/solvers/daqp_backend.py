@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
@@ -70,8 +71,9 @@ class DaqpSolver:
 
     def _fill(self, l: np.ndarray, u: np.ndarray) -> bool:  # noqa: E741
         """Clip the bounds into the buffers; True if the equality pattern changed."""
-        np.clip(l, -_DAQP_INF, _DAQP_INF, out=self._bl)
-        np.clip(u, -_DAQP_INF, _DAQP_INF, out=self._bu)
+        # (np.clip's Python wrapper costs ~4 µs; two ufuncs each ~0.5 µs)
+        np.minimum(np.maximum(l, -_DAQP_INF, out=self._bl), _DAQP_INF, out=self._bl)
+        np.minimum(np.maximum(u, -_DAQP_INF, out=self._bu), _DAQP_INF, out=self._bu)
         eq = self._bl == self._bu
         if self._eq is not None and not (eq != self._eq).any():
             return False
@@ -114,7 +116,7 @@ class DaqpSolver:
         x, _fval, exitflag, info = self._model.solve()
         dt = (time.perf_counter() - t0) * 1e6
         x = np.array(x, dtype=float)
-        ok = exitflag >= 1 and bool(np.isfinite(x).all())
+        ok = exitflag >= 1 and math.isfinite(float(x.sum()))
         if not ok:
             self._eq = None  # cold start next time: the working set may be meaningless
         iters = int(info.get("iterations", -1)) if isinstance(info, dict) else -1

@@ -138,8 +138,9 @@ class OsqpSolver:
         if self._prob is None:
             raise SolverError("OsqpSolver.solve called before setup")
         t0 = time.perf_counter()
-        np.clip(l, -_OSQP_INF, _OSQP_INF, out=self._l)
-        np.clip(u, -_OSQP_INF, _OSQP_INF, out=self._u)
+        # (np.clip's Python wrapper costs ~4 µs; two ufuncs each ~0.5 µs)
+        np.minimum(np.maximum(l, -_OSQP_INF, out=self._l), _OSQP_INF, out=self._l)
+        np.minimum(np.maximum(u, -_OSQP_INF, out=self._u), _OSQP_INF, out=self._u)
         Px = P[self._p_rows, self._p_cols]
         Ax = A[self._a_rows, self._a_cols]
         new_P = bool((Px != self._Px).any())
@@ -170,8 +171,8 @@ class OsqpSolver:
         if new_A:
             self._Ax = Ax
         dt = (time.perf_counter() - t0) * 1e6
-        ok = status_val in self._solved and bool(np.isfinite(x).all())
-        ok = ok and float(np.abs(x).max()) < 1e8
+        # OSQP answers x ~ 1e9 when infeasible; NaN fails the comparison too.
+        ok = status_val in self._solved and float(np.abs(x).max()) < 1e8
         return QPSolution(x, ok, str(status), dt, int(iters))
 
 

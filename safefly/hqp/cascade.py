@@ -116,7 +116,7 @@ class Cascade:
         self.r_task = self.m_hard + 6
         self.m = self.r_task + self.n_tasks
         self.W = np.asarray(weights, dtype=float)
-        self._m2W = -2.0 * self.W
+        self._m2W_l = (-2.0 * self.W).tolist()
         self.rho = float(slack_weight)
         m = self.m
         self.A = np.zeros((m, 6))
@@ -168,10 +168,14 @@ class Cascade:
             if len(self._P_cache) < 8:
                 self._P_cache[lam] = P
         q = self.q
-        np.multiply(self._m2W, v_pilot, out=q[0:3])
+        wx, wy, wz = self._m2W_l
+        px, py, pz = v_pilot.tolist()
         if lam:
-            q[0:3] -= (2.0 * lam) * v_prev
-        q[3:6] = 0.0
+            ax, ay, az = ((2.0 * lam) * c for c in v_prev.tolist())
+            q[0], q[1], q[2] = wx * px - ax, wy * py - ay, wz * pz - az
+        else:
+            q[0], q[1], q[2] = wx * px, wy * py, wz * pz
+        q[3] = q[4] = q[5] = 0.0
         return P
 
     def solve(

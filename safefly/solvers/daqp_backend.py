@@ -52,7 +52,12 @@ class DaqpSolver:
         self._bl = np.empty(m)
         self._bu = np.empty(m)
         self._eq: np.ndarray | None = None
-        self._fill(l, u)
+        self._any_eq = False
+        np.maximum(l, -_DAQP_INF, out=self._bl)
+        np.minimum(u, _DAQP_INF, out=self._bu)
+        self._eq = self._bl == self._bu
+        self._any_eq = bool(self._eq.any())
+        np.multiply(self._eq, _EQUALITY, out=self._sense, casting="unsafe")
         self._H = np.array(P, dtype=float)
         flag = self._model.setup(
             self._H.copy(),
@@ -69,15 +74,26 @@ class DaqpSolver:
         settings["primal_tol"] = self._primal_tol
         self._model.settings = settings
 
-    def _fill(self, l: np.ndarray, u: np.ndarray) -> bool:  # noqa: E741
-        """Clip the bounds into the buffers; True if the equality pattern changed."""
-        # (np.clip's Python wrapper costs ~4 µs; two ufuncs each ~0.5 µs)
-        np.minimum(np.maximum(l, -_DAQP_INF, out=self._bl), _DAQP_INF, out=self._bl)
-        np.minimum(np.maximum(u, -_DAQP_INF, out=self._bu), _DAQP_INF, out=self._bu)
+    def _fill(self, l: np.ndarray, u: np.ndarray) -> bool | None:  # noqa: E741
+        """Clip the bounds into the buffers.
+
+        Returns None if some row has ``l > u`` (infeasible), else whether the set of
+        equality rows changed (then the senses must be sent, resetting the working set).
+        """
+        # One-sided clips suffice: a lower bound of +inf (or upper of -inf) leaves l > u.
+        np.maximum(l, -_DAQP_INF, out=self._bl)
+        np.minimum(u, _DAQP_INF, out=self._bu)
+        gap = float((self._bu - self._bl).min())
+        if not gap >= 0.0:
+            return None
+        has_eq = gap == 0.0
+        if not has_eq and self._eq is not None and not self._any_eq:
+            return False
         eq = self._bl == self._bu
         if self._eq is not None and not (eq != self._eq).any():
             return False
         self._eq = eq
+        self._any_eq = has_eq
         np.multiply(eq, _EQUALITY, out=self._sense, casting="unsafe")
         return True
 
@@ -98,7 +114,7 @@ class DaqpSolver:
             raise SolverError("DaqpSolver.solve called before setup")
         t0 = time.perf_counter()
         new_sense = self._fill(l, u)
-        if (self._bl > self._bu).any():
+        if new_sense is None:
             # DAQP's update path does not detect a row with l > u (it answers "solved").
             dt = (time.perf_counter() - t0) * 1e6
             return QPSolution(np.full(self._n, np.nan), False, "daqp: l > u (infeasible)", dt)

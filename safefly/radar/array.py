@@ -149,7 +149,7 @@ class RadarArray:
             lo, hi = pk.box_min - p, pk.box_max - p
             near = np.flatnonzero(np.linalg.norm(np.clip(0.0, lo, hi), axis=1) <= rmax)
             if len(near):
-                put(self._box_rows[near], box_ranges(lo[near], hi[near], cones))
+                put(self._box_rows[near], box_ranges(lo[near], hi[near], cones, rmax))
         dist = np.where(dist <= rmax, dist, np.inf)
         return dist, points
 

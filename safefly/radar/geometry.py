@@ -21,17 +21,33 @@ Per primitive type we therefore need only three exact sub-queries: nearest
 point, nearest point in a plane through the apex, and ray entry. All are closed
 form except the in-plane query for cylinders and capsules, which is a convex
 one-dimensional problem (over the cylinder's height / the capsule's axis
-parameter) solved by bisection on the sign of its analytic derivative.
+parameter) solved by a safeguarded Newton iteration on its analytic derivative.
+
+Pruning (exact, it never changes a result)
+------------------------------------------
+* **Support test.** ``K ∩ C ∩ B(max_range)`` is empty if, for some face ``j``,
+  ``min a_j·x`` over a convex superset of ``K ∩ B(max_range)`` is ``> 0`` (the
+  obstacle lies entirely outside that face's half-space). The superset is the
+  cylinder cut to ``|z| <= max_range``, the capsule with its axis cut to the
+  part within ``max_range + r`` of the apex, the box cut to the cube
+  ``[-max_range, max_range]³``; its support function is closed form. Such
+  (primitive, sensor) pairs get ``inf`` without further work.
+* **Active faces only.** If ``A`` is not in ``C`` and ``x*`` lies in the relative
+  interior of face ``j``, then ``a_j·A > 0``: otherwise moving from ``x*``
+  towards ``A`` stays in ``K`` (convexity) and in ``C`` (no other face is
+  active) and shortens ``‖x‖``. So ``B_j`` is computed only for faces with
+  ``a_j·A > 0``, as one flat batch of (primitive, sensor, face) entries.
 
 All functions are vectorised over ``m`` primitives of one type and ``S``
 sensors; they return distances ``(m, S)`` [m] (``inf`` where ``K ∩ C`` is
-empty) and the minimising points ``(m, S, 3)`` in the apex-centred world frame.
+empty or, for the pruned pairs, beyond ``max_range``) and the minimising points
+``(m, S, 3)`` in the apex-centred world frame (zeros where the distance is inf).
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -40,6 +56,10 @@ from safefly.radar.scan import SensorSpec
 _EPS = 1e-12
 _CONE_TOL = 1e-9
 _MAX_ITERS = 60
+_BOX_AXES = np.array([0, 1, 2, 0, 1, 2])
+_BOX_UNIT = np.eye(3)[_BOX_AXES]  # (6, 3): normal axis of each box face
+_BOX_AXES.setflags(write=False)
+_BOX_UNIT.setflags(write=False)
 
 
 @dataclass(frozen=True)
@@ -53,14 +73,23 @@ class Pyramids:
         inside).
     edges : ndarray, shape (S, 4, 3)
         Unit direction vectors of the four edge rays.
+    gram : ndarray, shape (S, 4, 4)
+        ``gram[s, j, i] = a_j·a_i`` (rotation invariant; computed when not given).
     """
 
     normals: np.ndarray
     edges: np.ndarray
+    gram: np.ndarray = field(default=None, repr=False, compare=False)  # type: ignore[assignment]
+
+    def __post_init__(self) -> None:
+        if self.gram is None:
+            g = np.einsum("sjc,sic->sji", self.normals, self.normals)
+            g.setflags(write=False)
+            object.__setattr__(self, "gram", g)
 
     def rotated(self, rotation: np.ndarray) -> Pyramids:
         """The same pyramids expressed in another frame, ``x' = rotation @ x``."""
-        return Pyramids(self.normals @ rotation.T, self.edges @ rotation.T)
+        return Pyramids(self.normals @ rotation.T, self.edges @ rotation.T, self.gram)
 
 
 def sensor_axes(boresight: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -120,31 +149,60 @@ def in_cone(points: np.ndarray, normals: np.ndarray) -> np.ndarray:
     return np.all(side <= _CONE_TOL * scale[..., None], axis=-1)
 
 
-def _best(dist: np.ndarray, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Reduce candidates (m, S, k) / (m, S, k, 3) to the best (m, S) / (m, S, 3)."""
-    k = np.argmin(dist, axis=2)
-    d = np.take_along_axis(dist, k[..., None], axis=2)[..., 0]
-    p = np.take_along_axis(points, k[..., None, None], axis=2)[:, :, 0, :]
-    return d, p
+def _faces(a_pt: np.ndarray, normals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Sides ``a_j·A`` (m, S, 4) of the nearest points ``a_pt`` (m, 3), and ``A in C`` (m, S)."""
+    side = (a_pt @ normals.reshape(-1, 3).T).reshape(len(a_pt), *normals.shape[:2])
+    scale = 1.0 + np.sqrt(np.einsum("mc,mc->m", a_pt, a_pt))
+    return side, side.max(axis=2) <= _CONE_TOL * scale[:, None]
+
+
+def _entries(
+    relevant: np.ndarray, a_in: np.ndarray, side: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(primitive, sensor, face) indices that need the in-plane query ``B_j``."""
+    need = (relevant & ~a_in)[..., None] & (side > 0.0)
+    return np.nonzero(need)
+
+
+def _entries_in_cone(pts: np.ndarray, normals: np.ndarray) -> np.ndarray:
+    """Whether in-plane points ``pts`` (E, 3) lie in their cones ``normals`` (E, 4, 3)."""
+    side = np.einsum("ec,ejc->ej", pts, normals)
+    scale = 1.0 + np.sqrt(np.einsum("ec,ec->e", pts, pts))
+    return side.max(axis=1) <= _CONE_TOL * scale
 
 
 def _combine(
+    relevant: np.ndarray,
     a_pt: np.ndarray,
-    normals: np.ndarray,
+    a_in: np.ndarray,
+    entries: tuple[np.ndarray, np.ndarray, np.ndarray],
     b_d: np.ndarray,
     b_pt: np.ndarray,
     c_t: np.ndarray,
     edges: np.ndarray,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Check candidates A (m, 3), B (m, S, 4[, 3]), C (m, S, 4) and keep the best."""
-    m, s = b_d.shape[:2]
-    a_b = np.broadcast_to(a_pt[:, None, None, :], (m, s, 1, 3))
-    a_d = np.where(in_cone(a_b, normals), np.linalg.norm(a_b, axis=-1), np.inf)
-    b_d = np.where(np.isfinite(b_d) & in_cone(b_pt, normals), b_d, np.inf)
-    c_pt = np.where(np.isfinite(c_t)[..., None], c_t[..., None], 0.0) * edges[None]
-    dist = np.concatenate([a_d, b_d, c_t], axis=2)
-    pts = np.concatenate([a_b, b_pt, c_pt], axis=2)
-    return _best(dist, pts)
+    """Best of the candidates A (m, 3), B (E,) / (E, 3) at ``entries``, C (m, S, 4).
+
+    Pairs that are not ``relevant`` (m, S) get ``inf`` and a zero point.
+    """
+    m, s = relevant.shape
+    dist = np.full((m, s, 9), np.inf)
+    pts = np.zeros((m, s, 9, 3))
+    ok_a = relevant & a_in
+    dist[:, :, 0] = np.where(ok_a, np.sqrt(np.einsum("mc,mc->m", a_pt, a_pt))[:, None], np.inf)
+    pts[:, :, 0] = a_pt[:, None, :]
+    mi, si, ji = entries
+    if len(mi):
+        dist[mi, si, 1 + ji] = b_d
+        pts[mi, si, 1 + ji] = b_pt
+    c_ok = relevant[..., None] & np.isfinite(c_t)
+    dist[:, :, 5:] = np.where(c_ok, c_t, np.inf)
+    pts[:, :, 5:] = np.where(c_ok, c_t, 0.0)[..., None] * edges[None]
+    k = np.argmin(dist, axis=2)
+    ii, jj = np.indices((m, s), sparse=True)
+    d = dist[ii, jj, k]
+    p = np.where(np.isfinite(d)[..., None], pts[ii, jj, k], 0.0)
+    return d, p
 
 
 def _newton_min(
@@ -178,12 +236,14 @@ def _newton_min(
         xn = x - dx
         # Newton only if it stays in the bracket and at least halves the previous step
         # (rtsafe's rule); otherwise bisect. This also rescues slow steps near end points.
-        small = np.abs(dx) <= tol * (1.0 + np.abs(x))
+        step_tol = tol * (1.0 + np.abs(x))
+        small = np.abs(dx) <= step_tol
         ok = small | ((xn > a) & (xn < b) & (np.abs(dx) <= 0.5 * last))
         xn = np.where(ok, xn, 0.5 * (a + b))
         last = np.abs(xn - x)
         x = xn
-        if small.all():
+        # Done when the Newton step or the bracket is below the tolerance.
+        if (small | (b - a <= step_tol)).all():
             break
     return np.where(end_lo, lo, np.where(end_hi, hi, x))
 
@@ -194,14 +254,19 @@ def _newton_min(
 def halfspace_ranges(
     n: np.ndarray, h: np.ndarray, cones: Pyramids
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Range to half-spaces ``{x : n·x >= h}`` (walls seen from inside).
+    """Range to half-spaces ``{x : n·x >= h}`` (walls seen from inside), in closed form.
+
+    The range is ``h / max(n·u)`` over unit directions ``u`` in the cone, and that
+    maximum (``‖Π_C(n)‖``) is attained at ``u = n`` if ``n`` is in the cone, at the
+    normalised projection of ``n`` onto a face plane if that lies in the cone, or
+    on an edge ray: every candidate is checked at once for all planes and sensors.
 
     Parameters
     ----------
     n : ndarray, shape (m, 3)
         Unit normals pointing into the obstacle.
     h : ndarray, shape (m,)
-        Distance from the apex to each plane [m] (``<= 0``: apex inside).
+        Distance from the apex to each plane [m] (``<= 0``: apex inside, range 0).
     cones : Pyramids
         Sensor cones in the same frame.
 
@@ -211,56 +276,101 @@ def halfspace_ranges(
     points : ndarray, shape (m, S, 3)
     """
     a, e = cones.normals, cones.edges
-    hp = np.maximum(h, 0.0)
-    a_pt = hp[:, None] * n
-    na = np.einsum("mc,sjc->msj", n, a)
-    n_p = n[:, None, None, :] - na[..., None] * a[None]
-    npp = np.einsum("msjc,msjc->msj", n_p, n_p)
-    ok = npp > _EPS
-    b_pt = hp[:, None, None, None] * n_p / np.where(ok, npp, 1.0)[..., None]
-    b_d = np.where(ok, hp[:, None, None] / np.sqrt(np.where(ok, npp, 1.0)), np.inf)
-    ne = np.einsum("mc,skc->msk", n, e)
-    c_t = np.where(ne > _EPS, hp[:, None, None] / np.where(ne > _EPS, ne, 1.0), np.inf)
-    return _combine(a_pt, a, b_d, b_pt, c_t, e)
+    m, s = len(n), len(a)
+    na = (n @ a.reshape(-1, 3).T).reshape(m, s, 4)  # n·a_j
+    ne = (n @ e.reshape(-1, 3).T).reshape(m, s, 4)  # n·e_k
+    # Face j candidate u = (n - (n·a_j) a_j) / |...|: in the cone iff
+    # n·a_i - (n·a_j)(a_j·a_i) <= 0 for every i.
+    side = na[..., None, :] - na[..., :, None] * cones.gram[None]  # (m, S, j, i)
+    npp = 1.0 - na * na
+    b_ok = (side.max(axis=3) <= _CONE_TOL) & (npp > _EPS)
+    vals = np.empty((m, s, 9))
+    vals[:, :, 0] = np.where(na.max(axis=2) <= _CONE_TOL, 1.0, -np.inf)
+    vals[:, :, 1:5] = np.where(b_ok, np.sqrt(np.where(b_ok, npp, 1.0)), -np.inf)
+    vals[:, :, 5:] = ne
+    k = np.argmax(vals, axis=2)
+    ii, jj = np.indices((m, s), sparse=True)
+    best = vals[ii, jj, k]
+    hp = np.maximum(h, 0.0)[:, None]
+    hit = best > _EPS
+    dist = np.where(hit, hp / np.where(hit, best, 1.0), np.inf)
+    dist = np.where(hp > 0.0, dist, 0.0)
+    # The minimising point: dist times the unit direction of the winning candidate.
+    j = np.clip(k - 1, 0, 3)
+    n_b = n[:, None, :]
+    u_face = n_b - na[ii, jj, j][..., None] * a[jj, j]
+    u_face /= np.where((k >= 1) & (k < 5), best, 1.0)[..., None]
+    u = np.where((k == 0)[..., None], n_b, np.where((k < 5)[..., None], u_face, 0.0))
+    u = np.where((k >= 5)[..., None], e[jj, np.clip(k - 5, 0, 3)], u)
+    pts = np.where(np.isfinite(dist)[..., None], dist[..., None] * u, 0.0)
+    return dist, pts
 
 
 # ----------------------------------------------------------------------------- boxes
 
 
-def box_ranges(lo: np.ndarray, hi: np.ndarray, cones: Pyramids) -> tuple[np.ndarray, np.ndarray]:
-    """Range to axis-aligned boxes ``[lo, hi]`` (apex-centred coordinates, shapes (m, 3))."""
-    a, e = cones.normals, cones.edges
-    m = len(lo)
-    a_pt = np.clip(0.0, lo, hi)
+def _box_in_plane(lo: np.ndarray, hi: np.ndarray, pa: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Nearest point of ``box ∩ {x : pa·x = 0}`` to the origin, per entry.
 
-    # B: nearest point of box ∩ P_j = nearest over the 6 faces of (face ∩ P_j) segments.
-    axes = np.array([0, 1, 2, 0, 1, 2])
-    unit = np.eye(3)[axes]  # (6, 3)
-    value = np.concatenate([lo, hi], axis=1)  # (m, 6)
-    ak = np.moveaxis(a[:, :, axes], 2, 0)  # (6, S, 4)
+    ``lo``, ``hi``, ``pa``: shapes (E, 3). It is the nearest over the six faces of
+    the segments ``face ∩ plane``. Returns distances (E,) (``inf``: no
+    intersection) and points (E, 3).
+    """
+    ak = pa[:, _BOX_AXES]  # (E, 6): plane normal's component along each face normal
     denom = 1.0 - ak**2
     ok_dir = denom > 1e-12
     sden = np.where(ok_dir, denom, 1.0)
-    foot = (unit[:, None, None, :] - ak[..., None] * a[None]) / sden[..., None]  # (6, S, 4, 3)
-    x0 = value[:, :, None, None, None] * foot[None]  # (m, 6, S, 4, 3)
-    d = np.cross(unit[:, None, None, :], a[None]) / np.sqrt(sden)[..., None]  # (6, S, 4, 3)
-    lo_b = lo[:, None, None, None, :] - x0
-    hi_b = hi[:, None, None, None, :] - x0
+    # Line face-plane ∩ sensor plane: foot point x0 (nearest to the origin) and direction d.
+    foot = (_BOX_UNIT[None] - ak[..., None] * pa[:, None, :]) / sden[..., None]  # (E, 6, 3)
+    value = np.concatenate([lo, hi], axis=1)  # (E, 6)
+    x0 = value[..., None] * foot
+    d = np.cross(_BOX_UNIT[None], pa[:, None, :]) / np.sqrt(sden)[..., None]
+    lo_b = lo[:, None, :] - x0
+    hi_b = hi[:, None, :] - x0
     small = np.abs(d) < 1e-12
-    sd = np.where(small, 1.0, d)[None]
+    sd = np.where(small, 1.0, d)
     t1, t2 = lo_b / sd, hi_b / sd
     tol = 1e-9 * (1.0 + np.abs(x0))
     inside_slab = (lo_b <= tol) & (hi_b >= -tol)
     lam_lo = np.where(small, np.where(inside_slab, -np.inf, np.inf), np.minimum(t1, t2)).max(-1)
     lam_hi = np.where(small, np.where(inside_slab, np.inf, -np.inf), np.maximum(t1, t2)).min(-1)
-    feasible = ok_dir[None] & (lam_lo <= lam_hi)
-    lam = np.clip(0.0, lam_lo, lam_hi)
-    lam = np.where(feasible, lam, 0.0)
-    seg_pt = x0 + lam[..., None] * d[None]
-    seg_d = np.where(feasible, np.linalg.norm(seg_pt, axis=-1), np.inf)  # (m, 6, S, 4)
+    feasible = ok_dir & (lam_lo <= lam_hi)
+    lam = np.where(feasible, np.clip(0.0, lam_lo, lam_hi), 0.0)
+    seg_pt = x0 + lam[..., None] * d
+    seg_d = np.where(feasible, np.sqrt(np.einsum("efc,efc->ef", seg_pt, seg_pt)), np.inf)
     f = np.argmin(seg_d, axis=1)
-    b_d = np.take_along_axis(seg_d, f[:, None], axis=1)[:, 0]
-    b_pt = np.take_along_axis(seg_pt, f[:, None, ..., None], axis=1)[:, 0]
+    rows = np.arange(len(f))
+    return seg_d[rows, f], seg_pt[rows, f]
+
+
+def box_ranges(
+    lo: np.ndarray, hi: np.ndarray, cones: Pyramids, max_range: float = np.inf
+) -> tuple[np.ndarray, np.ndarray]:
+    """Range to axis-aligned boxes ``[lo, hi]`` (apex-centred coordinates, shapes (m, 3)).
+
+    ``max_range`` [m] only prunes: pairs that cannot see the box within it get ``inf``.
+    """
+    a, e = cones.normals, cones.edges
+    a_pt = np.clip(0.0, lo, hi)
+    side, a_in = _faces(a_pt, a)
+    # Support test on the box cut to the cube |x_i| <= max_range.
+    lo_c, hi_c = np.maximum(lo, -max_range), np.minimum(hi, max_range)
+    af = a.reshape(-1, 3)
+    low_sup = np.minimum(lo_c[:, None, :] * af[None], hi_c[:, None, :] * af[None]).sum(axis=2)
+    relevant = (low_sup.reshape(side.shape).max(axis=2) <= _CONE_TOL * (1.0 + max_range)) & (
+        np.all(lo_c <= hi_c, axis=1) & (np.sqrt(np.einsum("mc,mc->m", a_pt, a_pt)) <= max_range)
+    )[:, None]
+    if not relevant.any():
+        return np.full(relevant.shape, np.inf), np.zeros((*relevant.shape, 3))
+
+    # B: in-plane nearest points, only for active faces.
+    entries = _entries(relevant, a_in, side)
+    mi, si, ji = entries
+    if len(mi):
+        b_d, b_pt = _box_in_plane(lo[mi], hi[mi], a[si, ji])
+        b_d = np.where(_entries_in_cone(b_pt, a[si]), b_d, np.inf)
+    else:
+        b_d, b_pt = np.zeros(0), np.zeros((0, 3))
 
     # C: slab test along each edge ray.
     small_e = np.abs(e) < 1e-12
@@ -273,11 +383,84 @@ def box_ranges(lo: np.ndarray, hi: np.ndarray, cones: Pyramids) -> tuple[np.ndar
     t_out = np.where(small_e[None], -inf_lo, np.maximum(s1, s2)).min(-1)
     hit = (t_in <= t_out) & (t_out >= 0.0)
     c_t = np.where(hit, np.maximum(t_in, 0.0), np.inf)
-    del m
-    return _combine(a_pt, a, b_d, b_pt, c_t, e)
+    return _combine(relevant, a_pt, a_in, entries, b_d, b_pt, c_t, e)
 
 
 # ----------------------------------------------------------------------------- cylinders
+
+
+def _cylinder_in_plane(
+    pa: np.ndarray,
+    c: np.ndarray,
+    r: np.ndarray,
+    lo_z: np.ndarray,
+    hi_z: np.ndarray,
+    a_xy: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Nearest point of ``cylinder ∩ {x : pa·x = 0}`` to the origin, per entry.
+
+    Parameters
+    ----------
+    pa : ndarray, shape (E, 3)
+        Unit plane normals.
+    c : ndarray, shape (E, 2)
+        Cylinder axes relative to the origin [m].
+    r, lo_z, hi_z : ndarray, shape (E,)
+        Radii and ``(z0, z1)`` relative to the origin [m].
+    a_xy : ndarray, shape (E, 2)
+        The origin's nearest point of the cylinder's cross-section disc [m]
+        (for horizontal planes).
+
+    Returns
+    -------
+    dist : ndarray, shape (E,)
+        ``inf`` where the plane misses the cylinder.
+    points : ndarray, shape (E, 3)
+    """
+    axy = np.hypot(pa[:, 0], pa[:, 1])
+    tilted = axy > 1e-9
+    saxy = np.where(tilted, axy, 1.0)
+    # In-plane coordinates: height zeta and the horizontal offset lam along th;
+    # a point is sig(zeta)·nh + lam·th + zeta·ez with sig = k·zeta.
+    nh = pa[:, :2] / saxy[:, None]
+    th = np.stack([-nh[:, 1], nh[:, 0]], axis=1)
+    k = -pa[:, 2] / saxy
+    cn = np.einsum("ec,ec->e", nh, c)
+    ct = np.einsum("ec,ec->e", th, c)
+    flat_k = np.abs(k) < 1e-12
+    sk = np.where(flat_k, 1.0, k)
+    za, zb = (cn - r) / sk, (cn + r) / sk
+    in_band = np.abs(cn) <= r
+    lo = np.where(flat_k, np.where(in_band, lo_z, np.inf), np.maximum(lo_z, np.minimum(za, zb)))
+    hi = np.where(flat_k, np.where(in_band, hi_z, -np.inf), np.minimum(hi_z, np.maximum(za, zb)))
+    feasible = tilted & (lo <= hi)
+    lo = np.where(feasible, lo, 0.0)
+    hi = np.where(feasible, hi, 0.0)
+    r2 = r * r
+    kk = k * k + 1.0
+    k2r2 = k * k * r2
+
+    def chord(zeta: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        u = k * zeta - cn
+        w = np.sqrt(np.maximum(r2 - u * u, 0.0))
+        return u, w, np.clip(0.0, ct - w, ct + w)
+
+    def derivs(zeta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        u, w, lam = chord(zeta)
+        sw = np.maximum(w, 1e-15)
+        sgn = (ct - w > 0.0).astype(float) - (ct + w < 0.0)
+        d1 = sgn * u * k / sw
+        return kk * zeta + lam * d1, kk + d1 * d1 + lam * sgn * k2r2 / sw**3
+
+    zeta = _newton_min(derivs, lo, hi, np.clip(0.0, lo, hi))
+    _, _, lam = chord(zeta)
+    xy = (k * zeta)[:, None] * nh + lam[:, None] * th
+    pts = np.concatenate([xy, zeta[:, None]], axis=1)
+    # Horizontal plane (z = 0 through the apex): nearest point of the disc at z = 0.
+    flat = (~tilted) & (lo_z <= 0.0) & (hi_z >= 0.0)
+    pts = np.where(flat[:, None], np.concatenate([a_xy, np.zeros((len(a_xy), 1))], axis=1), pts)
+    dist = np.where(feasible | flat, np.sqrt(np.einsum("ec,ec->e", pts, pts)), np.inf)
+    return dist, pts
 
 
 def cylinder_ranges(
@@ -295,16 +478,31 @@ def cylinder_ranges(
     cones : Pyramids
         Sensor cones (world orientation, apex at the origin).
     max_range : float
-        Pairs whose nearest point is beyond this are skipped (their range is inf).
+        Pairs that cannot see the cylinder within this range [m] are skipped
+        (their range is inf).
     """
     a, e = cones.normals, cones.edges
-    m, s = len(center), len(a)
     z0, z1 = z[:, 0], z[:, 1]
-    rho = np.linalg.norm(center, axis=1)
+    rho = np.hypot(center[:, 0], center[:, 1])
     shrink = np.where(rho > radius, 1.0 - radius / np.where(rho > 0, rho, 1.0), 0.0)
-    a_pt = np.concatenate([center * shrink[:, None], np.clip(0.0, z0, z1)[:, None]], axis=1)
+    a_xy = center * shrink[:, None]
+    a_pt = np.concatenate([a_xy, np.clip(0.0, z0, z1)[:, None]], axis=1)
+    side, a_in = _faces(a_pt, a)
+    # Support test on the cylinder cut to |z| <= max_range.
+    zl, zh = np.maximum(z0, -max_range), np.minimum(z1, max_range)
+    af = a.reshape(-1, 3)
+    low_sup = (
+        center @ af[:, :2].T
+        - radius[:, None] * np.hypot(af[:, 0], af[:, 1])[None]
+        + np.minimum(zl[:, None] * af[None, :, 2], zh[:, None] * af[None, :, 2])
+    ).reshape(side.shape)
+    relevant = (low_sup.max(axis=2) <= _CONE_TOL * (1.0 + max_range)) & (
+        (zl <= zh) & (np.sqrt(np.einsum("mc,mc->m", a_pt, a_pt)) <= max_range)
+    )[:, None]
+    if not relevant.any():
+        return np.full(relevant.shape, np.inf), np.zeros((*relevant.shape, 3))
 
-    # C: rays.
+    # C: rays against the lateral surface and the two caps.
     exy = e[..., :2]
     qa = np.einsum("skc,skc->sk", exy, exy)[None]
     qb = np.einsum("skc,mc->msk", exy, center)
@@ -312,13 +510,14 @@ def cylinder_ranges(
     disc = qb**2 - qa * qc
     lat_ok = (qa > _EPS) & (disc >= 0.0)
     t_lat = (qb - np.sqrt(np.maximum(disc, 0.0))) / np.where(qa > _EPS, qa, 1.0)
-    zt = t_lat * e[None, ..., 2]
+    ez = e[..., 2]
+    zt = t_lat * ez[None]
     lat_ok &= (t_lat >= 0.0) & (zt >= z0[:, None, None]) & (zt <= z1[:, None, None])
     t_best = np.where(lat_ok, t_lat, np.inf)
-    ez = e[..., 2]
     ez_ok = np.abs(ez) > _EPS
+    sez = np.where(ez_ok, ez, 1.0)[None]
     for zc in (z0, z1):
-        t_cap = zc[:, None, None] / np.where(ez_ok, ez, 1.0)[None]
+        t_cap = zc[:, None, None] / sez
         off = t_cap[..., None] * exy[None] - center[:, None, None, :]
         cap_ok = (
             ez_ok[None]
@@ -327,101 +526,118 @@ def cylinder_ranges(
         )
         t_best = np.where(cap_ok, np.minimum(t_best, t_cap), t_best)
 
-    # B: in-plane nearest points, only where needed.
-    b_d = np.full((m, s, 4), np.inf)
-    b_pt = np.zeros((m, s, 4, 3))
-    a_in = in_cone(np.broadcast_to(a_pt[:, None, None, :], (m, s, 1, 3)), a)[..., 0]
-    need = (~a_in) & (np.linalg.norm(a_pt, axis=1) <= max_range)[:, None]
-    mi, si = np.nonzero(need)
+    # B: in-plane nearest points, only for active faces.
+    entries = _entries(relevant, a_in, side)
+    mi, si, ji = entries
     if len(mi):
-        pa = a[si]  # (K, 4, 3)
-        c = center[mi][:, None, :]  # (K, 1, 2)
-        r = radius[mi][:, None]
-        lo_z, hi_z = z0[mi][:, None], z1[mi][:, None]
-        axy = np.linalg.norm(pa[..., :2], axis=-1)  # (K, 4)
-        tilted = axy > 1e-9
-        saxy = np.where(tilted, axy, 1.0)
-        nh = pa[..., :2] / saxy[..., None]
-        th = np.stack([-nh[..., 1], nh[..., 0]], axis=-1)
-        k = -pa[..., 2] / saxy
-        cn = np.einsum("kjc,kjc->kj", nh, np.broadcast_to(c, nh.shape))
-        ct = np.einsum("kjc,kjc->kj", th, np.broadcast_to(c, th.shape))
-        flat_k = np.abs(k) < 1e-12
-        sk = np.where(flat_k, 1.0, k)
-        za, zb = (cn - r) / sk, (cn + r) / sk
-        lo = np.where(
-            flat_k, np.where(np.abs(cn) <= r, lo_z, np.inf), np.maximum(lo_z, np.minimum(za, zb))
-        )
-        hi = np.where(
-            flat_k, np.where(np.abs(cn) <= r, hi_z, -np.inf), np.minimum(hi_z, np.maximum(za, zb))
-        )
-        feasible = tilted & (lo <= hi)
-        lo = np.where(feasible, lo, 0.0)
-        hi = np.where(feasible, hi, 0.0)
-
-        def chord(zeta: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-            u = k * zeta - cn
-            w = np.sqrt(np.maximum(r**2 - u**2, 0.0))
-            lam = np.clip(0.0, ct - w, ct + w)
-            return u, w, lam, k * zeta
-
-        kk = k * k + 1.0
-
-        def derivs(zeta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-            u, w, lam, _ = chord(zeta)
-            sw = np.maximum(w, 1e-15)
-            low, up = ct - w > 0.0, ct + w < 0.0
-            sgn = np.where(low, 1.0, np.where(up, -1.0, 0.0))
-            d1 = sgn * u * k / sw
-            d2 = sgn * k * k * r * r / sw**3
-            return kk * zeta + lam * d1, kk + d1 * d1 + lam * d2
-
-        zeta = _newton_min(derivs, lo, hi, np.clip(0.0, lo, hi))
-        _, _, lam, sig = chord(zeta)
-        xy = sig[..., None] * nh + lam[..., None] * th
-        pts = np.concatenate([xy, zeta[..., None]], axis=-1)
-        dist = np.where(feasible, np.linalg.norm(pts, axis=-1), np.inf)
-        # Horizontal face plane (z = 0 through the apex): nearest point of the disc at z = 0.
-        flat = (~tilted) & (lo_z <= 0.0) & (hi_z >= 0.0)
-        flat_pt = np.concatenate([a_pt[mi, :2], np.zeros((len(mi), 1))], axis=1)[:, None, :]
-        pts = np.where(flat[..., None], flat_pt, pts)
-        dist = np.where(flat, np.linalg.norm(flat_pt, axis=-1), dist)
-        b_d[mi, si] = dist
-        b_pt[mi, si] = pts
-    return _combine(a_pt, a, b_d, b_pt, t_best, e)
+        b_d, b_pt = _cylinder_in_plane(a[si, ji], center[mi], radius[mi], z0[mi], z1[mi], a_xy[mi])
+        b_d = np.where(_entries_in_cone(b_pt, a[si]), b_d, np.inf)
+    else:
+        b_d, b_pt = np.zeros(0), np.zeros((0, 3))
+    return _combine(relevant, a_pt, a_in, entries, b_d, b_pt, t_best, e)
 
 
 # ----------------------------------------------------------------------------- capsules
 
 
+def _segment_in_plane(
+    pa: np.ndarray, p0: np.ndarray, pd: np.ndarray, r: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Nearest point of ``capsule ∩ {x : pa·x = 0}`` to the origin, per entry.
+
+    ``pa`` unit plane normals (E, 3); the capsule has axis ``p0 + t·pd``,
+    ``t in [0, 1]`` (E, 3) and radius ``r`` (E,). The cross-section at axis
+    parameter ``t`` is a disc; its distance to the origin is convex in ``t``.
+    Returns distances (E,) (``inf``: no intersection) and points (E, 3).
+    """
+    h_a = np.einsum("ec,ec->e", pa, p0)
+    h_d = np.einsum("ec,ec->e", pa, pd)
+    s_aa = np.einsum("ec,ec->e", p0, p0)
+    s_ad = np.einsum("ec,ec->e", p0, pd)
+    s_dd = np.einsum("ec,ec->e", pd, pd)
+    flat = np.abs(h_d) < 1e-12
+    shd = np.where(flat, 1.0, h_d)
+    ta, tb = (-r - h_a) / shd, (r - h_a) / shd
+    in_band = np.abs(h_a) <= r
+    lo = np.where(flat, np.where(in_band, 0.0, np.inf), np.maximum(0.0, np.minimum(ta, tb)))
+    hi = np.where(flat, np.where(in_band, 1.0, -np.inf), np.minimum(1.0, np.maximum(ta, tb)))
+    feasible = lo <= hi
+    lo = np.where(feasible, lo, 0.0)
+    hi = np.where(feasible, hi, 0.0)
+    r2 = r * r
+    ddq = 2.0 * (s_dd - h_d * h_d)
+    hd2 = h_d * h_d
+
+    def derivs(t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        hh = h_a + t * h_d
+        sq = np.sqrt(np.maximum(s_aa + 2.0 * t * s_ad + t * t * s_dd - hh * hh, 1e-30))
+        dq = 2.0 * (s_ad + t * s_dd - hh * h_d)
+        rad2 = np.maximum(r2 - hh * hh, 1e-30)
+        rad = np.sqrt(rad2)
+        f1 = dq / (2.0 * sq) + hh * h_d / rad
+        f2 = ddq / (2.0 * sq) - dq * dq / (4.0 * sq**3) + hd2 / rad * (1.0 + hh * hh / rad2)
+        return f1, f2
+
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t0 = -(s_ad - h_a * h_d) / np.where(ddq > 0.0, ddq / 2.0, 1.0)
+    t = _newton_min(derivs, lo, hi, np.where(np.isfinite(t0), t0, 0.5 * (lo + hi)))
+    hh = h_a + t * h_d
+    cproj = p0 + t[:, None] * pd - hh[:, None] * pa
+    cn = np.sqrt(np.einsum("ec,ec->e", cproj, cproj))
+    rho = np.sqrt(np.maximum(r2 - hh * hh, 0.0))
+    scale = np.where(cn > rho, 1.0 - rho / np.where(cn > 0, cn, 1.0), 0.0)
+    pts = cproj * scale[:, None]
+    return np.where(feasible, np.sqrt(np.einsum("ec,ec->e", pts, pts)), np.inf), pts
+
+
 def segment_ranges(
     a0: np.ndarray, b0: np.ndarray, radius: np.ndarray, cones: Pyramids, max_range: float
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Range to capsules (segments ``a0``–``b0`` (m, 3) with ``radius`` (m,), apex-centred)."""
+    """Range to capsules (segments ``a0``–``b0`` (m, 3) with ``radius`` (m,), apex-centred).
+
+    ``max_range`` [m]: pairs that cannot see the capsule within it get ``inf``.
+    """
     a, e = cones.normals, cones.edges
-    m, s = len(a0), len(a)
     dv = b0 - a0
     dd = np.einsum("mc,mc->m", dv, dv)
     ad = np.einsum("mc,mc->m", a0, dv)
+    aa = np.einsum("mc,mc->m", a0, a0)
     tau = np.clip(-ad / dd, 0.0, 1.0)
     ax = a0 + tau[:, None] * dv
-    axn = np.linalg.norm(ax, axis=1)
+    axn = np.sqrt(np.einsum("mc,mc->m", ax, ax))
     shrink = np.where(axn > radius, 1.0 - radius / np.where(axn > 0, axn, 1.0), 0.0)
     a_pt = ax * shrink[:, None]
+    side, a_in = _faces(a_pt, a)
+    # Support test on the capsule whose axis is cut to |axis point| <= max_range + r.
+    reach = max_range + radius
+    disc = ad * ad - dd * (aa - reach * reach)
+    sq = np.sqrt(np.maximum(disc, 0.0))
+    t_lo = np.maximum((-ad - sq) / dd, 0.0)
+    t_hi = np.minimum((-ad + sq) / dd, 1.0)
+    c0 = a0 + t_lo[:, None] * dv
+    c1 = a0 + t_hi[:, None] * dv
+    af = a.reshape(-1, 3)
+    low_sup = (np.minimum(c0 @ af.T, c1 @ af.T) - radius[:, None]).reshape(side.shape)
+    relevant = (low_sup.max(axis=2) <= _CONE_TOL * (1.0 + max_range)) & (
+        (disc >= 0.0) & (t_lo <= t_hi) & (axn - radius <= max_range)
+    )[:, None]
+    if not relevant.any():
+        return np.full(relevant.shape, np.inf), np.zeros((*relevant.shape, 3))
 
     # C: rays against the lateral surface and the two end spheres.
     length = np.sqrt(dd)
     dh = dv / length[:, None]
     ed = np.einsum("skc,mc->msk", e, dh)
     e_perp = e[None] - ed[..., None] * dh[:, None, None, :]
-    a_perp = a0 - np.einsum("mc,mc->m", a0, dh)[:, None] * dh
+    a0_dh = np.einsum("mc,mc->m", a0, dh)
+    a_perp = a0 - a0_dh[:, None] * dh
     qa = np.einsum("mskc,mskc->msk", e_perp, e_perp)
     qb = np.einsum("mskc,mc->msk", e_perp, a_perp)
     qc = (np.einsum("mc,mc->m", a_perp, a_perp) - radius**2)[:, None, None]
-    disc = qb**2 - qa * qc
-    ok = (qa > _EPS) & (disc >= 0.0)
-    t_lat = (qb - np.sqrt(np.maximum(disc, 0.0))) / np.where(qa > _EPS, qa, 1.0)
-    u = t_lat * ed - np.einsum("mc,mc->m", a0, dh)[:, None, None]
+    disc_r = qb**2 - qa * qc
+    ok = (qa > _EPS) & (disc_r >= 0.0)
+    t_lat = (qb - np.sqrt(np.maximum(disc_r, 0.0))) / np.where(qa > _EPS, qa, 1.0)
+    u = t_lat * ed - a0_dh[:, None, None]
     ok &= (t_lat >= 0.0) & (u >= 0.0) & (u <= length[:, None, None])
     t_best = np.where(ok, t_lat, np.inf)
     for cen in (a0, b0):
@@ -431,59 +647,12 @@ def segment_ranges(
         sph_ok = (dsc >= 0.0) & (t_sph >= 0.0)
         t_best = np.where(sph_ok, np.minimum(t_best, t_sph), t_best)
 
-    # B: in-plane nearest points (convex in the axis parameter), only where needed.
-    b_d = np.full((m, s, 4), np.inf)
-    b_pt = np.zeros((m, s, 4, 3))
-    a_in = in_cone(np.broadcast_to(a_pt[:, None, None, :], (m, s, 1, 3)), a)[..., 0]
-    need = (~a_in) & (np.linalg.norm(a_pt, axis=1) <= max_range)[:, None]
-    mi, si = np.nonzero(need)
+    # B: in-plane nearest points, only for active faces.
+    entries = _entries(relevant, a_in, side)
+    mi, si, ji = entries
     if len(mi):
-        pa = a[si]  # (K, 4, 3)
-        p0, pd = a0[mi][:, None, :], dv[mi][:, None, :]
-        r = radius[mi][:, None]
-        h_a = np.einsum("kjc,kjc->kj", pa, np.broadcast_to(p0, pa.shape))
-        h_d = np.einsum("kjc,kjc->kj", pa, np.broadcast_to(pd, pa.shape))
-        s_aa = np.einsum("kc,kc->k", a0[mi], a0[mi])[:, None]
-        s_ad = ad[mi][:, None]
-        s_dd = dd[mi][:, None]
-        flat = np.abs(h_d) < 1e-12
-        shd = np.where(flat, 1.0, h_d)
-        ta, tb = (-r - h_a) / shd, (r - h_a) / shd
-        lo = np.where(
-            flat, np.where(np.abs(h_a) <= r, 0.0, np.inf), np.maximum(0.0, np.minimum(ta, tb))
-        )
-        hi = np.where(
-            flat, np.where(np.abs(h_a) <= r, 1.0, -np.inf), np.minimum(1.0, np.maximum(ta, tb))
-        )
-        feasible = lo <= hi
-        lo = np.where(feasible, lo, 0.0)
-        hi = np.where(feasible, hi, 0.0)
-
-        ddq = 2.0 * (s_dd - h_d * h_d)
-
-        def derivs(t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-            hh = h_a + t * h_d
-            sq = np.sqrt(np.maximum(s_aa + 2.0 * t * s_ad + t * t * s_dd - hh * hh, 1e-30))
-            dq = 2.0 * (s_ad + t * s_dd) - 2.0 * hh * h_d
-            rad = np.sqrt(np.maximum(r * r - hh * hh, 1e-30))
-            f1 = dq / (2.0 * sq) + hh * h_d / rad
-            f2 = (
-                ddq / (2.0 * sq)
-                - dq * dq / (4.0 * sq**3)
-                + h_d * h_d / rad * (1.0 + (hh / rad) ** 2)
-            )
-            return f1, f2
-
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t0 = -(s_ad - h_a * h_d) / np.where(ddq > 0.0, ddq / 2.0, 1.0)
-        t = _newton_min(derivs, lo, hi, np.where(np.isfinite(t0), t0, 0.5 * (lo + hi)))
-        hh = h_a + t * h_d
-        sp = p0 + t[..., None] * pd
-        cproj = sp - hh[..., None] * pa
-        cn = np.linalg.norm(cproj, axis=-1)
-        rho = np.sqrt(np.maximum(r * r - hh * hh, 0.0))
-        scale = np.where(cn > rho, 1.0 - rho / np.where(cn > 0, cn, 1.0), 0.0)
-        pts = cproj * scale[..., None]
-        b_d[mi, si] = np.where(feasible, np.linalg.norm(pts, axis=-1), np.inf)
-        b_pt[mi, si] = pts
-    return _combine(a_pt, a, b_d, b_pt, t_best, e)
+        b_d, b_pt = _segment_in_plane(a[si, ji], a0[mi], dv[mi], radius[mi])
+        b_d = np.where(_entries_in_cone(b_pt, a[si]), b_d, np.inf)
+    else:
+        b_d, b_pt = np.zeros(0), np.zeros((0, 3))
+    return _combine(relevant, a_pt, a_in, entries, b_d, b_pt, t_best, e)

@@ -449,3 +449,52 @@ def test_nsb_obstacles_from_world_duck_typed():
     assert len(obs_) == 1 and obs_[0].r_thresh == pytest.approx(2.0)
     with pytest.raises(ConfigError, match="r_thresh"):
         nsb.obstacles_from_world(world, 0.5, 1.0)
+
+
+# ----------------------------------------------------------------------------- closed loop
+
+
+def _fly(name: str, controller=None):
+    from safefly.scenarios import load_scenario
+    from safefly.sim import simulate
+    from safefly.sim.metrics import metrics
+
+    sc = load_scenario(name)
+    log = simulate(sc, controller=controller)
+    return sc, log, metrics(log, sc)
+
+
+def test_closed_loop_nsb_without_activation_locks_and_with_it_reaches_goal():
+    sc, log, m = _fly("thesis-nsb-lock")
+    assert m["time_to_goal"] is None and not m["collided"]
+    center, goal = np.array([1.0, 10.0]), np.array([2.0, 18.0])
+    lock = center + 2.0 * (goal - center) / np.linalg.norm(goal - center)
+    np.testing.assert_allclose(log.position[-1, :2], lock, atol=0.25)
+    # same scenario, angle task activation (eq. 4.19): reaches the goal
+    assert nsb.make_nsb(sc).activation == "distance"
+    ctl = nsb.NSBController(sc, lambda1=6.0, lambda2=0.2, r_thresh=2.0, activation="angle")
+    _, _, m2 = _fly("thesis-nsb-lock", controller=ctl)
+    assert m2["time_to_goal"] is not None and m2["time_to_goal"] < sc.duration
+    assert not m2["collided"]
+
+
+def test_closed_loop_nsb_thesis_tuning_with_task_activation():
+    sc, _, m = _fly("thesis-nsb")
+    assert not m["collided"]
+    assert m["time_to_goal"] is not None
+    assert m["min_clearance"] > sc.d_safe  # R_thresh = 4 keeps ≥ 1 m (thesis §5.3.2)
+
+
+def test_closed_loop_reactive_two_obstacles_threatens_safety():
+    sc1, _, m1 = _fly("thesis-reactive-1")
+    assert m1["time_to_goal"] is not None and m1["min_clearance"] > sc1.d_safe
+    sc2, _, m2 = _fly("thesis-reactive-2")
+    assert m2["min_clearance"] < sc2.d_safe  # Alg. 2 with two obstacles (§5.4.1)
+
+
+def test_closed_loop_vo_reaches_goal_grazing_the_margin():
+    for name in ("thesis-vo-1", "thesis-vo-4"):
+        sc, _, m = _fly(name)
+        assert not m["collided"] and m["time_to_goal"] is not None, name
+        # the VO picks velocities on the (enlarged) cone edge: it grazes d_safe
+        assert m["min_clearance"] < sc.d_safe + 0.1, name

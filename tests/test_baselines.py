@@ -498,3 +498,16 @@ def test_closed_loop_vo_reaches_goal_grazing_the_margin():
         assert not m["collided"] and m["time_to_goal"] is not None, name
         # the VO picks velocities on the (enlarged) cone edge: it grazes d_safe
         assert m["min_clearance"] < sc.d_safe + 0.1, name
+
+
+@pytest.mark.parametrize(("rv_center", "second"), [("command", 0.2), ("measured", 0.1)])
+def test_vo_reachable_set_centre(rv_center, second):
+    ctl = vo.VOController(None, a_max=2.0, rv_center=rv_center, n_radial=4, n_angle=8)
+    obs = make_obs(goal=(20.0, 0.0, 10.0), scan=make_scan({}))
+    first = ctl.update(obs).target
+    np.testing.assert_allclose(first, [0.1, 0.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(ctl.update(obs).target, [second, 0.0, 0.0], atol=1e-12)
+    ctl.reset()
+    np.testing.assert_allclose(ctl.update(obs).target, first, atol=1e-12)
+    with pytest.raises(ConfigError, match="rv_center"):
+        vo.VOController(None, rv_center="both")

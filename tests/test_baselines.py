@@ -511,3 +511,20 @@ def test_vo_reachable_set_centre(rv_center, second):
     np.testing.assert_allclose(ctl.update(obs).target, first, atol=1e-12)
     with pytest.raises(ConfigError, match="rv_center"):
         vo.VOController(None, rv_center="both")
+
+
+def test_nsb_takes_only_known_cylinders_of_the_world():
+    from safefly.world import Box, Cylinder, Segment, World
+
+    world = World(
+        obstacles=(
+            Cylinder((1.0, 10.0), 1.0, (0.0, 20.0)),
+            Cylinder((5.0, 5.0), 0.5, (0.0, 20.0), known=False),
+            Segment((0.0, 5.0, 15.0), (20.0, 5.0, 15.0), 0.005),
+            Box((8.0, 8.0, 0.0), (12.0, 12.0, 4.0)),
+        )
+    )
+    ctl = nsb.NSBController(SimpleNamespace(world=world), r_thresh=3.0)
+    assert len(ctl.obstacles) == 1
+    np.testing.assert_allclose(ctl.obstacles[0].center, [1.0, 10.0])
+    assert ctl.obstacles[0].r_thresh == pytest.approx(3.0)

@@ -181,3 +181,95 @@ def test_compiled_stack_matches_vm(stack: LowLevelStack) -> None:
     b = compiled.tick(x, xr, "velocity", np.array([1.0, 2.0, -0.5]), 1.0)
     np.testing.assert_allclose(a.xs, b.xs, rtol=1e-12, atol=1e-12)
     np.testing.assert_allclose(a.xr, b.xr, rtol=1e-12, atol=1e-12)
+
+
+def _velocity_step(
+    stack: LowLevelStack, v0: np.ndarray, v1: np.ndarray, seconds: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Settle at ``v0`` (velocity mode), then command ``v1``: (t, v (N, 3), tilt, forces)."""
+    x = hover_trim(stack.params, np.array([10.0, 10.0, 10.0]), yaw=0.3).x
+    xr = stack.initial_reference(x)
+    for _ in range(60):
+        res = stack.tick(x, xr, "velocity", v0, 0.3)
+        x, xr = res.x, res.xr
+    vs, tilts, forces = [], [], []
+    for _ in range(round(seconds / stack.dt)):
+        res = stack.tick(x, xr, "velocity", v1, 0.3)
+        x, xr = res.x, res.xr
+        vs.append(res.xs[3:6].T)
+        tilts.append(np.abs(res.xs[6:8]).max(axis=0))
+        forces.append(res.forces)
+    v = np.concatenate(vs)
+    t = np.arange(1, v.shape[0] + 1) * stack.rates.attitude_dt
+    return t, v, np.concatenate(tilts), np.concatenate(forces, axis=1)
+
+
+@pytest.mark.parametrize("quad", ["meam620", "inspection"])
+@pytest.mark.parametrize(
+    ("v0", "v1", "rise_max"),
+    [
+        ((0.0, 0.0, 0.0), (0.0, 1.0, 0.0), 0.45),  # measured 0.42 s
+        ((0.0, 0.0, 0.0), (0.7, -0.7, 0.0), 0.45),  # diagonal 1 m/s
+        ((0.0, 0.0, 0.0), (0.0, 0.0, 1.0), 0.60),  # climb (z PD Kd = 10 is slower): 0.53 s
+        ((0.0, 3.0, 0.0), (0.0, 0.0, 0.0), 1.10),  # full-speed stop, a_max = 3 m/s²: 1.01 s
+    ],
+)
+def test_velocity_step_fast_no_overshoot_limits_hold(
+    quad: str, v0: tuple, v1: tuple, rise_max: float
+) -> None:
+    """Velocity mode has its own bandwidth: 90 % of a step in < 0.45 s, overshoot < 5 %."""
+    stack = _STACKS.setdefault(quad, LowLevelStack(QuadParams.preset(quad), compile=False))
+    a, b = np.array(v0), np.array(v1)
+    t, v, tilt, forces = _velocity_step(stack, a, b, 2.0)
+    step = b - a
+    frac = (v - a) @ step / (step @ step)  # progress along the step, 0 -> 1
+    rise = t[np.argmax(frac >= 0.9)]
+    assert frac.max() >= 0.9 and rise <= rise_max
+    assert frac.max() <= 1.05  # no overshoot beyond 5 %
+    off = v - a - np.outer(frac, step)  # deviation across the step direction
+    assert np.abs(off).max() < 0.05
+    np.testing.assert_allclose(v[-1], b, atol=0.02)  # settled
+    assert tilt.max() <= np.deg2rad(35.0)
+    p = stack.params
+    assert forces.min() >= p.f_min - 1e-12 and forces.max() <= p.f_max + 1e-12
+
+
+_STACKS: dict[str, LowLevelStack] = {}
+
+
+def test_position_mode_ignores_velocity_tuning() -> None:
+    """The velocity-mode fields change nothing in position mode (y-step unchanged)."""
+    from safefly.reference import ReferenceConfig
+
+    slow = LowLevelStack(
+        reference=ReferenceConfig(velocity_omega0=2.0, velocity_a_max=2.0, velocity_j_max=4.0),
+        compile=False,
+    )
+    fast = LowLevelStack(compile=False)
+    ends = []
+    for st in (slow, fast):
+        x = hover_trim(st.params, np.array([2.0, 2.0, 18.0])).x
+        xr = st.initial_reference(x)
+        for _ in range(40):
+            res = st.tick(x, xr, "position", GOAL, 0.0)
+            x, xr = res.x, res.xr
+        ends.append(np.concatenate([x, xr]))
+    assert ends[1][4] > 1.0  # it is moving along the step
+    np.testing.assert_allclose(ends[1], ends[0], rtol=0, atol=1e-12)
+
+
+def test_changed_reference_tuning_changes_compiled_source() -> None:
+    """The compile cache is keyed by the generated C source: a new tuning must change it."""
+    import casadi as ca
+
+    from safefly.reference import ReferenceConfig
+
+    def source(cfg: ReferenceConfig) -> str:
+        fn = LowLevelStack(reference=cfg, compile=False).function
+        gen = ca.CodeGenerator("tick.c", {"with_header": False})
+        gen.add(fn)
+        return gen.dump()
+
+    base = source(ReferenceConfig())
+    assert source(ReferenceConfig(velocity_omega0=9.0)) != base
+    assert source(ReferenceConfig(velocity_a_max=2.5)) != base

@@ -18,18 +18,29 @@ from safefly.tasks.wall import WallDistance
 DEFAULT_RADIUS = 0.3
 
 CLOSED_LOOP_DEFAULTS: Mapping[str, float] = MappingProxyType(
-    {"a_brake": 1.5, "t_delay": 2.5, "a_max": 10.0}
+    {"a_brake": 3.0, "t_delay": 1.0, "a_max": 10.0}
 )
 """``[filter]`` values the controller uses unless the scenario sets them.
 
-Measured in the closed loop (``docs/demos.md``, ``benchmarks/closed_loop_sweep.py``):
-the velocity loop (reference filter ω0 = 2 rad/s, a_max 2 m/s², j_max 4 m/s³, then
-the PD cascade) lags a velocity command by ≈ 0.75 s, so the filter's own defaults
-(a_brake 2.5 m/s², t_delay 0.15 s) let a 3 m/s push hit the wall (clearance −0.47 m).
-Near the margin ``v_stop ≈ (d − d_safe − r)/t_delay``; with that lag the approach is
-free of overshoot only for ``t_delay ≳ 2 s`` (linearised: quadruple pole at −2 rad/s
-for 2 s). ``a_max`` 10 m/s²: the reachable-velocity rows are measured against the
-lagging actual velocity, and 5 m/s² throttled the stick to ≈ 0.3 m/s².
+Derived from the vehicle (:mod:`safefly.filter.braking_model`, ``docs/filter.md``), both
+presets (their velocity loops are identical per unit mass):
+
+* ``a_brake`` 3 m/s² = the reference's velocity-mode acceleration limit: the vehicle is
+  never commanded to brake harder.
+* ``t_delay`` 1.0 s: the measured stops (0.2–3 m/s, one-tick hold, horizontal and
+  vertical: 0.07 m … 1.99 m) need only 0.38 s with 5 % + 1 cm margin, but near the margin
+  ``v_stop ≈ D/t_delay`` closes a first-order loop around the ≈ 0.35 s velocity lag that
+  rings for short delays (linearised: real poles need ``t_delay ≥ 9.5/ω_v`` = 0.95 s for
+  the triple pole ω_v = 10 rad/s).  The 1-D braking-law approach passes the margin by
+  < 1 cm from 0.70 s; the full loop (radar cones, QP) needs 1.0 s (0.8 s: 7 mm dip at
+  the wall, 0.48 m at the wire; 0.6 s: 0.11 m at the wall).
+* ``a_max`` 10 m/s²: the reachable rows ``|v − v_now| ≤ a_max·dt`` are measured against
+  the actual velocity, which lags the command; they must not throttle the command below
+  the reference's own 3 m/s² (0.15 m/s per tick) — 10 m/s² keeps them a soft guard against
+  jumps of more than 0.5 m/s per tick.
+
+``tests/test_braking_model.py`` re-measures the stack and fails if these stop being
+conservative.
 """
 
 

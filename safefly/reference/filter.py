@@ -8,9 +8,13 @@ State ``xr`` (12,) = ``[pos(3), vel(3), acc(3), jerk(3)]`` (world frame, SI unit
     tau3 = sat(k3 (tau2 - acc), j_max)
     snap = k4 (tau3 - jerk)
 
-``sat`` is per axis.  The filter is integrated with RK4 at ``ReferenceConfig.dt``; after
-each step velocity, acceleration and jerk are projected onto their boxes, so the limits
-hold exactly (the linear inner loops would otherwise overshoot them by a few percent).
+``sat`` is per axis.  Velocity mode uses its own k2..k4, a_max and j_max
+(``ReferenceConfig.velocity_gains``, ``velocity_a_max``, ``velocity_j_max``): a triple pole
+at ``-velocity_omega0`` instead of the position-step tuning.
+
+The filter is integrated with RK4 at ``ReferenceConfig.dt``; after each step velocity,
+acceleration and jerk are projected onto the active mode's boxes, so the limits hold
+exactly (the linear inner loops would otherwise overshoot them by a few percent).
 """
 
 from __future__ import annotations
@@ -32,21 +36,34 @@ def mode_flag(mode: str) -> float:
     return float(MODES.index(mode))
 
 
-def _sat(x: ca.SX, limit: float) -> ca.SX:
+def _sat(x: ca.SX, limit: float | ca.SX) -> ca.SX:
     return ca.fmin(ca.fmax(x, -limit), limit)
 
 
 def reference_derivative_sym(cfg: ReferenceConfig, xr: ca.SX, flag: ca.SX, target: ca.SX) -> ca.SX:
     """Symbolic xr' (12,) for state ``xr`` (12,), mode ``flag`` (0/1) and ``target`` (3,)."""
-    k = cfg.gains
+    k, kv = cfg.gains, cfg.velocity_gains
     pos, vel, acc, jerk = xr[0:3], xr[3:6], xr[6:9], xr[9:12]
+    is_vel = flag > 0.5
     tau1_pos = _sat(k.k1 * (target - pos), cfg.v_max)
     tau1_vel = _sat(target, cfg.v_max)
-    tau1 = ca.if_else(flag > 0.5, tau1_vel, tau1_pos)
-    tau2 = _sat(k.k2 * (tau1 - vel), cfg.a_max)
-    tau3 = _sat(k.k3 * (tau2 - acc), cfg.j_max)
-    snap = k.k4 * (tau3 - jerk)
+    tau1 = ca.if_else(is_vel, tau1_vel, tau1_pos)
+    k2 = ca.if_else(is_vel, kv.k2, k.k2)
+    k3 = ca.if_else(is_vel, kv.k3, k.k3)
+    k4 = ca.if_else(is_vel, kv.k4, k.k4)
+    a_lim, j_lim = _limits(cfg, is_vel)
+    tau2 = _sat(k2 * (tau1 - vel), a_lim)
+    tau3 = _sat(k3 * (tau2 - acc), j_lim)
+    snap = k4 * (tau3 - jerk)
     return ca.vertcat(vel, acc, jerk, snap)
+
+
+def _limits(cfg: ReferenceConfig, is_vel: ca.SX) -> tuple[ca.SX, ca.SX]:
+    """(acceleration, jerk) limits of the active mode [m/s², m/s³]."""
+    return (
+        ca.if_else(is_vel, cfg.velocity_a_max, cfg.a_max),
+        ca.if_else(is_vel, cfg.velocity_j_max, cfg.j_max),
+    )
 
 
 def reference_step_sym(cfg: ReferenceConfig, xr: ca.SX, flag: ca.SX, target: ca.SX) -> ca.SX:
@@ -57,11 +74,12 @@ def reference_step_sym(cfg: ReferenceConfig, xr: ca.SX, flag: ca.SX, target: ca.
     k3 = reference_derivative_sym(cfg, xr + 0.5 * h * k2, flag, target)
     k4 = reference_derivative_sym(cfg, xr + h * k3, flag, target)
     nxt = xr + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    a_lim, j_lim = _limits(cfg, flag > 0.5)
     return ca.vertcat(
         nxt[0:3],
         _sat(nxt[3:6], cfg.v_max),
-        _sat(nxt[6:9], cfg.a_max),
-        _sat(nxt[9:12], cfg.j_max),
+        _sat(nxt[6:9], a_lim),
+        _sat(nxt[9:12], j_lim),
     )
 
 

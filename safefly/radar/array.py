@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from safefly.errors import ConfigError, InputError
@@ -73,6 +75,9 @@ class RadarArray:
         pk = world.packed
         counts = np.cumsum([6, len(pk.cyl_index), len(pk.seg_index), len(pk.box_index)])
         self._n_rows = int(counts[-1])
+        self._tank = tuple(float(v) for v in pk.tank_size)
+        self._seg_d = pk.seg_b - pk.seg_a
+        self._seg_inv_dd = 1.0 / (self._seg_d * self._seg_d).sum(axis=1)
         self._cyl_rows = np.arange(counts[0], counts[1])
         self._seg_rows = np.arange(counts[1], counts[2])
         self._box_rows = np.arange(counts[2], counts[3])
@@ -106,52 +111,117 @@ class RadarArray:
         points : ndarray, shape (6 + n_obstacles, S, 3)
             The nearest points, world orientation, relative to ``position`` [m].
         """
+        p, rot = self._checked_pose(position, rotation)
+        dist, points = self._hits(p, rot, per_primitive=True)
+        assert points is not None
+        return dist, points
+
+    @staticmethod
+    def _checked_pose(position: np.ndarray, rotation: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``position`` (3,) and ``rotation`` (3, 3) as finite float arrays, else InputError."""
         p = np.asarray(position, dtype=float)
         rot = np.asarray(rotation, dtype=float)
-        if p.shape != (3,) or not np.all(np.isfinite(p)):
+        if p.shape != (3,) or not math.isfinite(p[0] + p[1] + p[2]):
             raise InputError(f"position must be a finite array of shape (3,), got {p!r}")
-        if rot.shape != (3, 3) or not np.all(np.isfinite(rot)):
+        if rot.shape != (3, 3) or not math.isfinite(float(rot.sum())):
             raise InputError(f"rotation must be a finite (3, 3) array, got shape {rot.shape}")
+        return p, rot
+
+    def _hits(
+        self, p: np.ndarray, rot: np.ndarray, per_primitive: bool
+    ) -> tuple[np.ndarray, np.ndarray | None]:
+        """Exact ranges: per primitive (see :meth:`true_hits`) or only the per-sensor minimum.
+
+        With ``per_primitive=False`` it returns the nearest range per sensor
+        (S,) and no points; primitives that cannot beat the range found so far
+        for a sensor are skipped (the minimum stays exact).
+        """
         cones = self._pyramids.rotated(rot)
         pk = self.world.packed
         rmax = self.config.max_range
         n_s = len(self.sensors)
-        dist = np.full((self._n_rows, n_s), np.inf)
-        points = np.zeros((self._n_rows, n_s, 3))
+        if per_primitive:
+            dist = np.full((self._n_rows, n_s), np.inf)
+            points: np.ndarray | None = np.zeros((self._n_rows, n_s, 3))
+        else:
+            best = np.full(n_s, np.inf)
+            points = None
 
-        def put(rows: np.ndarray, result: tuple[np.ndarray, np.ndarray]) -> None:
-            dist[rows], points[rows] = result
+        def put(rows: np.ndarray, result: tuple[np.ndarray, np.ndarray | None]) -> None:
+            nonlocal best
+            if per_primitive:
+                dist[rows], points[rows] = result  # type: ignore[index]
+            else:
+                best = np.minimum(best, result[0].min(axis=0))
 
         # Only primitives whose nearest point is within range can be seen at all.
-        h = np.concatenate([p, pk.tank_size - p])
-        near = np.flatnonzero(h <= rmax)
-        if len(near):
-            put(near, halfspace_ranges(_WALL_NORMALS[near], h[near], cones))
+        px, py, pz = p.tolist()
+        lx, ly, lz = self._tank
+        h = [px, py, pz, lx - px, ly - py, lz - pz]
+        near = [i for i in range(6) if h[i] <= rmax]
+        if near:
+            put(
+                np.array(near),
+                halfspace_ranges(
+                    _WALL_NORMALS[near],
+                    np.array([h[i] for i in near]),
+                    cones,
+                    with_points=per_primitive,
+                ),
+            )
+        opts = {"with_points": per_primitive}
         if len(pk.cyl_index):
             c = pk.cyl_center - p[:2]
-            z = pk.cyl_z - p[2]
-            gap_r = np.maximum(np.linalg.norm(c, axis=1) - pk.cyl_radius, 0.0)
+            z = pk.cyl_z - pz
+            gap_r = np.maximum(np.hypot(c[:, 0], c[:, 1]) - pk.cyl_radius, 0.0)
             gap_z = np.maximum(np.maximum(z[:, 0], -z[:, 1]), 0.0)
-            near = np.flatnonzero(np.hypot(gap_r, gap_z) <= rmax)
-            if len(near):
-                res = cylinder_ranges(c[near], pk.cyl_radius[near], z[near], cones, rmax)
-                put(self._cyl_rows[near], res)
+            near_c = np.flatnonzero(np.hypot(gap_r, gap_z) <= rmax)
+            if len(near_c):
+                res = cylinder_ranges(
+                    c[near_c],
+                    pk.cyl_radius[near_c],
+                    z[near_c],
+                    cones,
+                    rmax,
+                    bound=None if per_primitive else best,
+                    **opts,
+                )
+                put(self._cyl_rows[near_c], res)
         if len(pk.seg_index):
             a0, b0 = pk.seg_a - p, pk.seg_b - p
-            dv = b0 - a0
-            tau = np.clip(-np.einsum("mc,mc->m", a0, dv) / np.einsum("mc,mc->m", dv, dv), 0, 1)
-            gap = np.linalg.norm(a0 + tau[:, None] * dv, axis=1) - pk.seg_radius
-            near = np.flatnonzero(gap <= rmax)
-            if len(near):
-                res = segment_ranges(a0[near], b0[near], pk.seg_radius[near], cones, rmax)
-                put(self._seg_rows[near], res)
+            dv = self._seg_d
+            tau = np.minimum(np.maximum(-(a0 * dv).sum(axis=1) * self._seg_inv_dd, 0.0), 1.0)
+            ax = a0 + tau[:, None] * dv
+            gap = np.sqrt((ax * ax).sum(axis=1)) - pk.seg_radius
+            near_s = np.flatnonzero(gap <= rmax)
+            if len(near_s):
+                res = segment_ranges(
+                    a0[near_s],
+                    b0[near_s],
+                    pk.seg_radius[near_s],
+                    cones,
+                    rmax,
+                    bound=None if per_primitive else best,
+                    **opts,
+                )
+                put(self._seg_rows[near_s], res)
         if len(pk.box_index):
             lo, hi = pk.box_min - p, pk.box_max - p
-            near = np.flatnonzero(np.linalg.norm(np.clip(0.0, lo, hi), axis=1) <= rmax)
-            if len(near):
-                put(self._box_rows[near], box_ranges(lo[near], hi[near], cones, rmax))
-        dist = np.where(dist <= rmax, dist, np.inf)
-        return dist, points
+            cl = np.minimum(np.maximum(lo, 0.0), hi)
+            near_b = np.flatnonzero((cl * cl).sum(axis=1) <= rmax * rmax)
+            if len(near_b):
+                res = box_ranges(
+                    lo[near_b],
+                    hi[near_b],
+                    cones,
+                    rmax,
+                    bound=None if per_primitive else best,
+                    **opts,
+                )
+                put(self._box_rows[near_b], res)
+        if per_primitive:
+            return np.where(dist <= rmax, dist, np.inf), points
+        return np.where(best <= rmax, best, np.inf), None
 
     # ------------------------------------------------------------------ scan
 
@@ -178,13 +248,16 @@ class RadarArray:
             raise InputError(f"t must be a number, got {t!r}") from exc
         if not np.isfinite(t):
             raise InputError(f"t must be finite, got {t}")
-        rot = np.asarray(rotation, dtype=float)
-        dist, points = self.true_hits(position, rot)
-        ranges = dist.min(axis=0)
+        p, rot = self._checked_pose(position, rotation)
         mode = self.config.mode
         targets: list[np.ndarray] | None = None
         if mode == "targets":
+            dist, points = self._hits(p, rot, per_primitive=True)
+            assert points is not None
+            ranges = dist.min(axis=0)
             targets = self._targets(dist, points, rot)
+        else:
+            ranges = self._hits(p, rot, per_primitive=False)[0]
         ranges, targets = corrupt(ranges, targets, self.faults, self._frames, self._rng)
         detected = np.isfinite(ranges)
         n = len(self.sensors)

@@ -46,8 +46,10 @@ empty or, for the pruned pairs, beyond ``max_range``) and the minimising points
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from functools import partial
 
 import numpy as np
 
@@ -56,6 +58,8 @@ from safefly.radar.scan import SensorSpec
 _EPS = 1e-12
 _CONE_TOL = 1e-9
 _MAX_ITERS = 60
+# Up to this many 1-D problems per call are solved one by one in Python floats.
+_SCALAR_MAX = 24
 _BOX_AXES = np.array([0, 1, 2, 0, 1, 2])
 _BOX_UNIT = np.eye(3)[_BOX_AXES]  # (6, 3): normal axis of each box face
 _BOX_AXES.setflags(write=False)
@@ -75,21 +79,28 @@ class Pyramids:
         Unit direction vectors of the four edge rays.
     gram : ndarray, shape (S, 4, 4)
         ``gram[s, j, i] = a_j·a_i`` (rotation invariant; computed when not given).
+    both : ndarray, shape (2, S, 4, 3)
+        ``normals`` and ``edges`` stacked (computed when not given), so that a
+        rotation or a dot product with all of them is one matrix product.
     """
 
     normals: np.ndarray
     edges: np.ndarray
     gram: np.ndarray = field(default=None, repr=False, compare=False)  # type: ignore[assignment]
+    both: np.ndarray = field(default=None, repr=False, compare=False)  # type: ignore[assignment]
 
     def __post_init__(self) -> None:
         if self.gram is None:
             g = np.einsum("sjc,sic->sji", self.normals, self.normals)
             g.setflags(write=False)
             object.__setattr__(self, "gram", g)
+        if self.both is None:
+            object.__setattr__(self, "both", np.stack([self.normals, self.edges]))
 
     def rotated(self, rotation: np.ndarray) -> Pyramids:
         """The same pyramids expressed in another frame, ``x' = rotation @ x``."""
-        return Pyramids(self.normals @ rotation.T, self.edges @ rotation.T, self.gram)
+        both = self.both @ rotation.T
+        return Pyramids(both[0], both[1], self.gram, both)
 
 
 def sensor_axes(boresight: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -142,6 +153,11 @@ def build_pyramids(specs: tuple[SensorSpec, ...]) -> Pyramids:
 # ----------------------------------------------------------------------------- helpers
 
 
+def _clamp0(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """``0`` clamped to ``[lo, hi]`` elementwise (``np.clip(0, lo, hi)`` without its overhead)."""
+    return np.minimum(np.maximum(lo, 0.0), hi)
+
+
 def in_cone(points: np.ndarray, normals: np.ndarray) -> np.ndarray:
     """Whether ``points`` (m, S, k, 3) lie in the cones ``normals`` (S, 4, 3); shape (m, S, k)."""
     side = np.einsum("mskc,sjc->mskj", points, normals)
@@ -180,24 +196,28 @@ def _combine(
     b_pt: np.ndarray,
     c_t: np.ndarray,
     edges: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray]:
+    with_points: bool,
+) -> tuple[np.ndarray, np.ndarray | None]:
     """Best of the candidates A (m, 3), B (E,) / (E, 3) at ``entries``, C (m, S, 4).
 
     Pairs that are not ``relevant`` (m, S) get ``inf`` and a zero point.
     """
     m, s = relevant.shape
-    dist = np.full((m, s, 9), np.inf)
-    pts = np.zeros((m, s, 9, 3))
+    dist = np.empty((m, s, 9))
     ok_a = relevant & a_in
     dist[:, :, 0] = np.where(ok_a, np.sqrt(np.einsum("mc,mc->m", a_pt, a_pt))[:, None], np.inf)
-    pts[:, :, 0] = a_pt[:, None, :]
+    dist[:, :, 1:5] = np.inf
     mi, si, ji = entries
     if len(mi):
         dist[mi, si, 1 + ji] = b_d
+    dist[:, :, 5:] = np.where(relevant[..., None], c_t, np.inf)
+    if not with_points:
+        return dist.min(axis=2), None
+    pts = np.zeros((m, s, 9, 3))
+    pts[:, :, 0] = a_pt[:, None, :]
+    if len(mi):
         pts[mi, si, 1 + ji] = b_pt
-    c_ok = relevant[..., None] & np.isfinite(c_t)
-    dist[:, :, 5:] = np.where(c_ok, c_t, np.inf)
-    pts[:, :, 5:] = np.where(c_ok, c_t, 0.0)[..., None] * edges[None]
+    pts[:, :, 5:] = np.where(np.isfinite(c_t), c_t, 0.0)[..., None] * edges[None]
     k = np.argmin(dist, axis=2)
     ii, jj = np.indices((m, s), sparse=True)
     d = dist[ii, jj, k]
@@ -248,12 +268,51 @@ def _newton_min(
     return np.where(end_lo, lo, np.where(end_hi, hi, x))
 
 
+def _newton_min_scalar(
+    derivs: Callable[[float], tuple[float, float]],
+    lo: float,
+    hi: float,
+    x0: float,
+    tol: float = 1e-10,
+) -> float:
+    """:func:`_newton_min` for one scalar problem, in plain Python floats.
+
+    Same bracket, rtsafe rule and stopping tests, but each problem stops on its
+    own; for a handful of problems this is much cheaper than numpy calls.
+    """
+    if derivs(lo)[0] >= 0.0:
+        return lo
+    if derivs(hi)[0] <= 0.0:
+        return hi
+    a, b = lo, hi
+    x = x0 if a < x0 < b else 0.5 * (a + b)
+    last = b - a
+    for _ in range(_MAX_ITERS):
+        g1, g2 = derivs(x)
+        if g1 < 0.0:
+            a = x
+        else:
+            b = x
+        step_tol = tol * (1.0 + abs(x))
+        dx = g1 / g2 if g2 > 0.0 and math.isfinite(g2) else math.inf
+        if abs(dx) <= step_tol:
+            return x - dx
+        xn = x - dx
+        if not (a < xn < b and abs(dx) <= 0.5 * last):
+            xn = 0.5 * (a + b)
+        last = abs(xn - x)
+        x = xn
+        if b - a <= step_tol:
+            break
+    return x
+
+
 # ----------------------------------------------------------------------------- half-spaces
 
 
 def halfspace_ranges(
-    n: np.ndarray, h: np.ndarray, cones: Pyramids
-) -> tuple[np.ndarray, np.ndarray]:
+    n: np.ndarray, h: np.ndarray, cones: Pyramids, *, with_points: bool = True
+) -> tuple[np.ndarray, np.ndarray | None]:
     """Range to half-spaces ``{x : n·x >= h}`` (walls seen from inside), in closed form.
 
     The range is ``h / max(n·u)`` over unit directions ``u`` in the cone, and that
@@ -269,40 +328,43 @@ def halfspace_ranges(
         Distance from the apex to each plane [m] (``<= 0``: apex inside, range 0).
     cones : Pyramids
         Sensor cones in the same frame.
+    with_points : bool
+        Also return the minimising points (else ``None``).
 
     Returns
     -------
     dist : ndarray, shape (m, S)
-    points : ndarray, shape (m, S, 3)
+    points : ndarray, shape (m, S, 3), or None
     """
-    a, e = cones.normals, cones.edges
-    m, s = len(n), len(a)
-    na = (n @ a.reshape(-1, 3).T).reshape(m, s, 4)  # n·a_j
-    ne = (n @ e.reshape(-1, 3).T).reshape(m, s, 4)  # n·e_k
+    m, s = len(n), len(cones.normals)
+    v = (n @ cones.both.reshape(-1, 3).T).reshape(m, 2, s, 4)
+    na, ne = v[:, 0], v[:, 1]  # n·a_j, n·e_k
     # Face j candidate u = (n - (n·a_j) a_j) / |...|: in the cone iff
     # n·a_i - (n·a_j)(a_j·a_i) <= 0 for every i.
-    side = na[..., None, :] - na[..., :, None] * cones.gram[None]  # (m, S, j, i)
+    side = na[..., None, :] - na[..., :, None] * cones.gram  # (m, S, j, i)
     npp = 1.0 - na * na
-    b_ok = (side.max(axis=3) <= _CONE_TOL) & (npp > _EPS)
     vals = np.empty((m, s, 9))
     vals[:, :, 0] = np.where(na.max(axis=2) <= _CONE_TOL, 1.0, -np.inf)
-    vals[:, :, 1:5] = np.where(b_ok, np.sqrt(np.where(b_ok, npp, 1.0)), -np.inf)
+    b_ok = (side.max(axis=3) <= _CONE_TOL) & (npp > _EPS)
+    vals[:, :, 1:5] = np.where(b_ok, np.sqrt(np.maximum(npp, 0.0)), -np.inf)
     vals[:, :, 5:] = ne
-    k = np.argmax(vals, axis=2)
-    ii, jj = np.indices((m, s), sparse=True)
-    best = vals[ii, jj, k]
+    if with_points:
+        k = np.argmax(vals, axis=2)
+        ii, jj = np.indices((m, s), sparse=True)
+        best = vals[ii, jj, k]
+    else:
+        best = vals.max(axis=2)
     hp = np.maximum(h, 0.0)[:, None]
-    hit = best > _EPS
-    dist = np.where(hit, hp / np.where(hit, best, 1.0), np.inf)
-    dist = np.where(hp > 0.0, dist, 0.0)
+    dist = np.where(best > _EPS, hp / np.maximum(best, _EPS), np.where(hp > 0.0, np.inf, 0.0))
+    if not with_points:
+        return dist, None
     # The minimising point: dist times the unit direction of the winning candidate.
-    j = np.clip(k - 1, 0, 3)
-    n_b = n[:, None, :]
-    u_face = n_b - na[ii, jj, j][..., None] * a[jj, j]
-    u_face /= np.where((k >= 1) & (k < 5), best, 1.0)[..., None]
-    u = np.where((k == 0)[..., None], n_b, np.where((k < 5)[..., None], u_face, 0.0))
-    u = np.where((k >= 5)[..., None], e[jj, np.clip(k - 5, 0, 3)], u)
-    pts = np.where(np.isfinite(dist)[..., None], dist[..., None] * u, 0.0)
+    u = np.empty((m, s, 9, 3))
+    u[:, :, 0] = n[:, None, :]
+    u_face = n[:, None, None, :] - na[..., None] * cones.normals
+    u[:, :, 1:5] = u_face / np.sqrt(np.maximum(npp, _EPS))[..., None]
+    u[:, :, 5:] = cones.edges
+    pts = np.where(np.isfinite(dist)[..., None], dist[..., None] * u[ii, jj, k], 0.0)
     return dist, pts
 
 
@@ -335,7 +397,7 @@ def _box_in_plane(lo: np.ndarray, hi: np.ndarray, pa: np.ndarray) -> tuple[np.nd
     lam_lo = np.where(small, np.where(inside_slab, -np.inf, np.inf), np.minimum(t1, t2)).max(-1)
     lam_hi = np.where(small, np.where(inside_slab, np.inf, -np.inf), np.maximum(t1, t2)).min(-1)
     feasible = ok_dir & (lam_lo <= lam_hi)
-    lam = np.where(feasible, np.clip(0.0, lam_lo, lam_hi), 0.0)
+    lam = np.where(feasible, _clamp0(lam_lo, lam_hi), 0.0)
     seg_pt = x0 + lam[..., None] * d
     seg_d = np.where(feasible, np.sqrt(np.einsum("efc,efc->ef", seg_pt, seg_pt)), np.inf)
     f = np.argmin(seg_d, axis=1)
@@ -344,14 +406,21 @@ def _box_in_plane(lo: np.ndarray, hi: np.ndarray, pa: np.ndarray) -> tuple[np.nd
 
 
 def box_ranges(
-    lo: np.ndarray, hi: np.ndarray, cones: Pyramids, max_range: float = np.inf
-) -> tuple[np.ndarray, np.ndarray]:
+    lo: np.ndarray,
+    hi: np.ndarray,
+    cones: Pyramids,
+    max_range: float = np.inf,
+    *,
+    with_points: bool = True,
+    bound: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray | None]:
     """Range to axis-aligned boxes ``[lo, hi]`` (apex-centred coordinates, shapes (m, 3)).
 
-    ``max_range`` [m] only prunes: pairs that cannot see the box within it get ``inf``.
+    ``max_range`` [m] only prunes: pairs that cannot see the box within it get
+    ``inf``. ``with_points`` and ``bound`` as in :func:`cylinder_ranges`.
     """
     a, e = cones.normals, cones.edges
-    a_pt = np.clip(0.0, lo, hi)
+    a_pt = _clamp0(lo, hi)
     side, a_in = _faces(a_pt, a)
     # Support test on the box cut to the cube |x_i| <= max_range.
     lo_c, hi_c = np.maximum(lo, -max_range), np.minimum(hi, max_range)
@@ -360,8 +429,12 @@ def box_ranges(
     relevant = (low_sup.reshape(side.shape).max(axis=2) <= _CONE_TOL * (1.0 + max_range)) & (
         np.all(lo_c <= hi_c, axis=1) & (np.sqrt(np.einsum("mc,mc->m", a_pt, a_pt)) <= max_range)
     )[:, None]
+    if bound is not None:
+        relevant &= np.sqrt(np.einsum("mc,mc->m", a_pt, a_pt))[:, None] < bound
     if not relevant.any():
-        return np.full(relevant.shape, np.inf), np.zeros((*relevant.shape, 3))
+        return np.full(relevant.shape, np.inf), (
+            np.zeros((*relevant.shape, 3)) if with_points else None
+        )
 
     # B: in-plane nearest points, only for active faces.
     entries = _entries(relevant, a_in, side)
@@ -383,10 +456,31 @@ def box_ranges(
     t_out = np.where(small_e[None], -inf_lo, np.maximum(s1, s2)).min(-1)
     hit = (t_in <= t_out) & (t_out >= 0.0)
     c_t = np.where(hit, np.maximum(t_in, 0.0), np.inf)
-    return _combine(relevant, a_pt, a_in, entries, b_d, b_pt, c_t, e)
+    return _combine(relevant, a_pt, a_in, entries, b_d, b_pt, c_t, e, with_points)
 
 
 # ----------------------------------------------------------------------------- cylinders
+
+
+def _cyl_derivs(
+    k: float, cn: float, ct: float, r2: float, kk: float, k2r2: float, z: float
+) -> tuple[float, float]:
+    """First and second derivative of the squared in-plane distance at height ``z``.
+
+    Scalar twin of ``derivs`` in :func:`_cylinder_in_plane` (same parameters).
+    """
+    u = k * z - cn
+    w2 = r2 - u * u
+    w = math.sqrt(w2) if w2 > 0.0 else 0.0
+    if ct - w > 0.0:
+        lam, sgn = ct - w, 1.0
+    elif ct + w < 0.0:
+        lam, sgn = ct + w, -1.0
+    else:
+        return kk * z, kk
+    sw = w if w > 1e-15 else 1e-15
+    d1 = sgn * u * k / sw
+    return kk * z + lam * d1, kk + d1 * d1 + lam * sgn * k2r2 / (sw * sw * sw)
 
 
 def _cylinder_in_plane(
@@ -443,7 +537,7 @@ def _cylinder_in_plane(
     def chord(zeta: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         u = k * zeta - cn
         w = np.sqrt(np.maximum(r2 - u * u, 0.0))
-        return u, w, np.clip(0.0, ct - w, ct + w)
+        return u, w, _clamp0(ct - w, ct + w)
 
     def derivs(zeta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         u, w, lam = chord(zeta)
@@ -452,7 +546,18 @@ def _cylinder_in_plane(
         d1 = sgn * u * k / sw
         return kk * zeta + lam * d1, kk + d1 * d1 + lam * sgn * k2r2 / sw**3
 
-    zeta = _newton_min(derivs, lo, hi, np.clip(0.0, lo, hi))
+    if len(lo) <= _SCALAR_MAX:
+        args = zip(*(v.tolist() for v in (k, cn, ct, r2, kk, k2r2, lo, hi)), strict=True)
+        zeta = np.array(
+            [
+                _newton_min_scalar(
+                    partial(_cyl_derivs, *c[:6]), c[6], c[7], min(max(c[6], 0.0), c[7])
+                )
+                for c in args
+            ]
+        ).reshape(len(lo))
+    else:
+        zeta = _newton_min(derivs, lo, hi, _clamp0(lo, hi))
     _, _, lam = chord(zeta)
     xy = (k * zeta)[:, None] * nh + lam[:, None] * th
     pts = np.concatenate([xy, zeta[:, None]], axis=1)
@@ -464,8 +569,15 @@ def _cylinder_in_plane(
 
 
 def cylinder_ranges(
-    center: np.ndarray, radius: np.ndarray, z: np.ndarray, cones: Pyramids, max_range: float
-) -> tuple[np.ndarray, np.ndarray]:
+    center: np.ndarray,
+    radius: np.ndarray,
+    z: np.ndarray,
+    cones: Pyramids,
+    max_range: float,
+    *,
+    with_points: bool = True,
+    bound: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray | None]:
     """Range to vertical cylinders (apex-centred coordinates; z is the world vertical).
 
     Parameters
@@ -480,13 +592,19 @@ def cylinder_ranges(
     max_range : float
         Pairs that cannot see the cylinder within this range [m] are skipped
         (their range is inf).
+    with_points : bool
+        Also return the minimising points (else ``None``).
+    bound : ndarray, shape (S,), optional
+        Per-sensor range already found elsewhere [m]: pairs whose nearest point
+        is not closer are skipped (inf). The per-sensor minimum over this and
+        the other results stays exact; the per-primitive values do not.
     """
     a, e = cones.normals, cones.edges
     z0, z1 = z[:, 0], z[:, 1]
     rho = np.hypot(center[:, 0], center[:, 1])
     shrink = np.where(rho > radius, 1.0 - radius / np.where(rho > 0, rho, 1.0), 0.0)
     a_xy = center * shrink[:, None]
-    a_pt = np.concatenate([a_xy, np.clip(0.0, z0, z1)[:, None]], axis=1)
+    a_pt = np.concatenate([a_xy, _clamp0(z0, z1)[:, None]], axis=1)
     side, a_in = _faces(a_pt, a)
     # Support test on the cylinder cut to |z| <= max_range.
     zl, zh = np.maximum(z0, -max_range), np.minimum(z1, max_range)
@@ -499,8 +617,12 @@ def cylinder_ranges(
     relevant = (low_sup.max(axis=2) <= _CONE_TOL * (1.0 + max_range)) & (
         (zl <= zh) & (np.sqrt(np.einsum("mc,mc->m", a_pt, a_pt)) <= max_range)
     )[:, None]
+    if bound is not None:
+        relevant &= np.sqrt(np.einsum("mc,mc->m", a_pt, a_pt))[:, None] < bound
     if not relevant.any():
-        return np.full(relevant.shape, np.inf), np.zeros((*relevant.shape, 3))
+        return np.full(relevant.shape, np.inf), (
+            np.zeros((*relevant.shape, 3)) if with_points else None
+        )
 
     # C: rays against the lateral surface and the two caps.
     exy = e[..., :2]
@@ -534,10 +656,37 @@ def cylinder_ranges(
         b_d = np.where(_entries_in_cone(b_pt, a[si]), b_d, np.inf)
     else:
         b_d, b_pt = np.zeros(0), np.zeros((0, 3))
-    return _combine(relevant, a_pt, a_in, entries, b_d, b_pt, t_best, e)
+    return _combine(relevant, a_pt, a_in, entries, b_d, b_pt, t_best, e, with_points)
 
 
 # ----------------------------------------------------------------------------- capsules
+
+
+def _seg_derivs(
+    h_a: float,
+    h_d: float,
+    s_aa: float,
+    s_ad: float,
+    s_dd: float,
+    r2: float,
+    ddq: float,
+    hd2: float,
+    t: float,
+) -> tuple[float, float]:
+    """First and second derivative of the in-plane disc distance at axis parameter ``t``.
+
+    Scalar twin of ``derivs`` in :func:`_segment_in_plane` (same parameters).
+    """
+    hh = h_a + t * h_d
+    q = s_aa + 2.0 * t * s_ad + t * t * s_dd - hh * hh
+    sq = math.sqrt(q if q > 1e-30 else 1e-30)
+    dq = 2.0 * (s_ad + t * s_dd - hh * h_d)
+    rad2 = r2 - hh * hh
+    rad2 = rad2 if rad2 > 1e-30 else 1e-30
+    rad = math.sqrt(rad2)
+    f1 = dq / (2.0 * sq) + hh * h_d / rad
+    f2 = ddq / (2.0 * sq) - dq * dq / (4.0 * sq**3) + hd2 / rad * (1.0 + hh * hh / rad2)
+    return f1, f2
 
 
 def _segment_in_plane(
@@ -580,7 +729,15 @@ def _segment_in_plane(
 
     with np.errstate(divide="ignore", invalid="ignore"):
         t0 = -(s_ad - h_a * h_d) / np.where(ddq > 0.0, ddq / 2.0, 1.0)
-    t = _newton_min(derivs, lo, hi, np.where(np.isfinite(t0), t0, 0.5 * (lo + hi)))
+    t0 = np.where(np.isfinite(t0), t0, 0.5 * (lo + hi))
+    if len(lo) <= _SCALAR_MAX:
+        vals = (h_a, h_d, s_aa, s_ad, s_dd, r2, ddq, hd2, lo, hi, t0)
+        args = zip(*(v.tolist() for v in vals), strict=True)
+        t = np.array(
+            [_newton_min_scalar(partial(_seg_derivs, *c[:8]), c[8], c[9], c[10]) for c in args]
+        ).reshape(len(lo))
+    else:
+        t = _newton_min(derivs, lo, hi, t0)
     hh = h_a + t * h_d
     cproj = p0 + t[:, None] * pd - hh[:, None] * pa
     cn = np.sqrt(np.einsum("ec,ec->e", cproj, cproj))
@@ -591,18 +748,26 @@ def _segment_in_plane(
 
 
 def segment_ranges(
-    a0: np.ndarray, b0: np.ndarray, radius: np.ndarray, cones: Pyramids, max_range: float
-) -> tuple[np.ndarray, np.ndarray]:
+    a0: np.ndarray,
+    b0: np.ndarray,
+    radius: np.ndarray,
+    cones: Pyramids,
+    max_range: float,
+    *,
+    with_points: bool = True,
+    bound: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray | None]:
     """Range to capsules (segments ``a0``–``b0`` (m, 3) with ``radius`` (m,), apex-centred).
 
     ``max_range`` [m]: pairs that cannot see the capsule within it get ``inf``.
+    ``with_points`` and ``bound`` as in :func:`cylinder_ranges`.
     """
     a, e = cones.normals, cones.edges
     dv = b0 - a0
     dd = np.einsum("mc,mc->m", dv, dv)
     ad = np.einsum("mc,mc->m", a0, dv)
     aa = np.einsum("mc,mc->m", a0, a0)
-    tau = np.clip(-ad / dd, 0.0, 1.0)
+    tau = np.minimum(np.maximum(-ad / dd, 0.0), 1.0)
     ax = a0 + tau[:, None] * dv
     axn = np.sqrt(np.einsum("mc,mc->m", ax, ax))
     shrink = np.where(axn > radius, 1.0 - radius / np.where(axn > 0, axn, 1.0), 0.0)
@@ -621,8 +786,12 @@ def segment_ranges(
     relevant = (low_sup.max(axis=2) <= _CONE_TOL * (1.0 + max_range)) & (
         (disc >= 0.0) & (t_lo <= t_hi) & (axn - radius <= max_range)
     )[:, None]
+    if bound is not None:
+        relevant &= np.sqrt(np.einsum("mc,mc->m", a_pt, a_pt))[:, None] < bound
     if not relevant.any():
-        return np.full(relevant.shape, np.inf), np.zeros((*relevant.shape, 3))
+        return np.full(relevant.shape, np.inf), (
+            np.zeros((*relevant.shape, 3)) if with_points else None
+        )
 
     # C: rays against the lateral surface and the two end spheres.
     length = np.sqrt(dd)
@@ -655,4 +824,4 @@ def segment_ranges(
         b_d = np.where(_entries_in_cone(b_pt, a[si]), b_d, np.inf)
     else:
         b_d, b_pt = np.zeros(0), np.zeros((0, 3))
-    return _combine(relevant, a_pt, a_in, entries, b_d, b_pt, t_best, e)
+    return _combine(relevant, a_pt, a_in, entries, b_d, b_pt, t_best, e, with_points)

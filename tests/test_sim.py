@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from functools import cache
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -170,3 +171,29 @@ def test_custom_controller_instance() -> None:
     log = simulate(sc, controller=_Fixed(), duration=1.0)
     assert log.algorithm == "_Fixed"
     np.testing.assert_allclose(log.position[-1], sc.start, atol=1e-3)
+
+
+def test_filter_ttc_is_logged_and_saved(tmp_path: Path) -> None:
+    """``Command.info["ttc"]`` lands in ``FlightLog.ttc``, npz/csv and ``to_pandas``."""
+    sc = load_scenario("filter-wall")
+    log = simulate(sc, duration=6.0)
+    rows = log.tick_rows()
+    ttc = log.ttc[rows]
+    t = log.t[rows]
+    assert np.all(np.isinf(ttc[t < 1.0]))  # wall 12 m ahead: beyond the radar, no TTC
+    near = np.isfinite(ttc)
+    assert near.any()
+    # TTC of the pilot's 3 m/s stick vs the wall straight ahead, (d − r)/3, within one
+    # tick (the log row is 10 ms after the scan; the boresight gives the cone's largest TTC)
+    k = int(np.flatnonzero(near)[0])
+    wall_range = 20.0 - log.position[rows[k], 1]
+    assert ttc[k] == pytest.approx((wall_range - log.radius) / 3.0, abs=0.06)
+    assert np.all(np.diff(ttc[near][:20]) <= 1e-9)  # closing in: TTC shrinks
+    for suffix in (".npz", ".csv"):
+        back = FlightLog.load(log.save(tmp_path / f"run{suffix}"))
+        np.testing.assert_array_equal(back.ttc, log.ttc)
+    df = log.to_pandas()
+    np.testing.assert_array_equal(df["ttc"].to_numpy(), log.ttc)
+    # the PID baseline reports no TTC: nan
+    pid = simulate(load_scenario("pid-step"), duration=0.5)
+    assert np.all(np.isnan(pid.ttc))

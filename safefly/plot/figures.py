@@ -16,19 +16,35 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.figure import Figure
 
-from safefly.plot.world import draw_3d, draw_top
+from safefly.plot.world import draw_3d, draw_margin_top, draw_top
 from safefly.sim.log import FlightLog
 
 DESIRED = "blue"
 ACTUAL = "red"
+PILOT = "gray"
+BAND = "orange"
 _AXES = ("x", "y", "z")
 MIN_SPAN = 1.0
 """Smallest y-range of a time-series axis, so numerical noise is not blown up."""
 
 
+def uses_filter(log: FlightLog, scenario: Any) -> bool:
+    """True when the run was flown by the safety filter (or a layer built on it)."""
+    name = str(log.algorithm or getattr(scenario, "algorithm", ""))
+    return name.startswith("safefly") or name in ("SafetyController", "HybridController")
+
+
 def plot_top(ax: Any, log: FlightLog, scenario: Any) -> None:
-    """Top view: tank, obstacles, desired (blue) and actual (red) path, start and goal."""
+    """Top view: tank, obstacles, desired (blue) and actual (red) path, start and goal.
+
+    For filter runs the band the drone's centre must stay out of (``d_safe`` + body
+    radius from every surface) is shaded orange.
+    """
     draw_top(ax, scenario.world)
+    if uses_filter(log, scenario):
+        d_safe = float(scenario.d_safe)
+        draw_margin_top(ax, scenario.world, d_safe + float(log.radius))
+        ax.plot([], [], color=BAND, linewidth=6, alpha=0.4, label=f"d_safe {d_safe:g} m + body")
     p, r = np.asarray(log.position), np.asarray(log.ref_position)
     ax.plot(r[:, 0], r[:, 1], color=DESIRED, linewidth=1.5, label="desired")
     ax.plot(p[:, 0], p[:, 1], color=ACTUAL, linewidth=1.2, label="actual")
@@ -90,19 +106,40 @@ def plot_clearance(ax: Any, log: FlightLog, d_safe: float) -> None:
     ax.grid(True, alpha=0.3)
 
 
+def plot_speeds(ax: Any, log: FlightLog) -> None:
+    """Speed vs time: pilot request, the controller's (safe) velocity command, actual.
+
+    Norms [m/s]; the command only where it is a velocity (velocity mode).
+    """
+    pilot = np.linalg.norm(np.asarray(log.pilot_velocity), axis=1)
+    cmd = np.where(
+        np.asarray(log.target_is_velocity), np.linalg.norm(np.asarray(log.target), axis=1), np.nan
+    )
+    ax.plot(log.t, pilot, color=PILOT, linewidth=2.2, alpha=0.8, label="|v pilot|")
+    ax.plot(log.t, cmd, color=DESIRED, linewidth=1.4, label="|v safe| (command)")
+    speed = np.linalg.norm(np.asarray(log.velocity), axis=1)
+    ax.plot(log.t, speed, color=ACTUAL, linewidth=1.0, label="|v| actual")
+    ax.set_ylabel("speed [m/s]")
+    ax.set_xlabel("t [s]")
+    ax.set_ylim(bottom=0.0)
+    ax.legend(loc="best", fontsize=7)
+    ax.grid(True, alpha=0.3)
+
+
 def run_figure(log: FlightLog, scenario: Any) -> Figure:
-    """The combined figure: top view, 3D view, positions, velocities, clearance."""
-    fig = plt.figure(figsize=(16, 11))
-    gs = fig.add_gridspec(4, 3, width_ratios=[1.3, 1, 1])
-    plot_top(fig.add_subplot(gs[0:2, 0]), log, scenario)
-    plot_3d(fig.add_subplot(gs[2:4, 0], projection="3d"), log, scenario)
+    """The combined figure: top view, 3D view, positions, velocities, speeds, clearance."""
+    fig = plt.figure(figsize=(16, 13))
+    gs = fig.add_gridspec(5, 3, width_ratios=[1.3, 1, 1])
+    plot_top(fig.add_subplot(gs[0:3, 0]), log, scenario)
+    plot_3d(fig.add_subplot(gs[3:5, 0], projection="3d"), log, scenario)
     pos_axes = [fig.add_subplot(gs[i, 1]) for i in range(3)]
     vel_axes = [fig.add_subplot(gs[i, 2]) for i in range(3)]
     plot_positions(pos_axes, log)
     plot_velocities(vel_axes, log)
     pos_axes[0].set_title("position")
     vel_axes[0].set_title("velocity")
-    plot_clearance(fig.add_subplot(gs[3, 1:3]), log, float(scenario.d_safe))
+    plot_speeds(fig.add_subplot(gs[3, 1:3]), log)
+    plot_clearance(fig.add_subplot(gs[4, 1:3]), log, float(scenario.d_safe))
     fig.suptitle(f"{log.scenario} — {log.algorithm}")
     fig.tight_layout()
     return fig

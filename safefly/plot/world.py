@@ -138,3 +138,56 @@ def draw_3d(ax: Any, world: Any) -> None:
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_zlabel("z [m]")
+
+
+BAND_COLOR = "orange"
+
+
+def draw_margin_top(ax: Any, world: Any, margin: float) -> None:
+    """Top view of the band within ``margin`` [m] of every surface (walls and obstacles).
+
+    Drawn as a translucent orange band with a dashed outer edge: the drone's centre
+    must stay outside it (pass ``d_safe + body radius``).
+    """
+    from matplotlib.patches import Circle, PathPatch, Rectangle
+    from matplotlib.path import Path as MplPath
+
+    if margin <= 0.0:
+        return
+    sx, sy, _ = tank_size(world)
+    kw = {"facecolor": BAND_COLOR, "alpha": 0.25, "edgecolor": "none", "zorder": 0.5}
+    edge = {"fill": False, "edgecolor": BAND_COLOR, "linestyle": "--", "linewidth": 1.0}
+    # walls: the frame between the tank outline and the outline shrunk by the margin
+    outer = [(0, 0), (sx, 0), (sx, sy), (0, sy), (0, 0)]
+    m = min(margin, sx / 2, sy / 2)
+    inner = [(m, m), (m, sy - m), (sx - m, sy - m), (sx - m, m), (m, m)]
+    codes = [MplPath.MOVETO] + [MplPath.LINETO] * 3 + [MplPath.CLOSEPOLY]
+    ax.add_patch(PathPatch(MplPath(outer + inner, codes + codes), **kw))
+    ax.add_patch(Rectangle((m, m), sx - 2 * m, sy - 2 * m, **edge))
+    for ob in world.obstacles:
+        kind = _kind(ob)
+        if kind == "cylinder":
+            c = np.asarray(ob.center, dtype=float)
+            r = float(ob.radius) + margin
+            ax.add_patch(Circle((c[0], c[1]), r, **kw))
+            ax.add_patch(Circle((c[0], c[1]), r, **edge))
+        elif kind == "box":
+            lo, hi = _box_corners(ob)
+            ax.add_patch(
+                Rectangle(
+                    (lo[0] - margin, lo[1] - margin),
+                    hi[0] - lo[0] + 2 * margin,
+                    hi[1] - lo[1] + 2 * margin,
+                    **kw,
+                )
+            )
+        elif kind == "segment":
+            a, b = np.asarray(ob.a, dtype=float)[:2], np.asarray(ob.b, dtype=float)[:2]
+            r = float(getattr(ob, "radius", 0.0)) + margin
+            d = b - a
+            n = float(np.linalg.norm(d))
+            normal = np.array([-d[1], d[0]]) / n if n > 1e-9 else np.array([0.0, 1.0])
+            quad = [a + r * normal, b + r * normal, b - r * normal, a - r * normal]
+            ax.add_patch(PathPatch(MplPath([*map(tuple, quad), tuple(quad[0])], codes), **kw))
+            for p in (a, b):
+                ax.add_patch(Circle((p[0], p[1]), r, **kw))

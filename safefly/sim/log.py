@@ -31,7 +31,7 @@ _VEC3 = (
     "pilot_goal",
     "target",
 )
-_SCALAR = ("t", "intervention", "solve_us", "clearance")
+_SCALAR = ("t", "intervention", "solve_us", "clearance", "ttc")
 _META = ("scenario", "algorithm", "dt_tick", "dt_att", "sim_wall_s", "radius", "stopped_early")
 _AXES = ("x", "y", "z")
 
@@ -74,6 +74,10 @@ class FlightLog:
         ``info["override"]``: the controller changed the pilot's request.
     clearance : ndarray, shape (N,)
         ``world.distance(p) − radius`` [m]: body sphere to the nearest surface.
+    ttc : ndarray, shape (N,)
+        The filter's time to collision of the pilot's command (thesis eq. 4.2,
+        ``info["ttc"]``) [s]; ``inf`` when nothing is approached, ``nan`` when the
+        controller reports none.  Optional (``nan`` everywhere when omitted).
     forces : ndarray, shape (N, 4)
         Rotor forces [N] during the attitude period ending at the row (row 0: tick 0's first).
     scenario, algorithm : str
@@ -106,6 +110,7 @@ class FlightLog:
     override: np.ndarray
     clearance: np.ndarray
     forces: np.ndarray
+    ttc: np.ndarray | None = None
     scenario: str = ""
     algorithm: str = ""
     dt_tick: float = 0.05
@@ -116,6 +121,8 @@ class FlightLog:
 
     def __post_init__(self) -> None:
         n = np.asarray(self.t).shape[0]
+        if self.ttc is None:
+            object.__setattr__(self, "ttc", np.full(n, np.nan))
         for f in fields(self):
             if f.name in _META:
                 continue
@@ -157,7 +164,7 @@ class FlightLog:
                 cols[f"{name}_{ax}"] = a[:, i]
         cols["target_is_velocity"] = np.asarray(self.target_is_velocity)
         cols["status"] = np.asarray(self.status)
-        for name in ("intervention", "solve_us", "clearance"):
+        for name in ("intervention", "solve_us", "clearance", "ttc"):
             cols[name] = np.asarray(getattr(self, name))
         cols["override"] = np.asarray(self.override)
         for i in range(4):
@@ -185,6 +192,8 @@ class FlightLog:
         kw["status"] = np.array(["" if s is None or s != s else str(s) for s in status], dtype=str)
         for name in ("intervention", "solve_us", "clearance"):
             kw[name] = np.asarray(cols[name], dtype=float)
+        if "ttc" in cols:  # logs written before the column existed have none
+            kw["ttc"] = np.asarray(cols["ttc"], dtype=float)
         kw["override"] = np.asarray(cols["override"], dtype=bool)
         kw["forces"] = np.column_stack([np.asarray(cols[f"f{i + 1}"], float) for i in range(4)])
         for name in _META:

@@ -160,6 +160,7 @@ class Simulator:
         status: list[str] = [""] * n_ticks
         inter = np.full(n_ticks, np.nan)
         solve = np.full(n_ticks, np.nan)
+        ttc = np.full(n_ticks, np.nan)
         override = np.zeros(n_ticks, dtype=bool)
 
         pilot = make_pilot(sc.pilot, sc.start_yaw)
@@ -204,6 +205,8 @@ class Simulator:
                     inter[k] = info["intervention"]
                 if "solve_us" in info:
                     solve[k] = info["solve_us"]
+                if info.get("ttc") is not None:
+                    ttc[k] = float(info["ttc"])
                 override[k] = bool(info.get("override", False))
             if is_vel[k] and request.velocity is not None and "intervention" not in info:
                 inter[k] = float(np.linalg.norm(np.asarray(cmd.target) - request.velocity))
@@ -239,6 +242,7 @@ class Simulator:
             override=override[tick_of_row],
             clearance=clearance,
             forces=forces[:n_used],
+            ttc=ttc[tick_of_row],
             scenario=str(sc.name),
             algorithm=self.algorithm,
             dt_tick=dt,

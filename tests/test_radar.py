@@ -509,3 +509,95 @@ def test_sensor_specs_layout() -> None:
     assert specs[0].half_height == pytest.approx(math.radians(15))
     np.testing.assert_allclose(specs[7].boresight, [0, 0, -1])
     assert len(sensor_specs(RadarConfig())) == 6
+
+
+# ---------------------------------------------------------------- fast paths stay exact
+
+
+def _random_scene(rng: np.random.Generator) -> World:
+    obs: list = []
+    for _ in range(int(rng.integers(2, 7))):
+        kind = int(rng.integers(3))
+        if kind == 0:
+            z = tuple(np.sort(rng.uniform(0.0, 12.0, 2)))
+            obs.append(Cylinder(tuple(rng.uniform(0.0, 12.0, 2)), rng.uniform(0.05, 1.5), z))
+        elif kind == 1:
+            r = float(rng.choice([0.005, 0.05, 0.3, 1.0]))
+            obs.append(Segment(tuple(rng.uniform(0, 12, 3)), tuple(rng.uniform(0, 12, 3)), r))
+        else:
+            lo = rng.uniform(0.0, 10.0, 3)
+            obs.append(Box(tuple(lo), tuple(lo + rng.uniform(0.1, 3.0, 3))))
+    return World(Tank((12.0, 12.0, 12.0)), tuple(obs))
+
+
+def _poses(rng: np.random.Generator, world: World, n: int) -> list[tuple[np.ndarray, np.ndarray]]:
+    out = []
+    while len(out) < n:
+        p = rng.uniform(0.2, 11.8, 3)
+        if world.distance(p[None])[0] > 0.05:
+            rot = (
+                _random_rotation(rng) if rng.random() < 0.5 else rotation_zxy(rng.normal(0, 0.2, 3))
+            )
+            out.append((p, rot))
+    return out
+
+
+def test_scan_ranges_equal_per_primitive_minimum() -> None:
+    """Range scans prune primitives that cannot beat the sensor's best: still the exact min."""
+    rng = np.random.default_rng(21)
+    seen = 0
+    for _ in range(8):
+        world = _random_scene(rng)
+        radar = _radar(world)
+        targets = _radar(world, mode="targets", max_targets=12)
+        for p, rot in _poses(rng, world, 10):
+            dist, pts = radar.true_hits(p, rot)
+            expected = dist.min(axis=0)
+            got = radar.scan(0.0, p, rot).ranges
+            np.testing.assert_array_equal(np.isfinite(got), np.isfinite(expected))
+            fin = np.isfinite(expected)
+            np.testing.assert_allclose(got[fin], expected[fin], atol=1e-12)
+            np.testing.assert_allclose(targets.scan(0.0, p, rot).ranges[fin], expected[fin])
+            # Every finite per-primitive range is realised by its point.
+            ok = np.isfinite(dist)
+            np.testing.assert_allclose(np.linalg.norm(pts[ok], axis=1), dist[ok], atol=1e-9)
+            seen += int(fin.sum())
+    assert seen > 150
+
+
+def test_vector_and_scalar_newton_agree(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The in-plane 1-D problems give the same ranges solved one by one or as numpy batches."""
+    import safefly.radar.geometry as geometry
+
+    rng = np.random.default_rng(22)
+    cases = []
+    for _ in range(6):
+        world = _random_scene(rng)
+        cases += [(world, p, rot) for p, rot in _poses(rng, world, 8)]
+    scalar = [_radar(w).true_hits(p, r)[0] for w, p, r in cases]
+    monkeypatch.setattr(geometry, "_SCALAR_MAX", -1)
+    vector = [_radar(w).true_hits(p, r)[0] for w, p, r in cases]
+    n_fin = 0
+    for a, b in zip(scalar, vector, strict=True):
+        np.testing.assert_array_equal(np.isfinite(a), np.isfinite(b))
+        np.testing.assert_allclose(a[np.isfinite(a)], b[np.isfinite(b)], atol=1e-9)
+        n_fin += int(np.isfinite(a[6:]).sum())
+    assert n_fin > 50
+
+
+def test_support_culling_behind_and_just_inside() -> None:
+    """An obstacle behind a sector is culled (inf); one poking 1 cm past the edge is found."""
+    pos = np.array([10.0, 10.0, 10.0])
+    behind = Cylinder((7.0, 10.0), 0.5, (0.0, 20.0))  # 2.5 m behind: only s4 sees it
+    s = _radar(World(Tank(), (behind,)), up_down=False).scan(0.0, pos, np.eye(3))
+    assert s.ranges[3] == pytest.approx(2.5, abs=1e-9)
+    assert np.isinf(s.ranges[[0, 1, 5]]).all()
+    # Box whose corner crosses the s1/s2 boundary plane (azimuth 30°) by 1 cm at x = 3.
+    t30 = math.tan(math.radians(30))
+    box = Box((13.0, 10.0 + 3.0 * t30 - 0.01, 9.0), (14.0, 15.0, 11.0))
+    s = _radar(World(Tank(), (box,)), up_down=False).scan(0.0, pos, np.eye(3))
+    # Its nearest edge (x = 13, y = 10 + 3 tan30° - 1 cm) is just inside s1 ...
+    assert s.ranges[0] == pytest.approx(math.hypot(3.0, 3.0 * t30 - 0.01), abs=1e-9)
+    # ... and s2 sees the face x = 13 only through its 30° boundary plane.
+    assert s.ranges[1] == pytest.approx(3.0 / math.cos(math.radians(30)), abs=1e-9)
+    assert np.isinf(s.ranges[2:]).all()

@@ -1,7 +1,9 @@
 """Print the cost of one radar scan (µs) in a tank with a few obstacles.
 
 Run: ``python benchmarks/radar_speed.py``. Prints median and p99 per mode, for
-random poses inside the tank (drone level and tilted).
+random poses inside the tank (drone level and tilted), then the scan cost in the
+empty tank at its centre and near the corner [2, 2, 18] (the sim-speed case;
+``range`` mode, 6 + 2 sensors, small random tilts).
 """
 
 from __future__ import annotations
@@ -46,14 +48,37 @@ def run(mode: str, up_down: bool, n: int = 2000, seed: int = 0) -> tuple[float, 
     return float(np.median(times) * 1e6), float(np.percentile(times, 99) * 1e6)
 
 
+def run_empty(
+    position: tuple[float, float, float], n: int = 2000, seed: int = 0
+) -> tuple[float, float]:
+    """Median and p99 time of one ``range`` scan [µs] in the empty 20 m tank at ``position``."""
+    rng = np.random.default_rng(seed)
+    radar = RadarArray(RadarConfig(mode="range", up_down=True), RadarFaults(), World(Tank()))
+    p = np.array(position, dtype=float)
+    rots = [rotation_zxy(e) for e in rng.uniform(-0.1, 0.1, (n, 3)) * np.array([1, 1, 30])]
+    times = np.empty(n)
+    for i in range(n):
+        t0 = time.perf_counter()
+        radar.scan(0.05 * i, p, rots[i])
+        times[i] = time.perf_counter() - t0
+    return float(np.median(times) * 1e6), float(np.percentile(times, 99) * 1e6)
+
+
 def main() -> None:
-    """Print µs per scan for each output level, 6 and 6+2 sensors."""
+    """Print µs per scan for each output level, 6 and 6+2 sensors, and the empty-tank cases."""
     print("radar scan cost, tank 20 m + 5 obstacles, random poses (median / p99 µs)")
     for up_down in (False, True):
         for mode in ("boolean", "range", "targets"):
             med, p99 = run(mode, up_down)
             sensors = 8 if up_down else 6
             print(f"  {mode:8s} {sensors} sensors: {med:7.1f} / {p99:7.1f}")
+    print("empty 20 m tank, range, 8 sensors (median / p99 µs)")
+    for name, pos in (
+        ("centre [10, 10, 10]", (10.0, 10.0, 10.0)),
+        ("corner [2, 2, 18]", (2.0, 2.0, 18.0)),
+    ):
+        med, p99 = run_empty(pos)
+        print(f"  {name:20s}: {med:7.1f} / {p99:7.1f}")
 
 
 if __name__ == "__main__":

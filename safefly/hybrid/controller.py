@@ -29,14 +29,14 @@ import dataclasses
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
-from types import MappingProxyType, SimpleNamespace
+from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
 
 from safefly.errors import ConfigError
 from safefly.filter.config import FilterConfig
-from safefly.filter.controller import SafetyController, _preset_radius
+from safefly.filter.controller import CLOSED_LOOP_DEFAULTS, SafetyController, _preset_radius
 from safefly.filter.core import SafetyFilter
 from safefly.hybrid.global_hqp import GlobalHQP, GlobalHQPConfig
 from safefly.hybrid.local_map import LocalMap, LocalMapConfig, mask_known
@@ -109,15 +109,6 @@ class HybridOptions:
         return cls(**dict(table))
 
 
-FILTER_DEFAULTS: Mapping[str, float] = MappingProxyType(
-    {"a_brake": 1.5, "t_delay": 2.5, "a_max": 10.0}
-)
-"""``[filter]`` values used unless the scenario sets them: the simulated velocity loop lags a
-command by ≈ 0.75 s, so the radar filter needs a long effective delay, and reachable-velocity
-rows measured against the lagging velocity must be loose (same values as the closed-loop
-tuning of the filter's own controller)."""
-
-
 def _filter_table(scenario: Any) -> dict[str, Any]:
     """The scenario's ``[filter]`` scalars (sub-tables belong to other controllers)."""
     raw = getattr(scenario, "filter", None) or {}
@@ -126,7 +117,7 @@ def _filter_table(scenario: Any) -> dict[str, Any]:
     table = {k: v for k, v in raw.items() if not isinstance(v, Mapping)}
     if "radius" not in table:
         table["radius"] = _preset_radius(getattr(scenario, "quad", None))
-    for key, value in FILTER_DEFAULTS.items():
+    for key, value in CLOSED_LOOP_DEFAULTS.items():  # the vehicle-measured braking model
         table.setdefault(key, value)
     return table
 

@@ -293,19 +293,18 @@ class RadarArray:
 
     def _targets(self, dist: np.ndarray, points: np.ndarray, rot: np.ndarray) -> list[np.ndarray]:
         """Per sensor up to ``max_targets`` detections ``[range, u_body]``, nearest first."""
-        out = []
-        k_max = self.config.max_targets
-        order = np.argsort(dist, axis=0, kind="stable")
-        for s in range(dist.shape[1]):
-            rows = [i for i in order[:k_max, s] if np.isfinite(dist[i, s])]
-            if not rows:
-                out.append(EMPTY_TARGETS.copy())
-                continue
-            r = dist[rows, s]
-            pts = points[rows, s] @ rot  # world -> body (row vectors)
-            norm = np.linalg.norm(pts, axis=1, keepdims=True)
-            u = np.where(
-                norm > 1e-12, pts / np.where(norm > 1e-12, norm, 1.0), self.sensors[s].boresight
-            )
-            out.append(np.column_stack([r, u]))
-        return out
+        k_max = min(self.config.max_targets, len(dist))
+        n_s = dist.shape[1]
+        order = np.argsort(dist, axis=0, kind="stable")[:k_max]  # (k, S)
+        cols = np.arange(n_s)
+        table = np.empty((n_s, k_max, 4))
+        table[:, :, 0] = dist[order, cols].T
+        pts = points[order, cols] @ rot  # (k, S, 3), world -> body (row vectors)
+        norm = np.sqrt((pts * pts).sum(axis=2))[..., None]
+        tiny = norm <= 1e-12
+        table[:, :, 1:] = np.where(
+            tiny, self._frames.boresight[None], pts / np.where(tiny, 1.0, norm)
+        ).transpose(1, 0, 2)
+        # inf sorts last, so the finite detections of each sensor are a prefix.
+        counts = np.isfinite(table[:, :, 0]).sum(axis=1).tolist()
+        return [table[i, :c].copy() for i, c in enumerate(counts)]

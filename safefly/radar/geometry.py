@@ -180,6 +180,28 @@ def _entries(
     return np.nonzero(need)
 
 
+def _need_faces(
+    relevant: np.ndarray,
+    a_in: np.ndarray,
+    a_pt: np.ndarray,
+    c_t: np.ndarray,
+    bound: np.ndarray | None,
+) -> np.ndarray:
+    """Pairs (m, S) whose in-plane candidates may still lower a sensor's minimum.
+
+    Without ``bound`` every relevant pair. With it (range scans), a pair is
+    skipped when its nearest point ``|A|`` (a lower bound of every candidate) is
+    not below the best range already realised for that sensor: ``bound`` or any
+    valid A or C candidate of this batch.
+    """
+    if bound is None:
+        return relevant
+    a_norm = np.sqrt(np.einsum("mc,mc->m", a_pt, a_pt))[:, None]
+    tight = np.minimum(bound, np.where(relevant[..., None], c_t, np.inf).min(axis=(0, 2)))
+    tight = np.minimum(tight, np.where(relevant & a_in, a_norm, np.inf).min(axis=0))
+    return relevant & (a_norm < tight)
+
+
 def _entries_in_cone(pts: np.ndarray, normals: np.ndarray) -> np.ndarray:
     """Whether in-plane points ``pts`` (E, 3) lie in their cones ``normals`` (E, 4, 3)."""
     side = np.einsum("ec,ejc->ej", pts, normals)
@@ -223,6 +245,15 @@ def _combine(
     d = dist[ii, jj, k]
     p = np.where(np.isfinite(d)[..., None], pts[ii, jj, k], 0.0)
     return d, p
+
+
+def _in_plane_batch(
+    one: Callable[..., tuple[float, tuple[float, float, float]]], columns: list[np.ndarray]
+) -> tuple[np.ndarray, np.ndarray]:
+    """Run a scalar in-plane solver over the rows of ``columns`` (each (E,) or (E, k))."""
+    rows = np.column_stack(columns).tolist()
+    out = [one(*row) for row in rows]
+    return np.array([o[0] for o in out]), np.array([o[1] for o in out]).reshape(len(out), 3)
 
 
 def _newton_min(
@@ -436,15 +467,6 @@ def box_ranges(
             np.zeros((*relevant.shape, 3)) if with_points else None
         )
 
-    # B: in-plane nearest points, only for active faces.
-    entries = _entries(relevant, a_in, side)
-    mi, si, ji = entries
-    if len(mi):
-        b_d, b_pt = _box_in_plane(lo[mi], hi[mi], a[si, ji])
-        b_d = np.where(_entries_in_cone(b_pt, a[si]), b_d, np.inf)
-    else:
-        b_d, b_pt = np.zeros(0), np.zeros((0, 3))
-
     # C: slab test along each edge ray.
     small_e = np.abs(e) < 1e-12
     se = np.where(small_e, 1.0, e)[None]
@@ -456,6 +478,15 @@ def box_ranges(
     t_out = np.where(small_e[None], -inf_lo, np.maximum(s1, s2)).min(-1)
     hit = (t_in <= t_out) & (t_out >= 0.0)
     c_t = np.where(hit, np.maximum(t_in, 0.0), np.inf)
+
+    # B: in-plane nearest points, only for active faces.
+    entries = _entries(_need_faces(relevant, a_in, a_pt, c_t, bound), a_in, side)
+    mi, si, ji = entries
+    if len(mi):
+        b_d, b_pt = _box_in_plane(lo[mi], hi[mi], a[si, ji])
+        b_d = np.where(_entries_in_cone(b_pt, a[si]), b_d, np.inf)
+    else:
+        b_d, b_pt = np.zeros(0), np.zeros((0, 3))
     return _combine(relevant, a_pt, a_in, entries, b_d, b_pt, c_t, e, with_points)
 
 
@@ -546,18 +577,7 @@ def _cylinder_in_plane(
         d1 = sgn * u * k / sw
         return kk * zeta + lam * d1, kk + d1 * d1 + lam * sgn * k2r2 / sw**3
 
-    if len(lo) <= _SCALAR_MAX:
-        args = zip(*(v.tolist() for v in (k, cn, ct, r2, kk, k2r2, lo, hi)), strict=True)
-        zeta = np.array(
-            [
-                _newton_min_scalar(
-                    partial(_cyl_derivs, *c[:6]), c[6], c[7], min(max(c[6], 0.0), c[7])
-                )
-                for c in args
-            ]
-        ).reshape(len(lo))
-    else:
-        zeta = _newton_min(derivs, lo, hi, _clamp0(lo, hi))
+    zeta = _newton_min(derivs, lo, hi, _clamp0(lo, hi))
     _, _, lam = chord(zeta)
     xy = (k * zeta)[:, None] * nh + lam[:, None] * th
     pts = np.concatenate([xy, zeta[:, None]], axis=1)
@@ -566,6 +586,53 @@ def _cylinder_in_plane(
     pts = np.where(flat[:, None], np.concatenate([a_xy, np.zeros((len(a_xy), 1))], axis=1), pts)
     dist = np.where(feasible | flat, np.sqrt(np.einsum("ec,ec->e", pts, pts)), np.inf)
     return dist, pts
+
+
+def _cylinder_in_plane_one(
+    pax: float,
+    pay: float,
+    paz: float,
+    cx: float,
+    cy: float,
+    r: float,
+    lo_z: float,
+    hi_z: float,
+    nx: float,
+    ny: float,
+) -> tuple[float, tuple[float, float, float]]:
+    """:func:`_cylinder_in_plane` for one entry, in Python floats.
+
+    ``(pax, pay, paz)`` plane normal, ``(cx, cy)`` axis, ``r`` radius,
+    ``(lo_z, hi_z)`` heights, ``(nx, ny)`` nearest point of the cross-section
+    disc. Returns the distance (``inf``: no intersection) and the point.
+    """
+    axy = math.hypot(pax, pay)
+    if axy <= 1e-9:  # horizontal plane z = 0: the disc at z = 0, if the cylinder spans it
+        if lo_z <= 0.0 <= hi_z:
+            return math.hypot(nx, ny), (nx, ny, 0.0)
+        return math.inf, (0.0, 0.0, 0.0)
+    nhx, nhy = pax / axy, pay / axy
+    k = -paz / axy
+    cn = nhx * cx + nhy * cy
+    ct = -nhy * cx + nhx * cy
+    if abs(k) < 1e-12:
+        if abs(cn) > r:
+            return math.inf, (0.0, 0.0, 0.0)
+        lo, hi = lo_z, hi_z
+    else:
+        za, zb = (cn - r) / k, (cn + r) / k
+        lo, hi = max(lo_z, min(za, zb)), min(hi_z, max(za, zb))
+        if lo > hi:
+            return math.inf, (0.0, 0.0, 0.0)
+    r2 = r * r
+    derivs = partial(_cyl_derivs, k, cn, ct, r2, k * k + 1.0, k * k * r2)
+    zeta = _newton_min_scalar(derivs, lo, hi, min(max(lo, 0.0), hi))
+    u = k * zeta - cn
+    w = math.sqrt(max(r2 - u * u, 0.0))
+    lam = min(max(ct - w, 0.0), ct + w)
+    sig = k * zeta
+    pt = (sig * nhx - lam * nhy, sig * nhy + lam * nhx, zeta)
+    return math.sqrt(pt[0] ** 2 + pt[1] ** 2 + zeta * zeta), pt
 
 
 def cylinder_ranges(
@@ -649,10 +716,14 @@ def cylinder_ranges(
         t_best = np.where(cap_ok, np.minimum(t_best, t_cap), t_best)
 
     # B: in-plane nearest points, only for active faces.
-    entries = _entries(relevant, a_in, side)
+    entries = _entries(_need_faces(relevant, a_in, a_pt, t_best, bound), a_in, side)
     mi, si, ji = entries
     if len(mi):
-        b_d, b_pt = _cylinder_in_plane(a[si, ji], center[mi], radius[mi], z0[mi], z1[mi], a_xy[mi])
+        cols = [a[si, ji], center[mi], radius[mi], z0[mi], z1[mi], a_xy[mi]]
+        if len(mi) <= _SCALAR_MAX:
+            b_d, b_pt = _in_plane_batch(_cylinder_in_plane_one, cols)
+        else:
+            b_d, b_pt = _cylinder_in_plane(*cols)
         b_d = np.where(_entries_in_cone(b_pt, a[si]), b_d, np.inf)
     else:
         b_d, b_pt = np.zeros(0), np.zeros((0, 3))
@@ -730,14 +801,7 @@ def _segment_in_plane(
     with np.errstate(divide="ignore", invalid="ignore"):
         t0 = -(s_ad - h_a * h_d) / np.where(ddq > 0.0, ddq / 2.0, 1.0)
     t0 = np.where(np.isfinite(t0), t0, 0.5 * (lo + hi))
-    if len(lo) <= _SCALAR_MAX:
-        vals = (h_a, h_d, s_aa, s_ad, s_dd, r2, ddq, hd2, lo, hi, t0)
-        args = zip(*(v.tolist() for v in vals), strict=True)
-        t = np.array(
-            [_newton_min_scalar(partial(_seg_derivs, *c[:8]), c[8], c[9], c[10]) for c in args]
-        ).reshape(len(lo))
-    else:
-        t = _newton_min(derivs, lo, hi, t0)
+    t = _newton_min(derivs, lo, hi, t0)
     hh = h_a + t * h_d
     cproj = p0 + t[:, None] * pd - hh[:, None] * pa
     cn = np.sqrt(np.einsum("ec,ec->e", cproj, cproj))
@@ -745,6 +809,50 @@ def _segment_in_plane(
     scale = np.where(cn > rho, 1.0 - rho / np.where(cn > 0, cn, 1.0), 0.0)
     pts = cproj * scale[:, None]
     return np.where(feasible, np.sqrt(np.einsum("ec,ec->e", pts, pts)), np.inf), pts
+
+
+def _segment_in_plane_one(
+    pax: float,
+    pay: float,
+    paz: float,
+    x0: float,
+    y0: float,
+    z0: float,
+    dx: float,
+    dy: float,
+    dz: float,
+    r: float,
+) -> tuple[float, tuple[float, float, float]]:
+    """:func:`_segment_in_plane` for one entry, in Python floats.
+
+    ``(pax, pay, paz)`` plane normal, ``(x0, y0, z0) + t·(dx, dy, dz)`` the axis,
+    ``r`` the radius. Returns the distance (``inf``: no intersection) and the point.
+    """
+    h_a = pax * x0 + pay * y0 + paz * z0
+    h_d = pax * dx + pay * dy + paz * dz
+    if abs(h_d) < 1e-12:
+        if abs(h_a) > r:
+            return math.inf, (0.0, 0.0, 0.0)
+        lo, hi = 0.0, 1.0
+    else:
+        ta, tb = (-r - h_a) / h_d, (r - h_a) / h_d
+        lo, hi = max(0.0, min(ta, tb)), min(1.0, max(ta, tb))
+        if lo > hi:
+            return math.inf, (0.0, 0.0, 0.0)
+    s_aa = x0 * x0 + y0 * y0 + z0 * z0
+    s_ad = x0 * dx + y0 * dy + z0 * dz
+    s_dd = dx * dx + dy * dy + dz * dz
+    r2 = r * r
+    ddq = 2.0 * (s_dd - h_d * h_d)
+    t0 = -(s_ad - h_a * h_d) / (0.5 * ddq) if ddq > 0.0 else 0.5 * (lo + hi)
+    derivs = partial(_seg_derivs, h_a, h_d, s_aa, s_ad, s_dd, r2, ddq, h_d * h_d)
+    t = _newton_min_scalar(derivs, lo, hi, t0)
+    hh = h_a + t * h_d
+    cx, cy, cz = x0 + t * dx - hh * pax, y0 + t * dy - hh * pay, z0 + t * dz - hh * paz
+    cn = math.sqrt(cx * cx + cy * cy + cz * cz)
+    rho = math.sqrt(max(r2 - hh * hh, 0.0))
+    scale = 1.0 - rho / cn if cn > rho else 0.0
+    return max(cn - rho, 0.0), (cx * scale, cy * scale, cz * scale)
 
 
 def segment_ranges(
@@ -817,10 +925,14 @@ def segment_ranges(
         t_best = np.where(sph_ok, np.minimum(t_best, t_sph), t_best)
 
     # B: in-plane nearest points, only for active faces.
-    entries = _entries(relevant, a_in, side)
+    entries = _entries(_need_faces(relevant, a_in, a_pt, t_best, bound), a_in, side)
     mi, si, ji = entries
     if len(mi):
-        b_d, b_pt = _segment_in_plane(a[si, ji], a0[mi], dv[mi], radius[mi])
+        cols = [a[si, ji], a0[mi], dv[mi], radius[mi]]
+        if len(mi) <= _SCALAR_MAX:
+            b_d, b_pt = _in_plane_batch(_segment_in_plane_one, cols)
+        else:
+            b_d, b_pt = _segment_in_plane(*cols)
         b_d = np.where(_entries_in_cone(b_pt, a[si]), b_d, np.inf)
     else:
         b_d, b_pt = np.zeros(0), np.zeros((0, 3))

@@ -20,7 +20,7 @@ Prints markdown tables (overall, and per cascade level) and writes
 
 Usage::
 
-    python benchmarks/solvers.py [--random 6] [--repeats 3] [--out benchmarks/results]
+    python benchmarks/solvers.py [--random 6] [--repeats 2] [--out benchmarks/results]
                                  [--backends osqp daqp ...] [--demos filter-valve ...]
                                  [--quick] [--save-notebook-data]
 """
@@ -67,6 +67,8 @@ CASADI_PLUGINS = ("qpoases", "osqp", "daqp", "highs")
 VIOLATION_TOL = 1e-4
 #: ... and one farther than this from the reference counts as a wrong answer [m/s].
 AGREE_TOL = 1e-3
+#: Problems solved untimed before each backend's timed replays.
+WARMUP = 100
 
 
 # ------------------------------------------------------------------ recording
@@ -490,14 +492,19 @@ def velocity_error(p: QPProblem, x: np.ndarray, ref: np.ndarray) -> float:
 
 @dataclass(frozen=True)
 class ReplayResult:
-    """One backend over all recorded problems.
+    """One backend over the recorded problems.
 
     Attributes
     ----------
     name, note : str
         Backend label and how it is called.
+    measured : ndarray of bool, shape (n_problems,)
+        Problems this backend was run on (all, unless it was too slow for the budget and
+        every ``stride``-th problem was taken).
+    stride : int
+        1, or the subsampling step forced by the time budget.
     latency_us : ndarray, shape (n_problems,)
-        Median over repeats of the wall time of each call [µs].
+        Median over repeats of the wall time of each call [µs]; NaN where not measured.
     ok : ndarray of bool, shape (n_problems,)
         The backend reported success (last repeat).
     error : ndarray, shape (n_problems,)
@@ -508,10 +515,38 @@ class ReplayResult:
 
     name: str
     note: str
+    measured: np.ndarray
+    stride: int
     latency_us: np.ndarray
     ok: np.ndarray
     error: np.ndarray
     violation: np.ndarray
+
+
+def _instances(
+    backend: Backend, problems: Sequence[QPProblem], structures: Sequence[QPStructure]
+) -> dict[int, QPSolver]:
+    """One instance per structure, set up with that structure's first problem."""
+    out: dict[int, QPSolver] = {}
+    for s in structures:
+        first = next((p for p in problems if p.structure == s.index), None)
+        if first is None:
+            continue
+        inst = backend.make()
+        inst.setup(first.P, first.q, first.A, first.l, first.u, s.P_pattern, s.A_pattern)
+        out[s.index] = inst
+    return out
+
+
+def _timed_solve(solver: QPSolver, p: QPProblem) -> tuple[float, bool, np.ndarray]:
+    """``(µs, ok, x)`` of one call; a backend's own exception counts as a failure."""
+    t0 = time.perf_counter_ns()
+    try:
+        sol = solver.solve(p.P, p.q, p.A, p.l, p.u)
+        good, x = bool(sol.ok), np.asarray(sol.x, dtype=float)
+    except Exception:
+        good, x = False, np.full(len(p.q), np.nan)
+    return (time.perf_counter_ns() - t0) / 1e3, good, x
 
 
 def replay(
@@ -519,84 +554,97 @@ def replay(
     problems: Sequence[QPProblem],
     structures: Sequence[QPStructure],
     refs: Sequence[np.ndarray | None],
-    repeats: int = 3,
+    repeats: int = 2,
+    budget_s: float = 60.0,
 ) -> ReplayResult:
     """Replay ``problems`` in recorded order through fresh instances of ``backend``.
 
     One instance per structure is set up with that structure's first problem (as the
-    filter does), then every problem is solved in order, so warm starts see the same
-    sequence as in flight. The sequence is run once to warm up and ``repeats`` times timed.
+    filter does), then the problems are solved in order, so warm starts see the same
+    sequence as in flight. Up to :data:`WARMUP` problems (at most 2 s) run untimed first;
+    from their cost, a backend that would need more than ``budget_s`` for ``repeats``
+    timed passes is run on every ``stride``-th problem only (reported).
     """
     n = len(problems)
-    lat = np.empty((max(repeats, 1), n))
+    reps = max(int(repeats), 1)
+    solvers = _instances(backend, problems, structures)
+    t_start, done = time.perf_counter(), 0
+    for p in problems[:WARMUP]:
+        _timed_solve(solvers[p.structure], p)
+        done += 1
+        if time.perf_counter() - t_start > 2.0:
+            break
+    per_call = (time.perf_counter() - t_start) / max(done, 1)
+    stride = max(1, math.ceil(per_call * n * reps / budget_s))
+    idx = np.arange(0, n, stride)
+    lat = np.full((reps, n), np.nan)
     ok = np.zeros(n, dtype=bool)
     xs: list[np.ndarray] = [np.full(len(p.q), np.nan) for p in problems]
-    for rep in range(-1, max(repeats, 1)):
-        solvers: dict[int, QPSolver] = {}
-        for s in structures:
-            first = next((p for p in problems if p.structure == s.index), None)
-            if first is None:
-                continue
-            inst = backend.make()
-            inst.setup(first.P, first.q, first.A, first.l, first.u, s.P_pattern, s.A_pattern)
-            solvers[s.index] = inst
+    for rep in range(reps):
+        solvers = _instances(backend, problems, structures)
         gc.disable()
         try:
-            for i, p in enumerate(problems):
-                solver = solvers[p.structure]
-                t0 = time.perf_counter_ns()
-                try:
-                    sol = solver.solve(p.P, p.q, p.A, p.l, p.u)
-                    good, x = bool(sol.ok), np.asarray(sol.x, dtype=float)
-                except Exception:  # a backend's own error type: count as a failure
-                    good, x = False, np.full(len(p.q), np.nan)
-                dt = (time.perf_counter_ns() - t0) / 1e3
-                if rep >= 0:
-                    lat[rep, i] = dt
-                    ok[i], xs[i] = good, x
+            for i in idx:
+                p = problems[i]
+                lat[rep, i], ok[i], xs[i] = _timed_solve(solvers[p.structure], p)
         finally:
             gc.enable()
+    measured = np.zeros(n, dtype=bool)
+    measured[idx] = True
     err = np.full(n, np.nan)
     viol = np.full(n, np.inf)
-    for i, (p, r) in enumerate(zip(problems, refs, strict=True)):
+    for i in idx:
+        p, r = problems[i], refs[i]
         if ok[i]:
             viol[i] = _violation(p, xs[i])
             if r is not None and xs[i].shape == r.shape:
                 err[i] = velocity_error(p, xs[i], r)
-    return ReplayResult(backend.name, backend.note, np.median(lat, axis=0), ok, err, viol)
+    latency = np.full(n, np.nan)
+    latency[idx] = np.median(lat[:, idx], axis=0)
+    return ReplayResult(backend.name, backend.note, measured, stride, latency, ok, err, viol)
 
 
 def summarise(
     r: ReplayResult, problems: Sequence[QPProblem], refs: Sequence[np.ndarray | None]
 ) -> dict[str, Any]:
-    """Table row of one backend: latency, failures, accuracy (see :func:`main`)."""
-    feas = np.array([x is not None for x in refs])
-    levels = sorted({p.level for p in problems})
+    """Table row of one backend over the problems it was run on.
+
+    ``failures``: feasible problems (reference solved) the backend did not solve;
+    ``bad_answers``: solved but violating a row by > :data:`VIOLATION_TOL` or farther than
+    :data:`AGREE_TOL` from the reference; ``false_ok_on_infeasible``: claimed success on a
+    problem the reference finds infeasible; ``max_dv``: largest :func:`velocity_error`.
+    """
+    mes = r.measured
+    feas = np.array([x is not None for x in refs]) & mes
+    infeas = ~np.array([x is not None for x in refs]) & mes
     lvl = np.array([p.level for p in problems])
+    levels = sorted(set(lvl[mes]))
+    lat = r.latency_us
     err = r.error[feas & r.ok]
-    row: dict[str, Any] = {
+    return {
         "backend": r.name,
         "note": r.note,
-        "median_us": float(np.median(r.latency_us)),
-        "p99_us": float(np.percentile(r.latency_us, 99)),
+        "n": int(mes.sum()),
+        "stride": r.stride,
+        "median_us": float(np.median(lat[mes])),
+        "p99_us": float(np.percentile(lat[mes], 99)),
         "failures": int(np.sum(feas & ~r.ok)),
         "bad_answers": int(
             np.sum(feas & r.ok & ((r.violation > VIOLATION_TOL) | (r.error > AGREE_TOL)))
         ),
-        "false_ok_on_infeasible": int(np.sum(~feas & r.ok)),
+        "false_ok_on_infeasible": int(np.sum(infeas & r.ok)),
         "max_dv": float(err.max()) if err.size else float("nan"),
         "p99_dv": float(np.percentile(err, 99)) if err.size else float("nan"),
         "levels": {
             name: {
-                "n": int(np.sum(lvl == name)),
-                "median_us": float(np.median(r.latency_us[lvl == name])),
-                "p99_us": float(np.percentile(r.latency_us[lvl == name], 99)),
+                "n": int(np.sum(mes & (lvl == name))),
+                "median_us": float(np.median(lat[mes & (lvl == name)])),
+                "p99_us": float(np.percentile(lat[mes & (lvl == name)], 99)),
             }
             for name in levels
         },
-        "quantiles_us": np.percentile(r.latency_us, np.linspace(0, 100, 101)).round(2).tolist(),
+        "quantiles_us": np.percentile(lat[mes], np.linspace(0, 100, 101)).round(2).tolist(),
     }
-    return row
 
 
 # ------------------------------------------------------------------ output
@@ -627,13 +675,14 @@ def machine_info() -> dict[str, Any]:
 def markdown_table(rows: Sequence[dict[str, Any]]) -> str:
     """The main table (one line per backend)."""
     head = (
-        "| backend | median µs | p99 µs | failures | bad answers | ok on infeasible "
-        "| max ‖Δv‖ m/s |\n|---|---:|---:|---:|---:|---:|---:|"
+        "| backend | QPs | median µs | p99 µs | failures | bad answers | ok on infeasible "
+        "| max ‖Δv‖ m/s |\n|---|---:|---:|---:|---:|---:|---:|---:|"
     )
     lines = [head]
     for r in rows:
         lines.append(
-            f"| {r['backend']} | {r['median_us']:.1f} | {r['p99_us']:.1f} | {r['failures']} "
+            f"| {r['backend']} | {r['n']}{'*' if r['stride'] > 1 else ''} "
+            f"| {r['median_us']:.1f} | {r['p99_us']:.1f} | {r['failures']} "
             f"| {r['bad_answers']} | {r['false_ok_on_infeasible']} | {r['max_dv']:.1e} |"
         )
     return "\n".join(lines)
@@ -663,10 +712,10 @@ def plot_latency(results: Sequence[ReplayResult], path: Path) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    order = sorted(results, key=lambda r: float(np.median(r.latency_us)))
+    order = sorted(results, key=lambda r: float(np.median(r.latency_us[r.measured])))
     fig, ax = plt.subplots(figsize=(8, 0.45 * len(order) + 1.5))
     ax.boxplot(
-        [r.latency_us for r in order],
+        [r.latency_us[r.measured] for r in order],
         orientation="horizontal",
         whis=(1, 99),
         showfliers=False,
@@ -702,7 +751,7 @@ def run(args: argparse.Namespace) -> dict[str, Any]:
     results = []
     for b in backends:
         with _quiet():  # some backends print banners (HiGHS through qpsolvers)
-            results.append(replay(b, problems, rec.structures, refs, args.repeats))
+            results.append(replay(b, problems, rec.structures, refs, args.repeats, args.budget))
     rows = [summarise(r, problems, refs) for r in results]
     by_level: dict[str, int] = {}
     for p in problems:
@@ -728,12 +777,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Command-line entry point (see the module docstring)."""
     ap = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
     ap.add_argument("--random", type=int, default=6, help="random flights (default 6)")
-    ap.add_argument("--repeats", type=int, default=3, help="timed replays (default 3)")
+    ap.add_argument("--repeats", type=int, default=2, help="timed replays (default 2)")
     ap.add_argument("--backends", nargs="+", default=None, help="only these backends")
     ap.add_argument(
         "--demos", nargs="*", default=None, help="demo scenarios (default: every filter-*)"
     )
     ap.add_argument("--out", type=Path, default=ROOT / "benchmarks" / "results")
+    ap.add_argument(
+        "--budget", type=float, default=60.0, help="seconds per backend before subsampling"
+    )
     ap.add_argument("--quick", action="store_true", help="4 s flights (for smoke tests)")
     ap.add_argument("--no-plot", action="store_true")
     ap.add_argument(
@@ -766,6 +818,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         f"reference: {res['reference']}; latency = median of {res['repeats']} replays.\n"
     )
     print(markdown_table(res["rows"]))
+    if any(r["stride"] > 1 for r in res["rows"]):
+        print("\n\\* too slow for the time budget: run on every k-th QP only (k = 'stride').")
     print("\nPer cascade level, median / p99 µs:\n")
     print(level_table(res["rows"]))
     for msg in res["missing"]:

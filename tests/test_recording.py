@@ -153,7 +153,7 @@ def test_benchmark_main_prints_table_and_writes_json(tmp_path, capsys):
     )  # fmt: skip
     assert code == 0
     out = capsys.readouterr().out
-    assert "| backend | median µs |" in out and "| osqp |" in out
+    assert "| backend | QPs | median µs |" in out and "| osqp |" in out
     assert "skipped: no-such: requested but not available here" in out
     data = json.loads(nb.read_text())
     assert data == json.loads((tmp_path / "solvers.json").read_text())
@@ -185,3 +185,17 @@ def test_instrument_finds_the_filters_of_the_registry_controllers():
     assert isinstance(ctrl.filter, LabellingFilter)
     hybrid = make_controller("safefly", load_scenario("hybrid-headon"))
     assert bench.instrument(hybrid, QPRecorder()) >= 1
+
+
+def test_replay_subsamples_a_backend_too_slow_for_the_budget(recorded):
+    probs = recorded.problems
+    refs, _ = bench.reference_solutions(probs)
+    (osqp,), _ = bench.available_backends(["osqp"])
+    res = bench.replay(osqp, probs, recorded.structures, refs, repeats=1, budget_s=1e-4)
+    assert res.stride > 1
+    assert res.measured.sum() == len(range(0, len(probs), res.stride))
+    assert np.isnan(res.latency_us[~res.measured]).all()
+    row = bench.summarise(res, probs, refs)
+    assert row["n"] == res.measured.sum() and row["stride"] == res.stride
+    assert np.isfinite(row["median_us"]) and row["failures"] == 0
+    assert "*" in bench.markdown_table([row])

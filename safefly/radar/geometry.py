@@ -37,6 +37,17 @@ Pruning (exact, it never changes a result)
   towards ``A`` stays in ``K`` (convexity) and in ``C`` (no other face is
   active) and shortens ``‖x‖``. So ``B_j`` is computed only for faces with
   ``a_j·A > 0``, as one flat batch of (primitive, sensor, face) entries.
+* **Running bound (range/boolean scans only, ``bound=``).** Every candidate is
+  at least ``|A|`` away, so a pair whose ``|A|`` is not below the range already
+  realised for that sensor (by walls, earlier primitive types or this batch's
+  A/C candidates) cannot lower the sensor's minimum and is skipped. The
+  per-sensor minimum stays exact; per-primitive values are then not complete.
+
+Cost: numpy call overhead, not arithmetic, dominates at these sizes (a few
+primitives, 6–8 sensors). Walls are therefore one closed-form batch, and a
+handful of in-plane problems is solved one by one in Python floats
+(``_*_in_plane_one``); larger batches use the vectorised twins
+(``_*_in_plane``). Both run the same safeguarded Newton iteration.
 
 All functions are vectorised over ``m`` primitives of one type and ``S``
 sensors; they return distances ``(m, S)`` [m] (``inf`` where ``K ∩ C`` is
@@ -703,17 +714,16 @@ def cylinder_ranges(
     zt = t_lat * ez[None]
     lat_ok &= (t_lat >= 0.0) & (zt >= z0[:, None, None]) & (zt <= z1[:, None, None])
     t_best = np.where(lat_ok, t_lat, np.inf)
+    # Both caps at once: axis 0 is (bottom, top).
     ez_ok = np.abs(ez) > _EPS
-    sez = np.where(ez_ok, ez, 1.0)[None]
-    for zc in (z0, z1):
-        t_cap = zc[:, None, None] / sez
-        off = t_cap[..., None] * exy[None] - center[:, None, None, :]
-        cap_ok = (
-            ez_ok[None]
-            & (t_cap >= 0.0)
-            & (np.einsum("mskc,mskc->msk", off, off) <= (radius**2)[:, None, None])
-        )
-        t_best = np.where(cap_ok, np.minimum(t_best, t_cap), t_best)
+    t_cap = z.T[:, :, None, None] / np.where(ez_ok, ez, 1.0)  # (2, m, S, 4)
+    off = t_cap[..., None] * exy - center[:, None, None, :]
+    cap_ok = (
+        ez_ok
+        & (t_cap >= 0.0)
+        & (np.einsum("nmskc,nmskc->nmsk", off, off) <= (radius**2)[:, None, None])
+    )
+    t_best = np.minimum(t_best, np.where(cap_ok, t_cap, np.inf).min(axis=0))
 
     # B: in-plane nearest points, only for active faces.
     entries = _entries(_need_faces(relevant, a_in, a_pt, t_best, bound), a_in, side)
@@ -917,12 +927,13 @@ def segment_ranges(
     u = t_lat * ed - a0_dh[:, None, None]
     ok &= (t_lat >= 0.0) & (u >= 0.0) & (u <= length[:, None, None])
     t_best = np.where(ok, t_lat, np.inf)
-    for cen in (a0, b0):
-        ec = np.einsum("skc,mc->msk", e, cen)
-        dsc = ec**2 - (np.einsum("mc,mc->m", cen, cen) - radius**2)[:, None, None]
-        t_sph = ec - np.sqrt(np.maximum(dsc, 0.0))
-        sph_ok = (dsc >= 0.0) & (t_sph >= 0.0)
-        t_best = np.where(sph_ok, np.minimum(t_best, t_sph), t_best)
+    # Both end spheres at once: axis 0 is (a0, b0).
+    ends = np.stack([a0, b0])  # (2, m, 3)
+    ec = (ends @ e.reshape(-1, 3).T).reshape(2, len(a0), *e.shape[:2])
+    dsc = ec**2 - (np.einsum("nmc,nmc->nm", ends, ends) - radius**2)[..., None, None]
+    t_sph = ec - np.sqrt(np.maximum(dsc, 0.0))
+    sph_ok = (dsc >= 0.0) & (t_sph >= 0.0)
+    t_best = np.minimum(t_best, np.where(sph_ok, t_sph, np.inf).min(axis=0))
 
     # B: in-plane nearest points, only for active faces.
     entries = _entries(_need_faces(relevant, a_in, a_pt, t_best, bound), a_in, side)

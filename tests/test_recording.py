@@ -199,3 +199,30 @@ def test_replay_subsamples_a_backend_too_slow_for_the_budget(recorded):
     assert row["n"] == res.measured.sum() and row["stride"] == res.stride
     assert np.isfinite(row["median_us"]) and row["failures"] == 0
     assert "*" in bench.markdown_table([row])
+
+
+def test_default_dependencies_only_skip_optional_backends(monkeypatch, recorded):
+    """Without the solvers extra: daqp and the qpsolvers backends other than osqp are
+    reported missing, and the reference falls back to tight OSQP."""
+    import qpsolvers
+
+    import safefly.solvers.daqp_backend as daqp_backend
+
+    def no_daqp(self, primal_tol=1e-8):
+        raise bench.SolverError("backend 'daqp' is not installed (pip install daqp)")
+
+    monkeypatch.setattr(qpsolvers, "available_solvers", ["osqp"])
+    monkeypatch.setattr(daqp_backend.DaqpSolver, "__init__", no_daqp)
+    backends, missing = bench.available_backends()
+    names = {b.name for b in backends}
+    assert {"osqp", "osqp-cold", "qpsolvers:osqp"} <= names
+    assert "daqp" not in names and "qpsolvers:quadprog" not in names
+    assert any(m.startswith("daqp native: not installed") for m in missing)
+    assert any("quadprog not installed (pip install 'safefly[solvers]')" in m for m in missing)
+    probs = recorded.problems[:30]
+    refs, method = bench.reference_solutions(probs)
+    assert method.startswith("OSQP eps 1e-10")
+    assert all(r is not None for r in refs)
+    for p, r in zip(probs, refs, strict=True):
+        assert bench._violation(p, r) <= 1e-6
+        assert bench.velocity_error(p, p.x, r) < 1e-3

@@ -49,7 +49,9 @@ class FilterConfig:
     t_safe : float
         Time-to-collision threshold for reporting a pilot override [s].
     backend : str
-        ``"osqp"``, ``"daqp"`` or ``"qpsolvers:<name>"``.
+        ``"daqp"`` (default: exact and fastest on the filter's own QPs, see
+        ``docs/solvers.md``), ``"osqp"`` (native, set up once, update + warm start) or
+        ``"qpsolvers:<name>"``.
     eps : float
         Tolerance of iterative backends.
     max_tasks : int
@@ -71,7 +73,7 @@ class FilterConfig:
     max_targets: int = 3
     stale_timeout: float = 0.25
     t_safe: float = 2.0
-    backend: str = "osqp"
+    backend: str = "daqp"
     eps: float = 1e-5
     max_tasks: int = 2
 

@@ -85,7 +85,7 @@ class GlobalHQPConfig:
     influence: float = 6.0
     n_points: int = 8
     n_tasks: int = 2
-    backend: str = "osqp"
+    backend: str = "daqp"
 
     def __post_init__(self) -> None:
         positive = ("radius", "a_brake", "k_clear", "v_max", "a_max", "dt", "influence")

@@ -14,8 +14,10 @@ from safefly.filter.braking_model import (
     fit_braking,
     measure_braking,
 )
-from safefly.filter.controller import CLOSED_LOOP_DEFAULTS
+from safefly.filter.config import FilterConfig
 from safefly.model import QuadParams
+
+DEFAULTS = FilterConfig()
 
 
 @pytest.fixture(scope="module")
@@ -71,17 +73,17 @@ def test_defaults_still_conservative_for_the_current_stack(
 ) -> None:
     """Re-measures the stack: a change that lengthens braking must fail here.
 
-    ``CLOSED_LOOP_DEFAULTS`` must (1) cover every measured stop by ≥ 5 % + 1 cm and
+    The ``FilterConfig`` defaults must (1) cover every measured stop by ≥ 5 % + 1 cm and
     (2) approach a margin from 1, 2 and 3 m/s without passing it (1-D braking-law loop).
     """
-    a, t = CLOSED_LOOP_DEFAULTS["a_brake"], CLOSED_LOOP_DEFAULTS["t_delay"]
+    a, t = DEFAULTS.a_brake, DEFAULTS.t_delay
     v = np.array([s.speed for s in samples])
     d = np.array([s.distance for s in samples])
     assert np.all(v * t + v**2 / (2 * a) >= d * 1.05 + 0.01)
     for speed in (1.0, 2.0, 3.0):
         assert approach_overshoot(stack, a, t, speed) <= 0.005
     # the reachable-velocity rows allow at least the reference's acceleration
-    assert CLOSED_LOOP_DEFAULTS["a_max"] >= stack.reference.velocity_a_max
+    assert DEFAULTS.a_max >= stack.reference.velocity_a_max
 
 
 def test_short_delay_rings_past_the_margin(stack: LowLevelStack) -> None:

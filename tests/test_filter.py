@@ -34,6 +34,11 @@ SENSORS = (
 )
 
 
+#: (d_safe, radius, a_brake, t_delay) of the default config, for ``stopping_speed``.
+_D = FilterConfig()
+BRAKE = (_D.d_safe, _D.radius, _D.a_brake, _D.t_delay)
+
+
 def scan(ranges=None, mode="range", healthy=None, stamps=None, R=None, t=0.0, targets=()):
     r = np.full(8, np.inf) if ranges is None else np.asarray(ranges, float)
     det = np.isfinite(r)
@@ -67,7 +72,7 @@ def test_open_space_passes_pilot_and_wall_limits_forward_speed(backend):
     assert res.status is FilterStatus.NOMINAL and res.intervention < 1e-4
     f.reset()
     res = f.filter(np.array([3.0, 0.0, 0.0]), wall_ahead(3.0))
-    v_stop = float(stopping_speed(3.0, 1.0, 0.3, 2.5, 0.15))
+    v_stop = float(stopping_speed(3.0, *BRAKE))
     assert res.velocity[0] == pytest.approx(v_stop, abs=1e-3)
     assert res.status is FilterStatus.CONSTRAINED
     assert "s1" in res.active_sensors and "braking:s1" in res.active
@@ -86,8 +91,9 @@ def test_slide_along_wall_keeps_tangential_speed():
     r[1] = r[2] = 2.0  # s2 (60°) and s3 (120°) see the wall on the left at its foot
     r[0] = r[3] = 4.0  # s1 / s4 see it obliquely (2 / sin 30°)
     res = SafetyFilter().filter(np.array([1.5, 2.0, 0.0]), scan(r))
-    assert 0.05 < res.velocity[1] <= float(stopping_speed(2.0, 1.0, 0.3, 2.5, 0.15)) + 1e-4
-    assert res.velocity[0] > 0.5
+    assert 0.05 < res.velocity[1] <= float(stopping_speed(2.0, *BRAKE)) + 1e-4
+    # s2's cone (widened to ~21° off the nose) caps the slide near v_stop(2 m) ≈ 0.6 m/s
+    assert res.velocity[0] > 0.3
     # at 1.2 m (inside d_safe + r) nothing may move left, moving right is free
     r[1] = r[2] = 1.2
     res = SafetyFilter().filter(np.array([0.0, 1.0, 0.0]), scan(r))
@@ -111,9 +117,7 @@ def test_floor_and_roof_rows():
     r = np.full(8, np.inf)
     r[6] = 2.5
     res = SafetyFilter().filter(np.array([0.0, 0.0, 3.0]), scan(r))
-    assert res.velocity[2] == pytest.approx(
-        float(stopping_speed(2.5, 1.0, 0.3, 2.5, 0.15)), abs=1e-3
-    )
+    assert res.velocity[2] == pytest.approx(float(stopping_speed(2.5, *BRAKE)), abs=1e-3)
 
 
 def test_boolean_mode_blocks_detected_sector_only():
@@ -152,9 +156,7 @@ def test_targets_mode_limits_only_near_bearing():
     r[0] = 2.0
     f = SafetyFilter()
     res = f.filter(np.array([2.0, 0.0, 0.0]), scan(r, mode="targets", targets=tuple(tg)))
-    assert res.velocity[0] == pytest.approx(
-        float(stopping_speed(2.0, 1.0, 0.3, 2.5, 0.15)), abs=1e-3
-    )
+    assert res.velocity[0] == pytest.approx(float(stopping_speed(2.0, *BRAKE)), abs=1e-3)
     assert "target:s1" in res.active
     # a target at a 75° bearing limits forward motion far less than a range reading of
     # the same sector (the target may only be near its bearing, not anywhere in 30°..90°)
@@ -241,7 +243,7 @@ def test_fallback_layers_are_safe_and_named(n_fail, expected, garbage):
     assert res.status is expected
     assert np.all(np.isfinite(res.velocity)) and np.all(np.abs(res.velocity) <= 3.0)
     assert res.max_violation <= 1e-4
-    assert res.velocity[0] <= float(stopping_speed(2.0, 1.0, 0.3, 2.5, 0.15)) + 1e-4
+    assert res.velocity[0] <= float(stopping_speed(2.0, *BRAKE)) + 1e-4
     if expected is FilterStatus.FALLBACK_STOP:
         np.testing.assert_array_equal(res.velocity, 0.0)
 

@@ -22,14 +22,24 @@ class FilterConfig:
     radius : float
         Body radius [m] (a sphere around the centre of mass).
     a_brake : float
-        Deceleration the filter relies on for stopping [m/s²] (kept well below the
-        vehicle's limit so the position loop can follow).
+        Deceleration the filter relies on for stopping [m/s²]. Default 3 m/s²: the
+        reference filter's velocity-mode acceleration limit, so the vehicle is never
+        asked to brake harder than it will.
     t_delay : float
         Reaction delay before braking starts: radar period + control lag [s].
+        Default 1.0 s, measured on the simulated vehicle
+        (:mod:`safefly.filter.braking_model`): its stops from 0.2–3 m/s need only
+        0.38 s, but near the margin ``v_stop ≈ D/t_delay`` closes a first-order loop
+        around the ≈ 0.35 s velocity lag that rings for shorter delays (linearised:
+        real poles need ``t_delay ≥ 9.5/ω_v`` = 0.95 s for ω_v = 10 rad/s; the full
+        loop needs 1.0 s). ``tests/test_braking_model.py`` re-measures the vehicle and
+        fails if these defaults stop being conservative. Re-measure for your vehicle.
     v_max : float
         Speed box per world axis [m/s] (thesis: 3 m/s).
     a_max : float
-        Acceleration for the reachable-velocity rows |v − v_now| ≤ a_max·dt [m/s²].
+        Acceleration for the soft reachable-velocity rows |v − v_now| ≤ a_max·dt
+        [m/s²]. Default 10 m/s²: the rows compare against the actual velocity, which lags
+        the command, so they must not throttle below the reference's own 3 m/s².
     dt : float
         Filter period Δt [s] (20 Hz).
     weights : tuple of 3 floats
@@ -60,10 +70,10 @@ class FilterConfig:
 
     d_safe: float = 1.0
     radius: float = 0.3
-    a_brake: float = 2.5
-    t_delay: float = 0.15
+    a_brake: float = 3.0
+    t_delay: float = 1.0
     v_max: float = 3.0
-    a_max: float = 5.0
+    a_max: float = 10.0
     dt: float = 0.05
     weights: tuple[float, float, float] = (1.0, 1.0, 1.0)
     smoothing: float = 0.05

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from collections.abc import Mapping
-from types import MappingProxyType
 from typing import Any
 
 import numpy as np
@@ -16,32 +15,6 @@ from safefly.tasks.base import Task
 from safefly.tasks.wall import WallDistance
 
 DEFAULT_RADIUS = 0.3
-
-CLOSED_LOOP_DEFAULTS: Mapping[str, float] = MappingProxyType(
-    {"a_brake": 3.0, "t_delay": 1.0, "a_max": 10.0}
-)
-"""``[filter]`` values the controller uses unless the scenario sets them.
-
-Derived from the vehicle (:mod:`safefly.filter.braking_model`, ``docs/filter.md``), both
-presets (their velocity loops are identical per unit mass):
-
-* ``a_brake`` 3 m/s² = the reference's velocity-mode acceleration limit: the vehicle is
-  never commanded to brake harder.
-* ``t_delay`` 1.0 s: the measured stops (0.2–3 m/s, one-tick hold, horizontal and
-  vertical: 0.07 m … 1.99 m) need only 0.38 s with 5 % + 1 cm margin, but near the margin
-  ``v_stop ≈ D/t_delay`` closes a first-order loop around the ≈ 0.35 s velocity lag that
-  rings for short delays (linearised: real poles need ``t_delay ≥ 9.5/ω_v`` = 0.95 s for
-  the triple pole ω_v = 10 rad/s).  The 1-D braking-law approach passes the margin by
-  < 1 cm from 0.70 s; the full loop (radar cones, QP) needs 1.0 s (0.8 s: 7 mm dip at
-  the wall, 0.48 m at the wire; 0.6 s: 0.11 m at the wall).
-* ``a_max`` 10 m/s²: the reachable rows ``|v − v_now| ≤ a_max·dt`` are measured against
-  the actual velocity, which lags the command; they must not throttle the command below
-  the reference's own 3 m/s² (0.15 m/s per tick) — 10 m/s² keeps them a soft guard against
-  jumps of more than 0.5 m/s per tick.
-
-``tests/test_braking_model.py`` re-measures the stack and fails if these stop being
-conservative.
-"""
 
 
 def _preset_radius(quad: object) -> float:
@@ -61,9 +34,8 @@ class SafetyController:
 
     Reads only ``scenario.filter`` (raw ``[filter]`` mapping), ``scenario.radar.mode`` and
     ``scenario.quad`` (preset name; its body radius is used unless ``[filter]`` sets
-    ``radius``). ``a_brake``, ``t_delay`` and ``a_max`` default to
-    :data:`CLOSED_LOOP_DEFAULTS` (tuned for the simulated vehicle) instead of the
-    :class:`FilterConfig` defaults.
+    ``radius``); every other field defaults as in :class:`FilterConfig`, whose braking
+    values were measured on the simulated vehicle.
 
     Parameters
     ----------
@@ -87,8 +59,6 @@ class SafetyController:
         table = dict(table or {})
         if "radius" not in table:
             table["radius"] = _preset_radius(getattr(scenario, "quad", None))
-        for key, value in CLOSED_LOOP_DEFAULTS.items():
-            table.setdefault(key, value)
         self.config = FilterConfig.from_mapping(table)
         radar = getattr(scenario, "radar", None)
         self.radar_mode = getattr(radar, "mode", "range")

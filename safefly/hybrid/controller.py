@@ -36,7 +36,7 @@ import numpy as np
 
 from safefly.errors import ConfigError
 from safefly.filter.config import FilterConfig
-from safefly.filter.controller import CLOSED_LOOP_DEFAULTS, SafetyController, _preset_radius
+from safefly.filter.controller import SafetyController, _preset_radius
 from safefly.filter.core import SafetyFilter
 from safefly.hybrid.global_hqp import GlobalHQP, GlobalHQPConfig
 from safefly.hybrid.local_map import LocalMap, LocalMapConfig, mask_known
@@ -117,8 +117,6 @@ def _filter_table(scenario: Any) -> dict[str, Any]:
     table = {k: v for k, v in raw.items() if not isinstance(v, Mapping)}
     if "radius" not in table:
         table["radius"] = _preset_radius(getattr(scenario, "quad", None))
-    for key, value in CLOSED_LOOP_DEFAULTS.items():  # the vehicle-measured braking model
-        table.setdefault(key, value)
     return table
 
 

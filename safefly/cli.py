@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -159,6 +160,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SafeflyError as exc:
         print(f"safefly: error: {exc}", file=sys.stderr)
         return EXIT_ERROR
+    except BrokenPipeError:  # output piped into e.g. `head`, which closed early
+        sys.stdout = open(os.devnull, "w")  # the exit-time flush must not fail again
+        return 0
 
 
 if __name__ == "__main__":  # pragma: no cover

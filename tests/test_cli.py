@@ -98,3 +98,17 @@ def test_subprocess_entry_point(tmp_path: Path) -> None:
         check=False,
     )
     assert res.returncode == 0 and "pid-step" in res.stdout
+
+
+def test_output_into_a_closed_pipe_is_not_a_traceback(monkeypatch: pytest.MonkeyPatch) -> None:
+    """``safefly list | head -1``: when the reader has gone, exit 0 instead of a traceback."""
+
+    class ClosedPipe:
+        def write(self, text: str) -> int:
+            raise BrokenPipeError(32, "Broken pipe")
+
+        def flush(self) -> None:
+            raise BrokenPipeError(32, "Broken pipe")
+
+    monkeypatch.setattr(sys, "stdout", ClosedPipe())
+    assert main(["list"]) == 0

@@ -47,7 +47,14 @@ from typing import Any
 import numpy as np
 
 from safefly.errors import SafeflyError, SolverError
-from safefly.solvers.base import INF_BOUND, QPSolution, QPSolver
+from safefly.solvers.base import (
+    INF_BOUND,
+    QPBackend,
+    QPData,
+    QPSolution,
+    QPSolver,
+    timed_solution,
+)
 from safefly.solvers.recording import QPProblem, QPRecorder, QPStructure
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -243,7 +250,7 @@ def _casadi_options(plugin: str) -> dict[str, Any]:
     return {}
 
 
-class CasadiConic:
+class CasadiConic(QPBackend):
     """casadi's ``conic`` QP interface with one plugin, built once per structure.
 
     Parameters
@@ -262,84 +269,54 @@ class CasadiConic:
         self.name = f"casadi:{plugin}"
         self._fn: Any = None
 
-    def setup(
-        self,
-        P: np.ndarray,
-        q: np.ndarray,
-        A: np.ndarray,
-        l: np.ndarray,  # noqa: E741
-        u: np.ndarray,
-        P_pattern: np.ndarray,
-        A_pattern: np.ndarray,
-    ) -> None:
-        """Build the casadi Function for the pattern."""
+    def _setup(self, qp: QPData, P_pattern: np.ndarray, A_pattern: np.ndarray) -> None:
+        """Build the casadi Function for the pattern (and solve once, quietly)."""
         ca = self._ca
-        self._Pi = np.nonzero(np.asarray(P_pattern, bool).T)
-        self._Ai = np.nonzero(np.asarray(A_pattern, bool).T)
-        self._Psp = ca.Sparsity.triplet(P.shape[0], P.shape[1], self._Pi[1], self._Pi[0])
-        self._Asp = ca.Sparsity.triplet(A.shape[0], A.shape[1], self._Ai[1], self._Ai[0])
+        self._Pi = np.nonzero(P_pattern.T)
+        self._Ai = np.nonzero(A_pattern.T)
+        self._Psp = ca.Sparsity.triplet(qp.n, qp.n, self._Pi[1], self._Pi[0])
+        self._Asp = ca.Sparsity.triplet(qp.m, qp.n, self._Ai[1], self._Ai[0])
         opts = {"error_on_fail": False, **_casadi_options(self.plugin)}
         with _quiet():
             self._fn = ca.conic("qp", self.plugin, {"h": self._Psp, "a": self._Asp}, opts)
-            self.solve(P, q, A, l, u)
+            self._solve(qp.P, qp.q, qp.A, qp.l, qp.u)
 
-    def solve(
-        self,
-        P: np.ndarray,
-        q: np.ndarray,
-        A: np.ndarray,
-        l: np.ndarray,  # noqa: E741
-        u: np.ndarray,
+    def _solve(
+        self, P: np.ndarray, q: np.ndarray, A: np.ndarray, lo: np.ndarray, hi: np.ndarray
     ) -> QPSolution:
         """One call of the casadi Function (values only)."""
         ca = self._ca
         t0 = time.perf_counter()
         h = ca.DM(self._Psp, P[self._Pi[1], self._Pi[0]])
         a = ca.DM(self._Asp, A[self._Ai[1], self._Ai[0]])
-        lb = np.maximum(l, -np.inf)
-        ub = np.minimum(u, np.inf)
+        lb = np.maximum(lo, -np.inf)
+        ub = np.minimum(hi, np.inf)
         r = self._fn(h=h, g=q, a=a, lba=lb, uba=ub)
         x = np.asarray(r["x"], dtype=float).ravel()
         ok = bool(self._fn.stats().get("success", False)) and bool(np.isfinite(x).all())
-        return QPSolution(
-            x, ok, str(self._fn.stats().get("return_status", "")), (time.perf_counter() - t0) * 1e6
-        )
+        return timed_solution(t0, x, ok, str(self._fn.stats().get("return_status", "")))
 
 
-class ColdOsqp:
+class ColdOsqp(QPBackend):
     """OSQP native, set up from scratch on every call (no reuse, no warm start)."""
 
     name = "osqp-cold"
 
-    def setup(
-        self,
-        P: np.ndarray,
-        q: np.ndarray,
-        A: np.ndarray,
-        l: np.ndarray,  # noqa: E741
-        u: np.ndarray,
-        P_pattern: np.ndarray,
-        A_pattern: np.ndarray,
-    ) -> None:
+    def _setup(self, qp: QPData, P_pattern: np.ndarray, A_pattern: np.ndarray) -> None:
         """Remember the patterns only."""
         self._pat = (P_pattern, A_pattern)
 
-    def solve(
-        self,
-        P: np.ndarray,
-        q: np.ndarray,
-        A: np.ndarray,
-        l: np.ndarray,  # noqa: E741
-        u: np.ndarray,
+    def _solve(
+        self, P: np.ndarray, q: np.ndarray, A: np.ndarray, lo: np.ndarray, hi: np.ndarray
     ) -> QPSolution:
         """Set up a fresh :class:`~safefly.solvers.osqp_backend.OsqpSolver` and solve once."""
         from safefly.solvers.osqp_backend import OsqpSolver
 
         t0 = time.perf_counter()
         s = OsqpSolver(eps=1e-5)
-        s.setup(P, q, A, l, u, *self._pat)
-        sol = s.solve(P, q, A, l, u)
-        return QPSolution(sol.x, sol.ok, sol.status, (time.perf_counter() - t0) * 1e6)
+        s.setup(P, q, A, lo, hi, *self._pat)
+        sol = s.solve(P, q, A, lo, hi)
+        return timed_solution(t0, sol.x, sol.ok, sol.status)
 
 
 @dataclass(frozen=True)

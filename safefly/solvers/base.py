@@ -14,10 +14,13 @@ and given bounds ``(-inf, +inf)``.
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
+
+from safefly.errors import SafeflyError, SolverError
 
 #: Bounds with magnitude above this are treated as infinite by every backend.
 INF_BOUND = 1e20
@@ -107,8 +110,6 @@ def check_problem(
     SolverError
         If the shapes do not agree.
     """
-    from safefly.errors import SolverError
-
     n = q.shape[0]
     m = A.shape[0]
     if P.shape != (n, n) or A.shape != (m, n) or l.shape != (m,) or u.shape != (m,):
@@ -116,3 +117,126 @@ def check_problem(
             f"QP shapes disagree: P {P.shape}, q {q.shape}, A {A.shape}, l {l.shape}, u {u.shape}"
         )
     return n, m
+
+
+@dataclass(frozen=True)
+class QPData:
+    """The data of one QP, ``min ½x'Px + q'x  s.t.  l ≤ Ax ≤ u`` (shapes already checked).
+
+    Attributes
+    ----------
+    P : ndarray, shape (n, n)
+        Cost matrix.
+    q : ndarray, shape (n,)
+        Linear cost.
+    A : ndarray, shape (m, n)
+        Constraint matrix.
+    l, u : ndarray, shape (m,)
+        Row bounds (``±inf`` allowed).
+    """
+
+    P: np.ndarray
+    q: np.ndarray
+    A: np.ndarray
+    l: np.ndarray  # noqa: E741
+    u: np.ndarray
+
+    @property
+    def n(self) -> int:
+        """Number of variables."""
+        return int(self.q.shape[0])
+
+    @property
+    def m(self) -> int:
+        """Number of constraint rows."""
+        return int(self.A.shape[0])
+
+
+def timed_solution(
+    t0: float, x: np.ndarray, ok: bool, status: str, iterations: int = -1
+) -> QPSolution:
+    """A :class:`QPSolution` whose ``solve_us`` is the wall time since ``t0``.
+
+    Parameters
+    ----------
+    t0 : float
+        ``time.perf_counter()`` at the start of the backend call [s].
+    x : ndarray, shape (n,)
+        Primal answer.
+    ok, status, iterations
+        As in :class:`QPSolution`.
+    """
+    return QPSolution(x, ok, status, (time.perf_counter() - t0) * 1e6, iterations)
+
+
+def failed_solution(t0: float, n: int, status: str) -> QPSolution:
+    """A failed :class:`QPSolution`: ``x`` all NaN (shape ``(n,)``), timed since ``t0``."""
+    return timed_solution(t0, np.full(n, np.nan), False, status)
+
+
+class QPBackend(QPSolver):
+    """Shared front of the backends: shape checks, set-up state and pattern conversion.
+
+    Subclasses implement :meth:`_setup` (given checked data and boolean patterns) and
+    :meth:`_solve` (given the new data; returns the :class:`QPSolution`, usually through
+    :func:`timed_solution` / :func:`failed_solution`). :meth:`solve` before a successful
+    :meth:`setup` raises ``unready_error`` unless ``needs_setup`` is False.
+
+    Attributes
+    ----------
+    name : str
+        Backend label.
+    needs_setup : bool
+        Whether :meth:`solve` requires a prior :meth:`setup` (class attribute).
+    unready_error : type of SafeflyError
+        Raised by :meth:`solve` before :meth:`setup` (class attribute).
+    """
+
+    name: str = "qp"
+    needs_setup: bool = True
+    unready_error: type[SafeflyError] = SolverError
+    #: Variables and rows of the set-up problem (-1 before :meth:`setup`).
+    _n: int = -1
+    _m: int = -1
+
+    def setup(
+        self,
+        P: np.ndarray,
+        q: np.ndarray,
+        A: np.ndarray,
+        l: np.ndarray,  # noqa: E741
+        u: np.ndarray,
+        P_pattern: np.ndarray,
+        A_pattern: np.ndarray,
+    ) -> None:
+        """Check the shapes, then :meth:`_setup` (arguments as :meth:`QPSolver.setup`)."""
+        n, m = check_problem(P, q, A, l, u)
+        self._setup(
+            QPData(P, q, A, l, u),
+            np.asarray(P_pattern, dtype=bool),
+            np.asarray(A_pattern, dtype=bool),
+        )
+        self._n, self._m = n, m
+
+    def solve(
+        self,
+        P: np.ndarray,
+        q: np.ndarray,
+        A: np.ndarray,
+        l: np.ndarray,  # noqa: E741
+        u: np.ndarray,
+    ) -> QPSolution:
+        """Refuse before set-up, else :meth:`_solve` (arguments as :meth:`QPSolver.solve`)."""
+        if self._n < 0 and self.needs_setup:
+            raise self.unready_error(f"{type(self).__name__}.solve called before setup")
+        return self._solve(P, q, A, l, u)
+
+    def _setup(self, qp: QPData, P_pattern: np.ndarray, A_pattern: np.ndarray) -> None:
+        """Backend set-up; ``P_pattern`` (n, n) and ``A_pattern`` (m, n) are boolean."""
+        raise NotImplementedError(f"{type(self).__name__} does not implement _setup")
+
+    def _solve(
+        self, P: np.ndarray, q: np.ndarray, A: np.ndarray, lo: np.ndarray, hi: np.ndarray
+    ) -> QPSolution:
+        """Backend solve with the new data; ``lo``, ``hi`` are the row bounds ``l``, ``u``."""
+        raise NotImplementedError(f"{type(self).__name__} does not implement _solve")

@@ -8,13 +8,19 @@ import time
 import numpy as np
 
 from safefly.errors import SolverError
-from safefly.solvers.base import QPSolution, check_problem
+from safefly.solvers.base import (
+    QPBackend,
+    QPData,
+    QPSolution,
+    failed_solution,
+    timed_solution,
+)
 
 _DAQP_INF = 1e30
 _EQUALITY = 5
 
 
-class DaqpSolver:
+class DaqpSolver(QPBackend):
     """Native DAQP backend: one workspace set up once, data updated each tick.
 
     Parameters
@@ -34,35 +40,25 @@ class DaqpSolver:
         self._primal_tol = float(primal_tol)
         self._model: object | None = None
 
-    def setup(
-        self,
-        P: np.ndarray,
-        q: np.ndarray,
-        A: np.ndarray,
-        l: np.ndarray,  # noqa: E741
-        u: np.ndarray,
-        P_pattern: np.ndarray,
-        A_pattern: np.ndarray,
-    ) -> None:
+    def _setup(self, qp: QPData, P_pattern: np.ndarray, A_pattern: np.ndarray) -> None:
         """Allocate the workspace (the patterns are not needed: DAQP is dense)."""
-        n, m = check_problem(P, q, A, l, u)
-        self._n, self._m = n, m
+        m = qp.m
         self._model = self._daqp.Model()
         self._sense = np.zeros(m, dtype=np.int32)
         self._bl = np.empty(m)
         self._bu = np.empty(m)
         self._eq: np.ndarray | None = None
         self._any_eq = False
-        np.maximum(l, -_DAQP_INF, out=self._bl)
-        np.minimum(u, _DAQP_INF, out=self._bu)
+        np.maximum(qp.l, -_DAQP_INF, out=self._bl)
+        np.minimum(qp.u, _DAQP_INF, out=self._bu)
         self._eq = self._bl == self._bu
         self._any_eq = bool(self._eq.any())
         np.multiply(self._eq, _EQUALITY, out=self._sense, casting="unsafe")
-        self._H = np.array(P, dtype=float)
+        self._H = np.array(qp.P, dtype=float)
         flag = self._model.setup(
             self._H.copy(),
-            np.ascontiguousarray(q, dtype=float),
-            np.ascontiguousarray(A, dtype=float),
+            np.ascontiguousarray(qp.q, dtype=float),
+            np.ascontiguousarray(qp.A, dtype=float),
             self._bu,
             self._bl,
             self._sense,
@@ -97,27 +93,19 @@ class DaqpSolver:
         np.multiply(eq, _EQUALITY, out=self._sense, casting="unsafe")
         return True
 
-    def solve(
-        self,
-        P: np.ndarray,
-        q: np.ndarray,
-        A: np.ndarray,
-        l: np.ndarray,  # noqa: E741
-        u: np.ndarray,
+    def _solve(
+        self, P: np.ndarray, q: np.ndarray, A: np.ndarray, lo: np.ndarray, hi: np.ndarray
     ) -> QPSolution:
         """Update the data and solve, warm-started from the previous working set.
 
         ``H`` is sent only when it changed; the constraint senses only when the set of
         equality rows changed (sending them resets DAQP's working set).
         """
-        if self._model is None:
-            raise SolverError("DaqpSolver.solve called before setup")
         t0 = time.perf_counter()
-        new_sense = self._fill(l, u)
+        new_sense = self._fill(lo, hi)
         if new_sense is None:
             # DAQP's update path does not detect a row with l > u (it answers "solved").
-            dt = (time.perf_counter() - t0) * 1e6
-            return QPSolution(np.full(self._n, np.nan), False, "daqp: l > u (infeasible)", dt)
+            return failed_solution(t0, self._n, "daqp: l > u (infeasible)")
         new_H = bool((P != self._H).any())
         if new_H:
             self._H = np.array(P, dtype=float)
@@ -130,13 +118,12 @@ class DaqpSolver:
             sense=self._sense if new_sense else None,
         )
         x, _fval, exitflag, info = self._model.solve()
-        dt = (time.perf_counter() - t0) * 1e6
         x = np.array(x, dtype=float)
         ok = exitflag >= 1 and math.isfinite(float(x.sum()))
         if not ok:
             self._eq = None  # cold start next time: the working set may be meaningless
         iters = int(info.get("iterations", -1)) if isinstance(info, dict) else -1
-        return QPSolution(x, ok, f"daqp exitflag {exitflag}", dt, iters)
+        return timed_solution(t0, x, ok, f"daqp exitflag {exitflag}", iters)
 
 
 def _dense(a: np.ndarray) -> np.ndarray:

@@ -10,13 +10,13 @@ import numpy as np
 import scipy.sparse as sp
 
 from safefly.errors import SolverError
-from safefly.solvers.base import QPSolution, check_problem
+from safefly.solvers.base import QPBackend, QPData, QPSolution, timed_solution
 
 #: OSQP's own infinity (``OSQP_INFTY``); bounds beyond it are clipped to it.
 _OSQP_INF = 1e30
 
 
-class OsqpSolver:
+class OsqpSolver(QPBackend):
     """Native OSQP backend with a fixed sparsity pattern.
 
     Parameters
@@ -75,23 +75,14 @@ class OsqpSolver:
             int(osqp.SolverStatus.OSQP_SOLVED_INACCURATE),
         }
 
-    def setup(
-        self,
-        P: np.ndarray,
-        q: np.ndarray,
-        A: np.ndarray,
-        l: np.ndarray,  # noqa: E741
-        u: np.ndarray,
-        P_pattern: np.ndarray,
-        A_pattern: np.ndarray,
-    ) -> None:
+    def _setup(self, qp: QPData, P_pattern: np.ndarray, A_pattern: np.ndarray) -> None:
         """Fix the pattern (see :class:`safefly.solvers.base.QPSolver`)."""
-        n, m = check_problem(P, q, A, l, u)
-        pu = np.triu(np.asarray(P_pattern, dtype=bool))
+        P, A, n, m = qp.P, qp.A, qp.n, qp.m
+        pu = np.triu(P_pattern)
         # CSC order: column-major traversal of the pattern.
         pr, pc = np.nonzero(pu.T)
         self._p_rows, self._p_cols = pc, pr
-        ar, ac = np.nonzero(np.asarray(A_pattern, dtype=bool).T)
+        ar, ac = np.nonzero(A_pattern.T)
         self._a_rows, self._a_cols = ac, ar
         P_csc = sp.csc_matrix((P[self._p_rows, self._p_cols], (self._p_rows, self._p_cols)), (n, n))
         A_csc = sp.csc_matrix((A[self._a_rows, self._a_cols], (self._a_rows, self._a_cols)), (m, n))
@@ -102,10 +93,10 @@ class OsqpSolver:
         with contextlib.redirect_stdout(io.StringIO()):
             prob.setup(
                 P_csc,
-                q,
+                qp.q,
                 A_csc,
-                np.clip(l, -_OSQP_INF, _OSQP_INF),
-                np.clip(u, -_OSQP_INF, _OSQP_INF),
+                np.clip(qp.l, -_OSQP_INF, _OSQP_INF),
+                np.clip(qp.u, -_OSQP_INF, _OSQP_INF),
                 eps_abs=self._eps,
                 eps_rel=self._eps,
                 polishing=False,
@@ -116,31 +107,22 @@ class OsqpSolver:
             )
         self._prob = prob
         self._core = getattr(prob, "_solver", None)
-        self._n = n
-        self._m = m
         self._l = np.empty(m)
         self._u = np.empty(m)
         self._Px = P_csc.data.copy()
         self._Ax = A_csc.data.copy()
 
-    def solve(
-        self,
-        P: np.ndarray,
-        q: np.ndarray,
-        A: np.ndarray,
-        l: np.ndarray,  # noqa: E741
-        u: np.ndarray,
+    def _solve(
+        self, P: np.ndarray, q: np.ndarray, A: np.ndarray, lo: np.ndarray, hi: np.ndarray
     ) -> QPSolution:
         """Update the data in place (values only) and solve, warm-started.
 
         The matrices are sent (and OSQP refactorises) only when their values changed.
         """
-        if self._prob is None:
-            raise SolverError("OsqpSolver.solve called before setup")
         t0 = time.perf_counter()
         # (np.clip's Python wrapper costs ~4 µs; two ufuncs each ~0.5 µs)
-        np.minimum(np.maximum(l, -_OSQP_INF, out=self._l), _OSQP_INF, out=self._l)
-        np.minimum(np.maximum(u, -_OSQP_INF, out=self._u), _OSQP_INF, out=self._u)
+        np.minimum(np.maximum(lo, -_OSQP_INF, out=self._l), _OSQP_INF, out=self._l)
+        np.minimum(np.maximum(hi, -_OSQP_INF, out=self._u), _OSQP_INF, out=self._u)
         Px = P[self._p_rows, self._p_cols]
         Ax = A[self._a_rows, self._a_cols]
         new_P = bool((Px != self._Px).any())
@@ -170,10 +152,9 @@ class OsqpSolver:
             self._Px = Px
         if new_A:
             self._Ax = Ax
-        dt = (time.perf_counter() - t0) * 1e6
         # OSQP answers x ~ 1e9 when infeasible; NaN fails the comparison too.
         ok = status_val in self._solved and float(np.abs(x).max()) < 1e8
-        return QPSolution(x, ok, str(status), dt, int(iters))
+        return timed_solution(t0, x, ok, str(status), int(iters))
 
 
 def _with_pattern(

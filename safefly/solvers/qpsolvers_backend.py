@@ -8,10 +8,17 @@ from typing import Any
 import numpy as np
 
 from safefly.errors import SolverError
-from safefly.solvers.base import INF_BOUND, QPSolution, check_problem
+from safefly.solvers.base import (
+    INF_BOUND,
+    QPBackend,
+    QPData,
+    QPSolution,
+    failed_solution,
+    timed_solution,
+)
 
 
-class QpsolversSolver:
+class QpsolversSolver(QPBackend):
     """A ``qpsolvers`` backend behind the :class:`~safefly.solvers.base.QPSolver` protocol.
 
     Parameters
@@ -27,8 +34,10 @@ class QpsolversSolver:
     Notes
     -----
     ``proxqp`` is called with ``check_duality_gap=True``: at its defaults it returns
-    feasible but suboptimal answers.
+    feasible but suboptimal answers. Set-up is optional: :meth:`solve` works without it.
     """
+
+    needs_setup = False
 
     def __init__(self, solver: str) -> None:
         import qpsolvers
@@ -45,47 +54,30 @@ class QpsolversSolver:
         if solver == "proxqp":
             self._kwargs = {"check_duality_gap": True, "eps_abs": 1e-8, "eps_rel": 0.0}
 
-    def setup(
-        self,
-        P: np.ndarray,
-        q: np.ndarray,
-        A: np.ndarray,
-        l: np.ndarray,  # noqa: E741
-        u: np.ndarray,
-        P_pattern: np.ndarray,
-        A_pattern: np.ndarray,
-    ) -> None:
-        """Only checks shapes: qpsolvers builds its problem on every call."""
-        self._n, self._m = check_problem(P, q, A, l, u)
+    def _setup(self, qp: QPData, P_pattern: np.ndarray, A_pattern: np.ndarray) -> None:
+        """Nothing to do beyond the shape check: qpsolvers builds its problem every call."""
 
-    def solve(
-        self,
-        P: np.ndarray,
-        q: np.ndarray,
-        A: np.ndarray,
-        l: np.ndarray,  # noqa: E741
-        u: np.ndarray,
+    def _solve(
+        self, P: np.ndarray, q: np.ndarray, A: np.ndarray, lo: np.ndarray, hi: np.ndarray
     ) -> QPSolution:
-        """Convert ``l <= A x <= u`` to ``G x <= h`` / ``A_eq x = b`` and solve."""
+        """Convert ``lo <= A x <= hi`` to ``G x <= h`` / ``A_eq x = b`` and solve."""
         t0 = time.perf_counter()
-        eq = np.isfinite(l) & np.isfinite(u) & (np.abs(u - l) < 1e-12)
-        hi = (u < INF_BOUND) & ~eq
-        lo = (l > -INF_BOUND) & ~eq
-        G = np.vstack([A[hi], -A[lo]])
-        h = np.concatenate([u[hi], -l[lo]])
+        eq = np.isfinite(lo) & np.isfinite(hi) & (np.abs(hi - lo) < 1e-12)
+        upper = (hi < INF_BOUND) & ~eq
+        lower = (lo > -INF_BOUND) & ~eq
+        G = np.vstack([A[upper], -A[lower]])
+        h = np.concatenate([hi[upper], -lo[lower]])
         kwargs: dict[str, Any] = dict(self._kwargs)
         if np.any(eq):
             kwargs["A"] = A[eq]
-            kwargs["b"] = u[eq]
+            kwargs["b"] = hi[eq]
         try:
             x = self._qps.solve_qp(
                 P, q, G if len(h) else None, h if len(h) else None, solver=self._solver, **kwargs
             )
         except Exception as exc:  # backends raise their own error types
-            dt = (time.perf_counter() - t0) * 1e6
-            return QPSolution(np.full(len(q), np.nan), False, f"error: {exc}", dt)
-        dt = (time.perf_counter() - t0) * 1e6
+            return failed_solution(t0, len(q), f"error: {exc}")
         if x is None:
-            return QPSolution(np.full(len(q), np.nan), False, "no solution", dt)
+            return failed_solution(t0, len(q), "no solution")
         x = np.asarray(x, dtype=float)
-        return QPSolution(x, bool(np.all(np.isfinite(x))), "solved", dt)
+        return timed_solution(t0, x, bool(np.all(np.isfinite(x))), "solved")

@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 
 from safefly.errors import InputError
-from safefly.solvers.base import QPSolution, QPSolver, check_problem
+from safefly.solvers.base import QPBackend, QPData, QPSolution, QPSolver
 from safefly.solvers.registry import make_solver
 
 
@@ -185,7 +185,7 @@ class QPRecorder:
             self.problems[start + i] = self.problems[start + i].with_level(str(name))
 
 
-class RecordingSolver:
+class RecordingSolver(QPBackend):
     """A :class:`~safefly.solvers.base.QPSolver` that wraps another and records every call.
 
     Parameters
@@ -194,7 +194,13 @@ class RecordingSolver:
         The backend that really solves.
     recorder : QPRecorder
         Where problems go.
+
+    Notes
+    -----
+    :meth:`solve` before :meth:`setup` raises :class:`~safefly.errors.InputError`.
     """
+
+    unready_error = InputError
 
     def __init__(self, inner: QPSolver, recorder: QPRecorder) -> None:
         self.inner = inner
@@ -202,41 +208,24 @@ class RecordingSolver:
         self.name = f"recording:{inner.name}"
         self.structure = -1
 
-    def setup(
-        self,
-        P: np.ndarray,
-        q: np.ndarray,
-        A: np.ndarray,
-        l: np.ndarray,  # noqa: E741
-        u: np.ndarray,
-        P_pattern: np.ndarray,
-        A_pattern: np.ndarray,
-    ) -> None:
+    def _setup(self, qp: QPData, P_pattern: np.ndarray, A_pattern: np.ndarray) -> None:
         """Register the pattern, then set up the inner backend."""
-        check_problem(P, q, A, l, u)
         self.structure = self.recorder._register(P_pattern, A_pattern)
-        self.inner.setup(P, q, A, l, u, P_pattern, A_pattern)
+        self.inner.setup(qp.P, qp.q, qp.A, qp.l, qp.u, P_pattern, A_pattern)
 
-    def solve(
-        self,
-        P: np.ndarray,
-        q: np.ndarray,
-        A: np.ndarray,
-        l: np.ndarray,  # noqa: E741
-        u: np.ndarray,
+    def _solve(
+        self, P: np.ndarray, q: np.ndarray, A: np.ndarray, lo: np.ndarray, hi: np.ndarray
     ) -> QPSolution:
         """Solve with the inner backend and store copies of the data and the answer."""
-        if self.structure < 0:
-            raise InputError("RecordingSolver.solve called before setup")
-        sol = self.inner.solve(P, q, A, l, u)
+        sol = self.inner.solve(P, q, A, lo, hi)
         rec = self.recorder
         rec._add(
             QPProblem(
                 np.array(P, dtype=float),
                 np.array(q, dtype=float),
                 np.array(A, dtype=float),
-                np.array(l, dtype=float),
-                np.array(u, dtype=float),
+                np.array(lo, dtype=float),
+                np.array(hi, dtype=float),
                 self.structure,
                 rec.source,
                 rec.tick,

@@ -13,8 +13,11 @@ from safefly.filter.core import SafetyFilter
 from safefly.sim.protocol import Command, Observation
 from safefly.tasks.base import Task
 from safefly.tasks.wall import WallDistance
+from safefly.tasks.wallfollow import LaneConfig, WallFollow
 
 DEFAULT_RADIUS = 0.3
+WALL_FOLLOW_TASK_SLOTS = 3
+"""Task slots a wall-follow needs (band, progress, exact distance)."""
 
 
 def _preset_radius(quad: object) -> float:
@@ -59,12 +62,14 @@ class SafetyController:
         table = dict(table or {})
         if "radius" not in table:
             table["radius"] = _preset_radius(getattr(scenario, "quad", None))
+        # a wall-follow needs band, progress and distance rows (see WallFollow)
+        table.setdefault("max_tasks", WALL_FOLLOW_TASK_SLOTS)
         self.config = FilterConfig.from_mapping(table)
         radar = getattr(scenario, "radar", None)
         self.radar_mode = getattr(radar, "mode", "range")
         self.goal_gain, self.wall_gain = float(goal_gain), float(wall_gain)
         self.filter = SafetyFilter(self.config)
-        self._wall: WallDistance | None = None
+        self._wall: WallFollow | None = None
 
     def reset(self) -> None:
         """Forget the filter's smoothing state."""
@@ -84,15 +89,19 @@ class SafetyController:
             return np.asarray(pilot.velocity, dtype=float)
         return np.zeros(3)
 
-    def _tasks(self, obs: Observation) -> list[Task]:
+    def _tasks(self, obs: Observation, v_pilot: np.ndarray) -> list[Task]:
         side, dist = obs.pilot.wall_side, obs.pilot.wall_distance
         if side is None or dist is None:
             return []
+        cfg = self.config
+        if cfg.max_tasks < WALL_FOLLOW_TASK_SLOTS:  # [filter] max_tasks set low: one row
+            return [WallDistance(side, dist, self.wall_gain, cfg.v_max, cfg.radius)]
         w = self._wall
         if w is None or w.side != side or w.distance != dist:
-            w = WallDistance(side, dist, self.wall_gain, self.config.v_max, self.config.radius)
+            lane = LaneConfig(d_safe=cfg.d_safe)
+            w = WallFollow(side, dist, self.wall_gain, cfg.v_max, cfg.radius, lane)
             self._wall = w
-        return [w]
+        return [w.command(v_pilot)]
 
     def _wall_heading(self, obs: Observation, v_pilot: np.ndarray) -> float | None:
         """Heading [rad] held during a wall-follow: along the pilot's horizontal velocity.
@@ -112,7 +121,7 @@ class SafetyController:
             info = {"status": "no_scan", "intervention": float(np.linalg.norm(v_pilot))}
             info |= {"solve_us": 0.0, "override": True}
             return Command(mode="velocity", target=np.zeros(3), info=info)
-        res = self.filter.filter(v_pilot, obs.scan, obs.state, self._tasks(obs))
+        res = self.filter.filter(v_pilot, obs.scan, obs.state, self._tasks(obs, v_pilot))
         return Command(
             mode="velocity",
             target=res.velocity,

@@ -21,7 +21,7 @@ from safefly.model.state import VehicleState
 from safefly.radar.scan import RadarScan
 from safefly.solvers.base import QPSolver
 from safefly.solvers.registry import make_solver
-from safefly.tasks.base import Task
+from safefly.tasks.base import Task, TaskRow
 
 #: Hard-row violation accepted from a QP layer [m/s].
 HARD_TOL = 1e-4
@@ -212,9 +212,7 @@ class SafetyFilter:
             soft_lb, soft_ub = v_now - reach, v_now + reach
         else:
             soft_lb, soft_ub = _NEG_INF3, _POS_INF3
-        task_rows = (
-            [r for r in (t.row(radar, state) for t in tasks) if r is not None] if tasks else ()
-        )
+        task_rows = _task_rows(tasks, radar, state) if tasks else ()
         lam = cfg.smoothing if constrained else 0.0
         v_prev = self._v_prev if self._v_prev is not None else v_p
         slack = _ZERO3
@@ -321,6 +319,22 @@ class SafetyFilter:
     @staticmethod
     def _row_name(lay: _Layout, i: int) -> str:
         return lay.row_names[i]
+
+
+def _task_rows(
+    tasks: Sequence[Task], radar: RadarScan, state: VehicleState | None
+) -> list[TaskRow]:
+    """This tick's task rows: ``rows()`` of multi-row tasks, else ``row()`` when not None."""
+    out: list[TaskRow] = []
+    for t in tasks:
+        many = getattr(t, "rows", None)
+        if many is not None:
+            out.extend(many(radar, state))
+        else:
+            r = t.row(radar, state)
+            if r is not None:
+                out.append(r)
+    return out
 
 
 def _check_pilot(pilot_cmd: np.ndarray) -> np.ndarray:

@@ -233,6 +233,8 @@ class Cascade:
         ]
         if not tasks:
             return CascadeResult(True, v, slack, (levels[0],))
+        if any(t.level != 0 or t.is_band for t in tasks):
+            return self._solve_levels(v, slack, levels, v_pilot, v_prev, smoothing, tasks)
         # Level 2: freeze slack, minimise the task residuals.
         self._lower_dirty = True
         l[self.r_slack : self.r_task] = slack - self.freeze_tol
@@ -262,4 +264,90 @@ class Cascade:
         levels.append(LevelInfo("pilot", sol3.ok, sol3.status, sol3.solve_us, float("nan")))
         if not sol3.ok:
             return CascadeResult(True, v2, slack.copy(), tuple(levels))
+        return CascadeResult(True, sol3.x[0:3].copy(), slack.copy(), tuple(levels))
+
+    def _solve_levels(
+        self,
+        v: np.ndarray,
+        slack: np.ndarray,
+        levels: list[LevelInfo],
+        v_pilot: np.ndarray,
+        v_prev: np.ndarray,
+        smoothing: float,
+        tasks: Sequence[TaskRow],
+    ) -> CascadeResult:
+        """Task rows at several priority levels, equality and band rows (then the pilot).
+
+        Level by level (ascending ``TaskRow.level``): bands are first tried as
+        constraints ``lower ≤ J v ≤ upper`` with the equality rows of the level as the
+        least-squares objective; if that QP fails (the band is out of reach), the band
+        rows join the objective with their ``target``. Each level's result is frozen
+        (equalities at their achieved value ± ``freeze_tol``, bands at
+        ``[min(lower, Jv), max(upper, Jv)]``) before the next one. A failed level keeps
+        the previous answer and ends the cascade.
+        """
+        l, u, A = self.l, self.u, self.A  # noqa: E741
+        self._lower_dirty = True
+        l[self.r_slack : self.r_task] = slack - self.freeze_tol
+        u[self.r_slack : self.r_task] = slack + self.freeze_tol
+        P, q = self.P, self.q
+        used = 0
+        for lev in sorted({t.level for t in tasks}):
+            rows = [t for t in tasks if t.level == lev]
+            eq = [t for t in rows if not t.is_band]
+            band = [t for t in rows if t.is_band]
+            k0 = self.r_task + used
+            kb = k0 + len(eq)
+            for i, t in enumerate(band):
+                A[kb + i, 0:3] = t.J
+                l[kb + i], u[kb + i] = t.lower, t.upper
+            sol = None
+            for objective in ((eq, True), (rows, False)) if band else ((eq, False),):
+                obj_rows, keep_band = objective
+                if not keep_band:
+                    l[kb : kb + len(band)] = -np.inf
+                    u[kb : kb + len(band)] = np.inf
+                P[:] = 0.0
+                P[0:3, 0:3] = 2.0 * _REG * np.eye(3)
+                P[3, 3] = P[4, 4] = P[5, 5] = 2.0 * _REG
+                q[0:3] = -2.0 * _REG * v
+                q[3:6] = -2.0 * _REG * slack
+                if obj_rows:
+                    J = np.array([t.J for t in obj_rows], dtype=float)
+                    e = np.array([t.target for t in obj_rows], dtype=float)
+                    P[0:3, 0:3] += 2.0 * (J.T @ J)
+                    q[0:3] -= 2.0 * (J.T @ e)
+                sol = self.solver.solve(P, q, A, l, u)
+                if sol.ok:
+                    break
+            assert sol is not None
+            res = math.nan
+            if sol.ok:
+                vx = sol.x[0:3]
+                res = math.sqrt(
+                    sum((float(t.J @ vx) - t.target) ** 2 for t in eq)
+                    + sum(
+                        max(t.lower - float(t.J @ vx), float(t.J @ vx) - t.upper, 0.0) ** 2
+                        for t in band
+                    )
+                )
+            levels.append(LevelInfo(f"tasks:{lev}", sol.ok, sol.status, sol.solve_us, res))
+            if not sol.ok:
+                return CascadeResult(True, v, slack.copy(), tuple(levels))
+            v = sol.x[0:3].copy()
+            for i, t in enumerate(eq):
+                jv = float(t.J @ v)
+                A[k0 + i, 0:3] = t.J
+                l[k0 + i], u[k0 + i] = jv - self.freeze_tol, jv + self.freeze_tol
+            for i, t in enumerate(band):
+                jv = float(t.J @ v)
+                A[kb + i, 0:3] = t.J
+                l[kb + i] = min(t.lower, jv) - self.freeze_tol
+                u[kb + i] = max(t.upper, jv) + self.freeze_tol
+            used += len(rows)
+        P3 = self._pilot_objective(v_pilot, v_prev, smoothing)
+        sol3 = self.solver.solve(P3, self.q, A, l, u)
+        levels.append(LevelInfo("pilot", sol3.ok, sol3.status, sol3.solve_us, float("nan")))
+        if not sol3.ok:
+            return CascadeResult(True, v, slack.copy(), tuple(levels))
         return CascadeResult(True, sol3.x[0:3].copy(), slack.copy(), tuple(levels))

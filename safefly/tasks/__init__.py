@@ -1,7 +1,8 @@
-"""Level-2 behaviours (NSB tasks): wall distance and altitude hold."""
+"""Prioritised behaviours (NSB tasks): wall distance, wall-follow with lane check, altitude hold."""
 
 from safefly.tasks.altitude import HoldAltitude
 from safefly.tasks.base import Task, TaskRow
 from safefly.tasks.wall import WallDistance
+from safefly.tasks.wallfollow import LaneConfig, WallFollow
 
-__all__ = ["HoldAltitude", "Task", "TaskRow", "WallDistance"]
+__all__ = ["HoldAltitude", "LaneConfig", "Task", "TaskRow", "WallDistance", "WallFollow"]

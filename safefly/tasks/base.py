@@ -22,16 +22,35 @@ class TaskRow:
     J : ndarray, shape (3,)
         Task Jacobian on the world velocity [-].
     target : float
-        Desired task rate [m/s].
+        Desired task rate [m/s] (for a band: the value aimed at when the band cannot be
+        reached, normally its nearer edge).
+    level : int
+        Priority among task rows: 0 is solved first (just below safety), higher numbers
+        later; the pilot objective always comes last. Default 0.
+    lower, upper : float
+        Band ``lower ≤ J·v ≤ upper`` [m/s]. With both infinite (the default) the row is
+        the equality ``J·v = target``.
     """
 
     name: str
     J: np.ndarray
     target: float
+    level: int = 0
+    lower: float = -np.inf
+    upper: float = np.inf
+
+    @property
+    def is_band(self) -> bool:
+        """True for an inequality (band) row."""
+        return bool(np.isfinite(self.lower) or np.isfinite(self.upper))
 
 
 class Task(Protocol):
-    """A behaviour that may produce one row per tick (None = inactive this tick)."""
+    """A behaviour that may produce one row per tick (None = inactive this tick).
+
+    A task may instead define ``rows(scan, state) -> Sequence[TaskRow]`` (several rows,
+    possibly at several priority levels); the filter calls ``rows`` when it exists.
+    """
 
     name: str
 

@@ -84,13 +84,16 @@ class WallDistance:
                 best = min(best, float(np.min(tg[sel, 0] * c[sel])))
         return best if np.isfinite(best) else None
 
-    def row(self, scan: RadarScan | None, state: VehicleState | None) -> TaskRow | None:
-        """Row from the scan; None without a usable range on that side."""
+    def clearance(self, scan: RadarScan | None) -> float | None:
+        """Measured clearance ``d`` to the followed wall [m] (range minus body radius).
+
+        None without a usable reading on that side (or in ``boolean`` mode).
+        """
         if scan is None or scan.mode == "boolean":
             return None
         d_side = self._target_distance(scan) if scan.mode == "targets" else None
         if d_side is not None:
-            return self._make_row(scan, d_side - self.radius)
+            return d_side - self.radius
         idx = self._sensors_on_side(scan)
         if idx.size == 0:
             return None
@@ -99,14 +102,31 @@ class WallDistance:
         r = r[np.isfinite(r)]
         if r.size == 0:
             return None
-        return self._make_row(scan, float(r.min()) - self.radius)
+        return float(r.min()) - self.radius
 
-    def _make_row(self, scan: RadarScan, d: float) -> TaskRow | None:
-        """``n·v = sat(k·(d − d*))`` with ``n`` the side direction in the world [-]."""
+    def normal(self, scan: RadarScan) -> np.ndarray | None:
+        """Unit horizontal world direction towards the followed side, shape (3,) [-].
+
+        None when the body's side axis is (nearly) vertical.
+        """
         n = np.asarray(scan.rotation, dtype=float) @ self._side_body
         n[2] = 0.0
         norm = float(np.linalg.norm(n))
         if norm < 1e-6:
             return None
-        rate = float(np.clip(self.gain * (d - self.distance), -self.v_max, self.v_max))
-        return TaskRow(self.name, n / norm, rate)
+        return n / norm
+
+    def rate(self, d: float, distance: float | None = None) -> float:
+        """``sat(k·(d − d*))`` [m/s] for a clearance ``d`` [m] (``d*`` overridable)."""
+        ref = self.distance if distance is None else distance
+        return float(np.clip(self.gain * (d - ref), -self.v_max, self.v_max))
+
+    def row(self, scan: RadarScan | None, state: VehicleState | None) -> TaskRow | None:
+        """Row ``n·v = sat(k·(d − d*))`` from the scan; None without a usable range."""
+        d = self.clearance(scan)
+        if d is None or scan is None:
+            return None
+        n = self.normal(scan)
+        if n is None:
+            return None
+        return TaskRow(self.name, n, self.rate(d))

@@ -25,6 +25,7 @@ import numpy as np
 
 from safefly import FilterConfig, SafetyFilter
 from safefly.model.state import rotation_zxy
+from safefly.radar import RadarConfig, sensor_specs
 from safefly.radar.scan import RadarScan, SensorSpec
 
 TANK = 20.0
@@ -32,19 +33,8 @@ CYL_C, CYL_R = np.array([10.0, 10.0]), 1.0
 
 
 def sensors() -> tuple[SensorSpec, ...]:
-    ring = tuple(
-        SensorSpec(
-            f"s{i + 1}",
-            np.array([math.cos(i * math.pi / 3), math.sin(i * math.pi / 3), 0.0]),
-            math.pi / 6,
-            math.radians(15),
-            5.0,
-        )
-        for i in range(6)
-    )
-    up = SensorSpec("up", np.array([0.0, 0, 1]), math.radians(15), math.radians(15), 5.0)
-    down = SensorSpec("down", np.array([0.0, 0, -1]), math.radians(15), math.radians(15), 5.0)
-    return (*ring, up, down)
+    """The thesis ring (six 60° sectors, ±15°, 5 m) with 15° up/down pyramids."""
+    return sensor_specs(RadarConfig(up_down=True, up_down_half_angle=math.radians(15)))
 
 
 def ranges_at(p: np.ndarray, R: np.ndarray, specs: tuple[SensorSpec, ...]) -> np.ndarray:

@@ -18,28 +18,15 @@ from safefly.constraints import (
     stopping_speed,
 )
 from safefly.errors import ConfigError, InputError
+from safefly.radar import RadarConfig, sensor_specs
 from safefly.radar.scan import RadarScan, SensorSpec
 
 D_SAFE, RADIUS, A_BRAKE, T_DELAY = 1.0, 0.3, 2.5, 0.15
 
 
 def ring(up_down: bool = True) -> tuple[SensorSpec, ...]:
-    out = [
-        SensorSpec(
-            f"s{i + 1}",
-            np.array([math.cos(i * math.pi / 3), math.sin(i * math.pi / 3), 0.0]),
-            math.pi / 6,
-            math.radians(15),
-            5.0,
-        )
-        for i in range(6)
-    ]
-    if up_down:
-        for name, z in (("up", 1.0), ("down", -1.0)):
-            out.append(
-                SensorSpec(name, np.array([0, 0, z]), math.radians(20), math.radians(20), 5.0)
-            )
-    return tuple(out)
+    """The thesis ring (six 60° sectors, ±15°, 5 m), with 20° up/down pyramids if asked."""
+    return sensor_specs(RadarConfig(up_down=up_down, up_down_half_angle=math.radians(20)))
 
 
 def scan_of(ranges, mode="range", healthy=None, stamps=None, R=None, targets=(), t=0.0):

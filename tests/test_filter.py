@@ -12,26 +12,16 @@ from safefly import FilterConfig, FilterResult, FilterStatus, SafetyFilter
 from safefly.constraints import stopping_speed
 from safefly.errors import ConfigError, InputError, SolverError
 from safefly.model.state import VehicleState
-from safefly.radar.scan import RadarScan, SensorSpec
+from safefly.radar import RadarConfig, sensor_specs
+from safefly.radar.scan import RadarScan
 from safefly.sim.protocol import Observation, PilotInput
 from safefly.solvers import DaqpSolver, QPSolution
 from safefly.tasks import HoldAltitude, WallDistance
 
-RING = tuple(
-    SensorSpec(
-        f"s{i + 1}",
-        np.array([math.cos(i * math.pi / 3), math.sin(i * math.pi / 3), 0.0]),
-        math.pi / 6,
-        math.radians(15),
-        5.0,
-    )
-    for i in range(6)
-)
-SENSORS = (
-    *RING,
-    SensorSpec("up", np.array([0.0, 0, 1]), math.radians(20), math.radians(20), 5.0),
-    SensorSpec("down", np.array([0.0, 0, -1]), math.radians(20), math.radians(20), 5.0),
-)
+#: The thesis ring: six 60° sectors, ±15° high, 5 m range.
+RING = sensor_specs(RadarConfig())
+#: The ring with 20° up/down pyramids.
+SENSORS = sensor_specs(RadarConfig(up_down=True, up_down_half_angle=math.radians(20)))
 
 
 #: (d_safe, radius, a_brake, t_delay) of the default config, for ``stopping_speed``.

@@ -18,24 +18,13 @@ from safefly.constraints import BrakingCone, PyramidGrid, read_scan, sensor_fram
 from safefly.constraints.readings import SensorReadings
 from safefly.errors import InputError
 from safefly.model.state import rotation_zxy
-from safefly.radar.scan import RadarScan, SensorSpec
+from safefly.radar import RadarConfig, sensor_specs
+from safefly.radar.scan import RadarScan
 from safefly.solvers import DaqpSolver, OsqpSolver
 
 RADIUS = 0.3
-SENSORS = (
-    *(
-        SensorSpec(
-            f"s{i + 1}",
-            np.array([math.cos(i * math.pi / 3), math.sin(i * math.pi / 3), 0.0]),
-            math.pi / 6,
-            math.radians(15),
-            5.0,
-        )
-        for i in range(6)
-    ),
-    SensorSpec("up", np.array([0.0, 0, 1]), math.radians(20), math.radians(20), 5.0),
-    SensorSpec("down", np.array([0.0, 0, -1]), math.radians(20), math.radians(20), 5.0),
-)
+#: The thesis ring (six 60° sectors, ±15°, 5 m) with 20° up/down pyramids.
+SENSORS = sensor_specs(RadarConfig(up_down=True, up_down_half_angle=math.radians(20)))
 N = len(SENSORS)
 
 

@@ -11,22 +11,11 @@ from hypothesis import strategies as st
 from safefly import FilterConfig, FilterStatus, SafetyFilter
 from safefly.constraints import BrakingCone, TargetCones, read_scan
 from safefly.model.state import rotation_zxy
-from safefly.radar.scan import RadarScan, SensorSpec
+from safefly.radar import RadarConfig, sensor_specs
+from safefly.radar.scan import RadarScan
 
-SENSORS = (
-    *(
-        SensorSpec(
-            f"s{i + 1}",
-            np.array([math.cos(i * math.pi / 3), math.sin(i * math.pi / 3), 0.0]),
-            math.pi / 6,
-            math.radians(15),
-            5.0,
-        )
-        for i in range(6)
-    ),
-    SensorSpec("up", np.array([0.0, 0, 1]), math.radians(20), math.radians(20), 5.0),
-    SensorSpec("down", np.array([0.0, 0, -1]), math.radians(20), math.radians(20), 5.0),
-)
+#: The thesis ring (six 60° sectors, ±15°, 5 m) with 20° up/down pyramids.
+SENSORS = sensor_specs(RadarConfig(up_down=True, up_down_half_angle=math.radians(20)))
 CFG = FilterConfig()
 FILTERS = {b: SafetyFilter(FilterConfig(backend=b)) for b in ("osqp", "daqp")}
 

@@ -13,6 +13,7 @@ import pytest
 from safefly import FilterConfig, SafetyFilter
 from safefly.errors import InputError
 from safefly.model.state import VehicleState
+from safefly.radar import RadarConfig, sensor_specs
 from safefly.radar.scan import RadarScan, SensorSpec
 from safefly.solvers import DaqpSolver
 from safefly.solvers.recording import QPRecorder, RecordingSolver, record_filter
@@ -23,16 +24,8 @@ import solvers as bench
 
 
 def ring() -> tuple[SensorSpec, ...]:
-    return tuple(
-        SensorSpec(
-            f"s{i + 1}",
-            np.array([math.cos(i * math.pi / 3), math.sin(i * math.pi / 3), 0.0]),
-            math.pi / 6,
-            math.radians(15),
-            5.0,
-        )
-        for i in range(6)
-    )
+    """The thesis ring: six 60° sectors, ±15° high, 5 m range (no up/down)."""
+    return sensor_specs(RadarConfig())
 
 
 def scan(ranges: np.ndarray, t: float = 0.0) -> RadarScan:

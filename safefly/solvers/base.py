@@ -125,14 +125,9 @@ class QPData:
 
     Attributes
     ----------
-    P : ndarray, shape (n, n)
-        Cost matrix.
-    q : ndarray, shape (n,)
-        Linear cost.
-    A : ndarray, shape (m, n)
-        Constraint matrix.
-    l, u : ndarray, shape (m,)
-        Row bounds (``±inf`` allowed).
+    P, q, A, l, u : ndarray
+        Cost (n, n), linear cost (n,), constraints (m, n) and row bounds (m,) with
+        ``±inf`` allowed: the arguments of :meth:`QPSolver.setup`.
     """
 
     P: np.ndarray

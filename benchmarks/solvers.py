@@ -462,7 +462,7 @@ def velocity_error(p: QPProblem, x: np.ndarray, ref: np.ndarray) -> float:
     pilot level), so the error is ``√(Δv' (P_vv / 2) Δv) ≈ ‖J Δv‖``.
     """
     dv = x[:3] - ref[:3]
-    if p.level == "tasks":
+    if p.level.startswith("tasks"):  # "tasks", or "tasks:<k>" for multi-level tasks
         return float(math.sqrt(max(float(dv @ (0.5 * p.P[:3, :3]) @ dv), 0.0)))
     return float(np.linalg.norm(dv))
 

@@ -13,9 +13,9 @@ from safefly.tasks import TaskRow
 INF3 = np.full(3, np.inf)
 
 
-def cascade(backend="daqp", m_hard=4):
+def cascade(backend="daqp", m_hard=4, max_tasks=2):
     freeze = 1e-7 if backend == "daqp" else 5e-5
-    return Cascade(make_solver(backend), m_hard, 2, np.ones(3), 1e3, freeze)
+    return Cascade(make_solver(backend), m_hard, max_tasks, np.ones(3), 1e3, freeze)
 
 
 def set_rows(c, A, ub):
@@ -76,3 +76,32 @@ def test_too_many_tasks():
     tasks = [TaskRow("t", np.array([1.0, 0, 0]), 0.0)] * 3
     with pytest.raises(ConfigError, match="task slots"):
         c.solve(lb, ub, -INF3, INF3, np.zeros(3), np.zeros(3), 0.0, tasks)
+
+
+@pytest.mark.parametrize("backend", ["daqp", "osqp"])
+def test_band_level_ranks_above_lower_equality_and_pilot(backend):
+    """Level 0 band 0.2 ≤ v_y ≤ 0.5, level 1 asks v_y = 1 (outside), pilot asks v_y = -1."""
+    c_tasks = cascade(backend, max_tasks=3)
+    lb, ub = set_rows(c_tasks, np.vstack([[1.0, 0, 0], np.eye(3)]), [1.0, 3, 3, 3])
+    ey = np.array([0.0, 1.0, 0.0])
+    band = TaskRow("band", ey, 0.2, level=0, lower=0.2, upper=0.5)
+    eq = TaskRow("exact", ey, 1.0, level=1)
+    progress = TaskRow("progress", np.array([1.0, 0, 0]), 2.0, level=1)
+    pilot = np.array([0.0, -1.0, 0.7])
+    r = c_tasks.solve(lb, ub, -INF3, INF3, pilot, np.zeros(3), 0.0, [band, eq, progress])
+    assert [lv.name for lv in r.levels] == ["safety", "tasks:0", "tasks:1", "pilot"]
+    assert r.v[1] == pytest.approx(0.5, abs=1e-4)  # the band's edge nearest level 1's wish
+    assert r.v[0] == pytest.approx(1.0, abs=1e-4)  # progress as far as safety allows
+    assert r.v[2] == pytest.approx(0.7, abs=1e-4)  # the pilot gets the free direction only
+
+
+@pytest.mark.parametrize("backend", ["daqp", "osqp"])
+def test_band_out_of_reach_becomes_an_objective(backend):
+    """Safety caps v_y ≤ 0.1; a band asking v_y ≥ 0.4 is pursued as closely as possible."""
+    c_tasks = cascade(backend, max_tasks=3)
+    lb, ub = set_rows(c_tasks, np.vstack([[0, 1.0, 0], np.eye(3)]), [0.1, 3, 3, 3])
+    band = TaskRow("band", np.array([0.0, 1.0, 0.0]), 0.4, level=0, lower=0.4, upper=0.8)
+    r = c_tasks.solve(lb, ub, -INF3, INF3, np.array([0.5, -2.0, 0.0]), np.zeros(3), 0.0, [band])
+    assert r.ok
+    assert r.v[1] == pytest.approx(0.1, abs=1e-4)  # safety wins, the band gets its nearest
+    assert r.v[0] == pytest.approx(0.5, abs=1e-4)  # and the pilot keeps the rest

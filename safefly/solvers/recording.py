@@ -5,7 +5,7 @@ Nothing here changes the filter: recording works through the filter's public
 instances that wrap a real backend and copy every problem ``(P, q, A, l, u)`` they are
 asked to solve; :func:`record_filter` builds a recording filter and
 :class:`LabellingFilter` names each recorded problem after the cascade level that posed
-it (``"safety"``, ``"tasks"``, ``"pilot"``, ``"min_violation"``), using
+it (``"safety"``, ``"tasks"`` or ``"tasks:<k>"``, ``"pilot"``, ``"min_violation"``), using
 ``FilterResult.levels``, which lists the QPs of a tick in the order they were solved.
 
 Example

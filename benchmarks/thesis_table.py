@@ -78,8 +78,8 @@ ROWS = (
     Row("reactive-2", "Reactive", "2", "Step", "safety threatened", 10.05, "thesis-reactive-2",
         "reactive"),
     Row("vo-1", "VO", "1", "Step", "", 9.10, "thesis-vo-1", "vo"),
-    Row("vo-3", "VO", "3", "Step", "overshoot at the end", 9.95, "table-vo-3", "vo"),
-    Row("vo-4", "VO", "4", "Step", "safety threatened", 9.30, "table-vo-4", "vo"),
+    Row("vo-3", "VO", "3", "Step", "overshoot at the end", 9.95, "thesis-vo-3", "vo"),
+    Row("vo-4", "VO", "4", "Step", "safety threatened", 9.30, "thesis-vo-4", "vo"),
 )  # fmt: skip
 
 

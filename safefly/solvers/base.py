@@ -15,6 +15,7 @@ and given bounds ``(-inf, +inf)``.
 from __future__ import annotations
 
 import time
+from abc import abstractmethod
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -226,12 +227,12 @@ class QPBackend(QPSolver):
             raise self.unready_error(f"{type(self).__name__}.solve called before setup")
         return self._solve(P, q, A, l, u)
 
+    @abstractmethod
     def _setup(self, qp: QPData, P_pattern: np.ndarray, A_pattern: np.ndarray) -> None:
         """Backend set-up; ``P_pattern`` (n, n) and ``A_pattern`` (m, n) are boolean."""
-        raise NotImplementedError(f"{type(self).__name__} does not implement _setup")
 
+    @abstractmethod
     def _solve(
         self, P: np.ndarray, q: np.ndarray, A: np.ndarray, lo: np.ndarray, hi: np.ndarray
     ) -> QPSolution:
         """Backend solve with the new data; ``lo``, ``hi`` are the row bounds ``l``, ``u``."""
-        raise NotImplementedError(f"{type(self).__name__} does not implement _solve")

@@ -34,6 +34,7 @@ are sensors flagged unhealthy (treated as "nothing seen").
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
@@ -51,7 +52,9 @@ from safefly.errors import ConfigError, InputError
 from safefly.radar.scan import RadarScan
 from safefly.sim.protocol import Command, Observation
 
-SECTOR_ROTATION = {1: -np.pi / 4, 2: -np.pi / 2, 3: 0.0, 4: 0.0, 5: np.pi / 2, 6: np.pi / 4}
+SECTOR_ROTATION = MappingProxyType(
+    {1: -np.pi / 4, 2: -np.pi / 2, 3: 0.0, 4: 0.0, 5: np.pi / 2, 6: np.pi / 4}
+)
 """Rotation R(sector) of thesis §4.5.1 about world z [rad], positive = counter-clockwise."""
 
 ALGORITHMS = (1, 2, 3)

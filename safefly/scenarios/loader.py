@@ -20,18 +20,20 @@ from safefly.errors import SafeflyError, ScenarioError
 from safefly.scenarios.model import Scenario
 from safefly.sim.pilots import PilotSpec, StickSpec, WallFollowSpec, WaypointSpec
 
-_TOP_KEYS = {
-    "name",
-    "description",
-    "duration",
-    "algorithm",
-    "tank",
-    "obstacles",
-    "drone",
-    "radar",
-    "filter",
-    "pilot",
-}
+_TOP_KEYS = frozenset(
+    {
+        "name",
+        "description",
+        "duration",
+        "algorithm",
+        "tank",
+        "obstacles",
+        "drone",
+        "radar",
+        "filter",
+        "pilot",
+    }
+)
 _OBSTACLE_KEYS = {
     "cylinder": {"type", "name", "known", "center", "radius", "z"},
     "segment": {"type", "name", "known", "a", "b", "radius"},
@@ -59,7 +61,7 @@ _RADAR_FAULT_KEYS = {
     "stale_after": ("number", "stale_after"),
     "seed": ("int", "seed"),
 }
-_RADAR_KEYS = {"enabled", *_RADAR_CONFIG_KEYS, *_RADAR_FAULT_KEYS}
+_RADAR_KEYS = frozenset({"enabled", *_RADAR_CONFIG_KEYS, *_RADAR_FAULT_KEYS})
 _RADAR_MODES = ("boolean", "range", "targets")
 
 

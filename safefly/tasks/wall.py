@@ -12,6 +12,8 @@ from safefly.tasks.base import TaskRow
 SIDE_CONE = np.radians(45.0)
 """Targets within this angle of the side direction count for the wall distance [rad]."""
 _SIDES = {"left": np.array([0.0, 1.0, 0.0]), "right": np.array([0.0, -1.0, 0.0])}
+for _n in _SIDES.values():
+    _n.flags.writeable = False  # shared constants
 
 
 class WallDistance:

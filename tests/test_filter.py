@@ -306,10 +306,7 @@ def test_safety_controller_velocity_goal_and_wall_follow():
     st = VehicleState(0.0, np.array([2.0, 2, 5]), np.zeros(3), np.zeros(3), np.zeros(3))
     obs = Observation(0.0, st, wall_ahead(3.0), PilotInput(velocity=np.array([3.0, 0, 0])), 0.05)
     cmd = ctl.update(obs)
-    assert (
-        cmd.mode == "velocity"
-        and cmd.target[0] <= float(stopping_speed(3.0, 1, 0.3, 2.5, 0.15)) + 1e-3
-    )
+    assert cmd.mode == "velocity" and cmd.target[0] <= float(stopping_speed(3.0, *BRAKE)) + 1e-3
     assert cmd.info["status"] in {"constrained", "nominal"} and cmd.info["solve_us"] > 0
     assert isinstance(cmd.info["override"], bool)
     obs = Observation(0.0, st, scan(), PilotInput(goal=np.array([2.0, 2.0, 6.0])), 0.05)
@@ -327,3 +324,7 @@ def test_safety_controller_velocity_goal_and_wall_follow():
         SafetyController(
             SimpleNamespace(filter={"bogus": 1}, radar=SimpleNamespace(mode="range"), quad=None)
         )
+    # sub-tables such as [filter.reactive] configure other algorithms and are ignored here
+    other = {"d_safe": 1.5, "reactive": {"algorithm": 2}, "hybrid": {}}
+    ctl = SafetyController(SimpleNamespace(filter=other, radar=None, quad=None))
+    assert ctl.config.d_safe == 1.5

@@ -32,6 +32,26 @@ def _preset_radius(quad: object) -> float:
         return DEFAULT_RADIUS
 
 
+def scenario_filter_table(scenario: Any) -> dict[str, Any]:
+    """The scenario's ``[filter]`` scalars for :class:`FilterConfig`, radius from its preset.
+
+    Sub-tables (``[filter.hybrid]``, ``[filter.reactive]``, …) belong to other
+    controllers and are left out.
+
+    Raises
+    ------
+    ConfigError
+        ``[filter]`` is not a table.
+    """
+    raw = getattr(scenario, "filter", None) or {}
+    if not isinstance(raw, Mapping):
+        raise ConfigError(f"[filter] must be a table, got {type(raw).__name__}")
+    table = {k: v for k, v in raw.items() if not isinstance(v, Mapping)}
+    if "radius" not in table:
+        table["radius"] = _preset_radius(getattr(scenario, "quad", None))
+    return table
+
+
 class SafetyController:
     """Pilot velocity (or a goal) → safe velocity command, once per high-level tick.
 
@@ -56,12 +76,7 @@ class SafetyController:
     """
 
     def __init__(self, scenario: Any, goal_gain: float = 1.0, wall_gain: float = 0.8) -> None:
-        table = getattr(scenario, "filter", None)
-        if table is not None and not isinstance(table, Mapping):
-            raise ConfigError(f"[filter] must be a table, got {type(table).__name__}")
-        table = dict(table or {})
-        if "radius" not in table:
-            table["radius"] = _preset_radius(getattr(scenario, "quad", None))
+        table = scenario_filter_table(scenario)
         # a wall-follow needs band, progress and distance rows (see WallFollow)
         table.setdefault("max_tasks", WALL_FOLLOW_TASK_SLOTS)
         self.config = FilterConfig.from_mapping(table)

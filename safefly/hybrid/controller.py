@@ -36,7 +36,7 @@ import numpy as np
 
 from safefly.errors import ConfigError
 from safefly.filter.config import FilterConfig
-from safefly.filter.controller import SafetyController, _preset_radius
+from safefly.filter.controller import SafetyController, scenario_filter_table
 from safefly.filter.core import SafetyFilter
 from safefly.hybrid.global_hqp import GlobalHQP, GlobalHQPConfig
 from safefly.hybrid.local_map import LocalMap, LocalMapConfig, mask_known
@@ -109,17 +109,6 @@ class HybridOptions:
         return cls(**dict(table))
 
 
-def _filter_table(scenario: Any) -> dict[str, Any]:
-    """The scenario's ``[filter]`` scalars (sub-tables belong to other controllers)."""
-    raw = getattr(scenario, "filter", None) or {}
-    if not isinstance(raw, Mapping):
-        raise ConfigError(f"[filter] must be a table, got {type(raw).__name__}")
-    table = {k: v for k, v in raw.items() if not isinstance(v, Mapping)}
-    if "radius" not in table:
-        table["radius"] = _preset_radius(getattr(scenario, "quad", None))
-    return table
-
-
 class HybridController:
     """Known-map NSB cascade + local-map re-planner + radar safety filter.
 
@@ -138,7 +127,7 @@ class HybridController:
     """
 
     def __init__(self, scenario: Any, global_only: bool = False) -> None:
-        table = _filter_table(scenario)
+        table = scenario_filter_table(scenario)
         self.filter_config = fc = FilterConfig.from_mapping(table)
         raw = getattr(scenario, "filter", None) or {}
         self.options = opt = HybridOptions.from_mapping(raw.get("hybrid"))

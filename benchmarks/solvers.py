@@ -55,6 +55,7 @@ from safefly.solvers.base import (
     QPSolver,
     timed_solution,
 )
+from safefly.solvers.qpsolvers_backend import HIGHS_TIME_LIMIT
 from safefly.solvers.recording import QPProblem, QPRecorder, QPStructure
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -246,7 +247,7 @@ def _casadi_options(plugin: str) -> dict[str, Any]:
     if plugin == "osqp":
         return {"osqp": {"verbose": False, "eps_abs": 1e-5, "eps_rel": 1e-5, "polish": False}}
     if plugin == "highs":
-        return {"highs": {"output_flag": False}}
+        return {"highs": {"output_flag": False, "time_limit": HIGHS_TIME_LIMIT}}
     return {}
 
 

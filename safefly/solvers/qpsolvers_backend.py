@@ -17,6 +17,9 @@ from safefly.solvers.base import (
     timed_solution,
 )
 
+#: Time limit per HiGHS call [s] (a real-time filter cannot wait longer anyway).
+HIGHS_TIME_LIMIT = 0.05
+
 
 class QpsolversSolver(QPBackend):
     """A ``qpsolvers`` backend behind the :class:`~safefly.solvers.base.QPSolver` protocol.
@@ -53,6 +56,8 @@ class QpsolversSolver(QPBackend):
         self._kwargs: dict[str, Any] = {}
         if solver == "proxqp":
             self._kwargs = {"check_duality_gap": True, "eps_abs": 1e-8, "eps_rel": 0.0}
+        elif solver == "highs":  # HiGHS can cycle on degenerate infeasible QPs: bound its time
+            self._kwargs = {"time_limit": HIGHS_TIME_LIMIT}
 
     def _setup(self, qp: QPData, P_pattern: np.ndarray, A_pattern: np.ndarray) -> None:
         """Nothing to do beyond the shape check: qpsolvers builds its problem every call."""

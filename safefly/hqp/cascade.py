@@ -259,12 +259,7 @@ class Cascade:
         A[self.r_task : self.r_task + k, 0:3] = J
         l[self.r_task : self.r_task + k] = Jv - self.freeze_tol
         u[self.r_task : self.r_task + k] = Jv + self.freeze_tol
-        P3 = self._pilot_objective(v_pilot, v_prev, smoothing)
-        sol3 = self.solver.solve(P3, self.q, A, l, u)
-        levels.append(LevelInfo("pilot", sol3.ok, sol3.status, sol3.solve_us, float("nan")))
-        if not sol3.ok:
-            return CascadeResult(True, v2, slack.copy(), tuple(levels))
-        return CascadeResult(True, sol3.x[0:3].copy(), slack.copy(), tuple(levels))
+        return self._pilot_level(v2, slack, levels, v_pilot, v_prev, smoothing)
 
     def _solve_levels(
         self,
@@ -345,9 +340,23 @@ class Cascade:
                 l[kb + i] = min(t.lower, jv) - self.freeze_tol
                 u[kb + i] = max(t.upper, jv) + self.freeze_tol
             used += len(rows)
+        return self._pilot_level(v, slack, levels, v_pilot, v_prev, smoothing)
+
+    def _pilot_level(
+        self,
+        v_above: np.ndarray,
+        slack: np.ndarray,
+        levels: list[LevelInfo],
+        v_pilot: np.ndarray,
+        v_prev: np.ndarray,
+        smoothing: float,
+    ) -> CascadeResult:
+        """Last level: the pilot objective under everything frozen above.
+
+        ``v_above`` (3,) [m/s] is the answer of the level above, kept if this QP fails.
+        """
         P3 = self._pilot_objective(v_pilot, v_prev, smoothing)
-        sol3 = self.solver.solve(P3, self.q, A, l, u)
+        sol3 = self.solver.solve(P3, self.q, self.A, self.l, self.u)
         levels.append(LevelInfo("pilot", sol3.ok, sol3.status, sol3.solve_us, float("nan")))
-        if not sol3.ok:
-            return CascadeResult(True, v, slack.copy(), tuple(levels))
-        return CascadeResult(True, sol3.x[0:3].copy(), slack.copy(), tuple(levels))
+        v = sol3.x[0:3].copy() if sol3.ok else v_above
+        return CascadeResult(True, v, slack.copy(), tuple(levels))

@@ -2,15 +2,27 @@
 
 When the straight segment from the drone to its goal comes closer than ``clearance`` to a
 known surface or to a local-map point, :meth:`GridPlanner.plan` searches a 26-connected
-voxel grid (shortest path, :func:`scipy.sparse.csgraph.dijkstra`) over a horizontal slab
-that spans the drone's and the goal's heights, and returns the farthest vertex of that path
-still in straight-line sight of the drone as the intermediate waypoint. The floor is not an
-obstacle for the planner (take-off and landing start and end on it); walls, roof, known
-obstacles and local points are.
+voxel grid (:func:`scipy.sparse.csgraph.dijkstra`) over a horizontal slab that spans the
+drone's and the goal's heights. The floor is not an obstacle for the planner (take-off and
+landing start and end on it); walls, roof, known obstacles and local points are.
+
+The search is clearance-aware rather than a hard cut at a generous margin:
+
+* a voxel is usable when its body clearance is at least ``clearance`` (the hard minimum);
+* a step costs its length times ``1 + weight·(deficit/prefer)²``, where ``deficit`` is how
+  far the voxel's clearance falls short of ``clearance + prefer`` (capped at ``prefer``), so
+  the path keeps to the middle of wide gaps and takes a narrow one only when going around
+  costs more;
+* the grid path is then smoothed by clearance-preserving shortcuts (a straight segment
+  replaces a run of vertices only if it keeps at least the clearance that run had, or the
+  preferred clearance) and resampled at the voxel spacing;
+* :meth:`GridPlanner.lookahead` returns the farthest path vertex within ``horizon`` that the
+  drone can fly to in a straight line under the same rule.
 """
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 
@@ -30,6 +42,7 @@ _OFFSETS = np.array(
         if (i, j, k) != (0, 0, 0)
     ]
 )
+_EPS = 1e-6
 
 
 @dataclass(frozen=True)
@@ -39,8 +52,8 @@ class PlannerConfig:
     Attributes
     ----------
     clearance : float
-        Body clearance a planned path keeps to every known surface and local point [m]
-        (``d_safe`` plus a margin, so the lower layers rarely have to intervene).
+        Smallest body clearance a planned path keeps to every known surface and local
+        point [m] (``d_safe`` plus a margin, so the lower layers rarely have to intervene).
     radius : float
         Body radius [m].
     cell : float
@@ -54,6 +67,15 @@ class PlannerConfig:
         over or under, as an inspection at a set level should).
     horizon : float
         Farthest path vertex tried as the lookahead waypoint [m].
+    prefer : float
+        Clearance beyond ``clearance`` the path cost still rewards [m]: a voxel with
+        clearance ``≥ clearance + prefer`` costs its plain length.
+    weight : float
+        Cost factor of a voxel right at ``clearance``, on top of its length [-]: a step
+        costs ``length·(1 + weight·(deficit/prefer)²)``.
+    tolerance : float
+        Clearance a smoothing shortcut or the lookahead segment may give up against the
+        path vertices it replaces [m] (never below ``clearance``).
     """
 
     clearance: float = 1.5
@@ -63,14 +85,44 @@ class PlannerConfig:
     step: float = 0.1
     climb_cost: float = 3.0
     horizon: float = 6.0
+    prefer: float = 0.6
+    weight: float = 3.0
+    tolerance: float = 0.05
 
     def __post_init__(self) -> None:
-        for name in ("clearance", "radius", "cell", "slab", "step", "climb_cost", "horizon"):
+        names = ("clearance", "radius", "cell", "slab", "step", "climb_cost", "horizon")
+        for name in (*names, "prefer", "weight", "tolerance"):
             val = getattr(self, name)
             if isinstance(val, bool) or not isinstance(val, int | float) or not math.isfinite(val):
                 raise ConfigError(f"planner.{name} must be a finite number, got {val!r}")
-            if val <= 0:
+            if name in names and val <= 0:
                 raise ConfigError(f"planner.{name} must be > 0, got {val!r}")
+            if val < 0:
+                raise ConfigError(f"planner.{name} must be >= 0, got {val!r}")
+
+    @property
+    def preferred(self) -> float:
+        """Clearance above which a voxel costs its plain length [m]."""
+        return self.clearance + self.prefer
+
+    def cost_factor(self, clearance: np.ndarray) -> np.ndarray:
+        """Per-length cost factor ``1 + weight·(deficit/prefer)²`` of body clearances [m].
+
+        Parameters
+        ----------
+        clearance : ndarray, shape (N,)
+            Body clearances [m].
+
+        Returns
+        -------
+        ndarray, shape (N,)
+            Factors ``≥ 1`` [-]; ``1 + weight`` at (and below) ``clearance``.
+        """
+        c = np.asarray(clearance, dtype=float)
+        if self.prefer <= 0.0:
+            return np.ones_like(c)
+        deficit = np.clip(self.preferred - c, 0.0, self.prefer) / self.prefer
+        return 1.0 + self.weight * deficit**2
 
 
 @dataclass(frozen=True)
@@ -84,15 +136,19 @@ class Plan:
     waypoint : ndarray, shape (3,)
         Intermediate waypoint to fly to now (the goal when ``ok`` is False) [m].
     path : ndarray, shape (k, 3)
-        The grid path from the drone to the goal (empty when not ok) [m].
+        The smoothed path from the drone to the goal, vertices at most ``cell`` apart
+        (empty when not ok) [m].
     length : float
         Path length [m] (``inf`` when not ok).
+    cost : float
+        Clearance-weighted cost of the grid path [m] (``inf`` when not ok).
     """
 
     ok: bool
     waypoint: np.ndarray
     path: np.ndarray
     length: float
+    cost: float = math.inf
 
 
 class GridPlanner:
@@ -113,9 +169,13 @@ class GridPlanner:
         self._n_obs = len(getattr(world, "obstacles"))  # noqa: B009
 
     # ------------------------------------------------------------ clearance
-    def clearance(self, pts: np.ndarray, points: np.ndarray | None = None) -> np.ndarray:
-        """Body clearance [m] of positions ``pts`` (N, 3) to walls, roof, known obstacles
-        and the local points ``points`` (k, 3); the floor is ignored. Shape (N,)."""
+    @staticmethod
+    def _tree(points: np.ndarray | None) -> cKDTree | None:
+        if points is None or len(points) == 0:
+            return None
+        return cKDTree(np.asarray(points, dtype=float).reshape(-1, 3))
+
+    def _clearance(self, pts: np.ndarray, tree: cKDTree | None) -> np.ndarray:
         x = np.asarray(pts, dtype=float).reshape(-1, 3)
         c = np.minimum.reduce(
             [
@@ -126,14 +186,30 @@ class GridPlanner:
                 self.size[2] - x[:, 2],
             ]
         )
-        if self._n_obs:
+        if self._n_obs and x.shape[0]:
             d = np.asarray(self.world.obstacle_distances(x), dtype=float)[:, 1:]  # type: ignore[attr-defined]
             c = np.minimum(c, d.min(axis=1))
-        if points is not None and len(points):
-            tree = cKDTree(np.asarray(points, dtype=float).reshape(-1, 3))
+        if tree is not None and x.shape[0]:
             dq, _ = tree.query(x)
             c = np.minimum(c, dq)
         return c - self.config.radius
+
+    def clearance(self, pts: np.ndarray, points: np.ndarray | None = None) -> np.ndarray:
+        """Body clearance [m] of positions ``pts`` (N, 3) to walls, roof, known obstacles
+        and the local points ``points`` (k, 3); the floor is ignored. Shape (N,)."""
+        return self._clearance(pts, self._tree(points))
+
+    def _segment_min(self, a: np.ndarray, b: np.ndarray, tree: cKDTree | None) -> np.ndarray:
+        """Clearances [m] sampled every ``step`` along ``a``–``b`` (3,), shape (n,)."""
+        n = max(2, math.ceil(float(np.linalg.norm(b - a)) / self.config.step) + 1)
+        s = np.linspace(0.0, 1.0, n)[:, None]
+        return self._clearance(a + s * (b - a), tree)
+
+    def _segment_ok(self, a: np.ndarray, b: np.ndarray, need: float, tree: cKDTree | None) -> bool:
+        """Whether ``a``–``b`` keeps ``need`` [m]; from a start inside ``need`` it may only
+        not get closer than it starts."""
+        c = self._segment_min(a, b, tree)
+        return bool(np.all(c[1:] >= min(float(c[0]), need) - _EPS))
 
     def blocked(self, a: np.ndarray, b: np.ndarray, points: np.ndarray | None = None) -> bool:
         """Whether the segment ``a``–``b`` (3,) comes closer than ``clearance`` to anything.
@@ -143,15 +219,28 @@ class GridPlanner:
         """
         a = np.asarray(a, dtype=float)
         b = np.asarray(b, dtype=float)
-        n = max(2, math.ceil(float(np.linalg.norm(b - a)) / self.config.step) + 1)
-        s = np.linspace(0.0, 1.0, n)[:, None]
-        c = self.clearance(a + s * (b - a), points)
-        need = min(float(c[0]), self.config.clearance) - 1e-6
-        return bool(np.any(c[1:] < need))
+        return not self._segment_ok(a, b, self.config.clearance, self._tree(points))
+
+    def _need(self, kept: float) -> float:
+        """Clearance [m] a shortcut must keep when the vertices it replaces kept ``kept``."""
+        cfg = self.config
+        return max(cfg.clearance, min(kept - cfg.tolerance, cfg.preferred))
 
     # ------------------------------------------------------------ search
     def plan(self, start: np.ndarray, goal: np.ndarray, points: np.ndarray | None = None) -> Plan:
-        """Shortest grid path from ``start`` to ``goal`` (3,) [m] around everything.
+        """Clearance-weighted shortest path from ``start`` to ``goal`` (3,) [m].
+
+        Parameters
+        ----------
+        start, goal : ndarray, shape (3,)
+            Drone position and goal [m].
+        points : ndarray, shape (k, 3), optional
+            Local obstacle points [m].
+
+        Returns
+        -------
+        Plan
+            The smoothed, resampled path and the lookahead waypoint on it.
 
         Raises
         ------
@@ -170,6 +259,7 @@ class GridPlanner:
                 f"got {start!r}, {goal!r}"
             )
         cfg = self.config
+        tree = self._tree(points)
         h = cfg.cell
         nx, ny = (math.floor(self.size[0] / h), math.floor(self.size[1] / h))
         z_lo = max(0.0, min(p0[2], g[2]) - cfg.slab)
@@ -179,7 +269,9 @@ class GridPlanner:
         ys = (np.arange(ny) + 0.5) * h
         zs = np.clip(z_lo + (np.arange(nz) + 0.5) * h, 0.0, self.size[2])
         grid = np.stack(np.meshgrid(xs, ys, zs, indexing="ij"), axis=-1).reshape(-1, 3)
-        free = self.clearance(grid, points) >= cfg.clearance
+        c_grid = self._clearance(grid, tree)
+        free = c_grid >= cfg.clearance
+        factor = cfg.cost_factor(c_grid)
         shape = (nx, ny, nz)
         idx = np.arange(grid.shape[0]).reshape(shape)
         i_start = self._nearest_free(grid, free, p0)
@@ -199,7 +291,7 @@ class GridPlanner:
             rows.append(src[ok])
             cols.append(dst[ok])
             step = h * float(np.linalg.norm(off * np.array([1.0, 1.0, cfg.climb_cost])))
-            wts.append(np.full(int(ok.sum()), step))
+            wts.append(step * 0.5 * (factor[src[ok]] + factor[dst[ok]]))
         graph = csr_matrix(
             (np.concatenate(wts), (np.concatenate(rows), np.concatenate(cols))),
             shape=(grid.shape[0], grid.shape[0]),
@@ -210,9 +302,12 @@ class GridPlanner:
         chain = [i_goal]
         while chain[-1] != i_start:
             chain.append(int(pred[chain[-1]]))
-        path = np.vstack([p0, grid[chain[::-1]], g])
+        raw = np.vstack([p0, grid[chain[::-1]], g])
+        path = self.smooth(raw, points, tree=tree)
         length = float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
-        return Plan(True, self.lookahead(p0, path, points), path, length)
+        return Plan(
+            True, self.lookahead(p0, path, points, tree=tree), path, length, float(dist[i_goal])
+        )
 
     def _nearest_free(self, grid: np.ndarray, free: np.ndarray, p: np.ndarray) -> int:
         cand = np.flatnonzero(free)
@@ -222,23 +317,97 @@ class GridPlanner:
         j = int(np.argmin(d))
         return int(cand[j]) if d[j] <= (3.0 * self.config.clearance) ** 2 else -1
 
-    def lookahead(
-        self, position: np.ndarray, path: np.ndarray, points: np.ndarray | None = None
+    # ------------------------------------------------------------ smoothing
+    def smooth(
+        self,
+        path: np.ndarray,
+        points: np.ndarray | None = None,
+        *,
+        tree: cKDTree | None = None,
     ) -> np.ndarray:
-        """Farthest vertex of ``path`` (k, 3) in clear straight-line sight of ``position``.
+        """Clearance-preserving shortcuts of ``path`` (k, 3) [m], resampled at ``cell``.
 
-        Only vertices after the one nearest ``position`` and within ``horizon`` of it are
-        tried (far to near); the nearest later vertex when none is clear.
+        From each kept vertex the farthest later vertex is taken whose straight segment
+        keeps ``max(clearance, min(c_run − tolerance, clearance + prefer))``, ``c_run``
+        being the smallest clearance of the vertices it replaces; so zig-zags of the grid
+        straighten out but a path through the middle of a gap is not pulled to its edge.
+        First and last vertices are kept.
+
+        Returns
+        -------
+        ndarray, shape (m, 3)
+            Vertices at most ``cell`` apart, from ``path[0]`` to ``path[-1]`` [m].
         """
-        p0 = np.asarray(position, dtype=float)
         path = np.asarray(path, dtype=float).reshape(-1, 3)
-        d2 = np.sum((path - p0) ** 2, axis=1)
-        i0 = int(np.argmin(d2))
-        later = np.arange(i0 + 1, path.shape[0])
-        if later.size == 0:
-            return path[-1].copy()
-        near = later[d2[later] <= self.config.horizon**2]
+        if path.shape[0] <= 2:
+            return self._resample(path)
+        if tree is None:
+            tree = self._tree(points)
+        c = self._clearance(path, tree)
+        keep = [0]
+        i = 0
+        last = path.shape[0] - 1
+        while i < last:
+            nxt = i + 1
+            for j in range(last, i + 1, -1):
+                kept = float(c[i + 1 : j].min())
+                if self._segment_ok(path[i], path[j], self._need(kept), tree):
+                    nxt = j
+                    break
+            keep.append(nxt)
+            i = nxt
+        return self._resample(path[keep])
+
+    def _resample(self, path: np.ndarray) -> np.ndarray:
+        out = [path[:1]]
+        for a, b in itertools.pairwise(path):
+            n = max(1, math.ceil(float(np.linalg.norm(b - a)) / self.config.cell - 1e-9))
+            s = (np.arange(1, n + 1) / n)[:, None]
+            out.append(a + s * (b - a))
+        return np.vstack(out)
+
+    # ------------------------------------------------------------ lookahead
+    def lookahead(
+        self,
+        position: np.ndarray,
+        path: np.ndarray,
+        points: np.ndarray | None = None,
+        *,
+        tree: cKDTree | None = None,
+    ) -> np.ndarray:
+        """Farthest vertex of ``path`` (k, 3) the drone can fly straight to [m].
+
+        Vertices after the path segment nearest ``position`` and within ``horizon`` of it
+        are tried far to near; vertex ``j`` is taken when the straight segment to it keeps
+        the clearance rule of :meth:`smooth` against the path vertices up to ``j`` (never
+        less than ``clearance``; from a start inside that, it may only not get closer).
+        The first later vertex when none is clear.
+
+        Returns
+        -------
+        ndarray, shape (3,)
+            The waypoint [m].
+        """
+        p0 = np.asarray(position, dtype=float).reshape(3)
+        path = np.asarray(path, dtype=float).reshape(-1, 3)
+        if path.shape[0] == 0:
+            raise InputError("GridPlanner.lookahead: empty path")
+        if path.shape[0] == 1:
+            return path[0].copy()
+        if tree is None:
+            tree = self._tree(points)
+        a, b = path[:-1], path[1:]
+        ab = b - a
+        t = np.clip(np.sum((p0 - a) * ab, axis=1) / np.maximum(np.sum(ab**2, axis=1), 1e-12), 0, 1)
+        seg = int(np.argmin(np.sum((a + t[:, None] * ab - p0) ** 2, axis=1)))
+        later = np.arange(seg + 1, path.shape[0])
+        d2 = np.sum((path[later] - p0) ** 2, axis=1)
+        near = later[d2 <= self.config.horizon**2]
+        if near.size == 0:
+            return path[later[0]].copy()
+        c = self._clearance(path[seg + 1 : near[-1] + 1], tree)
+        run = np.minimum.accumulate(c)
         for j in near[::-1]:
-            if not self.blocked(p0, path[j], points):
+            if self._segment_ok(p0, path[j], self._need(float(run[j - seg - 1])), tree):
                 return path[j].copy()
         return path[later[0]].copy()

@@ -66,6 +66,11 @@ class FilterConfig:
         Tolerance of iterative backends.
     max_tasks : int
         Level-2 task slots.
+    boolean_memory : bool
+        Controllers (:class:`~safefly.filter.controller.SafetyController`, the hybrid)
+        turn ``boolean`` scans into conservative ``range`` scans through a
+        :class:`~safefly.radar.free_space.FreeSpaceMemory` (see ``docs/radar.md``).
+        :class:`~safefly.filter.core.SafetyFilter` itself ignores it.
     """
 
     d_safe: float = 1.0
@@ -86,6 +91,7 @@ class FilterConfig:
     backend: str = "daqp"
     eps: float = 1e-5
     max_tasks: int = 2
+    boolean_memory: bool = True
 
     def __post_init__(self) -> None:
         self.validate()
@@ -125,6 +131,10 @@ class FilterConfig:
         if self.target_angle_noise >= math.radians(30):
             raise ConfigError(
                 f"filter.target_angle_noise must be < 30° (0.52 rad), got {self.target_angle_noise}"
+            )
+        if not isinstance(self.boolean_memory, bool):
+            raise ConfigError(
+                f"filter.boolean_memory must be true or false, got {self.boolean_memory!r}"
             )
         if not isinstance(self.backend, str) or not self.backend:
             raise ConfigError(f"filter.backend must be a backend name, got {self.backend!r}")

@@ -10,6 +10,8 @@ import numpy as np
 from safefly.errors import ConfigError
 from safefly.filter.config import FilterConfig
 from safefly.filter.core import SafetyFilter
+from safefly.radar.free_space import FreeSpaceConfig, FreeSpaceMemory
+from safefly.radar.scan import RadarScan
 from safefly.sim.protocol import Command, Observation
 from safefly.tasks.base import Task
 from safefly.tasks.wall import WallDistance
@@ -55,10 +57,14 @@ def scenario_filter_table(scenario: Any) -> dict[str, Any]:
 class SafetyController:
     """Pilot velocity (or a goal) → safe velocity command, once per high-level tick.
 
-    Reads only ``scenario.filter`` (raw ``[filter]`` mapping), ``scenario.radar.mode`` and
+    Reads only ``scenario.filter`` (raw ``[filter]`` mapping), ``scenario.radar.mode``,
     ``scenario.quad`` (preset name; its body radius is used unless ``[filter]`` sets
-    ``radius``); every other field defaults as in :class:`FilterConfig`, whose braking
-    values were measured on the simulated vehicle.
+    ``radius``) and ``scenario.world.tank.size``; every other field defaults as in
+    :class:`FilterConfig`, whose braking values were measured on the simulated vehicle.
+
+    With ``[filter] boolean_memory = true`` (default) and a known tank, ``boolean`` scans
+    go through a :class:`~safefly.radar.free_space.FreeSpaceMemory` first and reach the
+    filter as conservative ``range`` scans (``info["derived_ranges"]``).
 
     Parameters
     ----------
@@ -85,11 +91,37 @@ class SafetyController:
         self.goal_gain, self.wall_gain = float(goal_gain), float(wall_gain)
         self.filter = SafetyFilter(self.config)
         self._wall: WallFollow | None = None
+        tank = getattr(getattr(scenario, "world", None), "tank", None)
+        self._tank_size = None if tank is None else tuple(tank.size)
+        self.memory: FreeSpaceMemory | None = None
 
     def reset(self) -> None:
-        """Forget the filter's smoothing state."""
+        """Forget the filter's smoothing state and the free-space memory."""
         self.filter.reset()
         self._wall = None
+        if self.memory is not None:
+            self.memory.reset()
+
+    def radar_scan(self, obs: Observation) -> tuple[RadarScan | None, dict[str, Any]]:
+        """The scan the filter should see this tick, plus info entries.
+
+        A ``boolean`` scan becomes the memory's derived ``range`` scan (position from
+        ``obs.state``, rotation from the scan) when ``boolean_memory`` is on and the tank
+        is known; any other scan is returned as is.
+        """
+        scan = obs.scan
+        if scan is None or scan.mode != "boolean" or not self.config.boolean_memory:
+            return scan, {}
+        if self._tank_size is None:
+            return scan, {}
+        if self.memory is None:
+            cfg = self.config
+            mem_cfg = FreeSpaceConfig(
+                stale_timeout=cfg.stale_timeout, floor=cfg.d_safe + cfg.radius
+            )
+            self.memory = FreeSpaceMemory(self._tank_size, mem_cfg)
+        derived = self.memory.update(scan, obs.state.position)
+        return derived.scan, {"derived_ranges": True}
 
     def _pilot_velocity(self, obs: Observation) -> np.ndarray:
         pilot = obs.pilot
@@ -136,7 +168,8 @@ class SafetyController:
             info = {"status": "no_scan", "intervention": float(np.linalg.norm(v_pilot))}
             info |= {"solve_us": 0.0, "override": True}
             return Command(mode="velocity", target=np.zeros(3), info=info)
-        res = self.filter.filter(v_pilot, obs.scan, obs.state, self._tasks(obs, v_pilot))
+        scan, extra = self.radar_scan(obs)
+        res = self.filter.filter(v_pilot, scan, obs.state, self._tasks(obs, v_pilot))
         return Command(
             mode="velocity",
             target=res.velocity,
@@ -148,5 +181,6 @@ class SafetyController:
                 "override": res.override,
                 "ttc": res.ttc,
                 "sensor_fault": res.sensor_fault,
+                **extra,
             },
         )

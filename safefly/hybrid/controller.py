@@ -151,8 +151,11 @@ class HybridController:
             )
         self.filter = SafetyFilter(fc) if opt.use_filter and not self.global_only else None
         # for ticks without a goal: the plain filter controller on the same [filter] scalars
+        # it also owns the free-space memory for boolean scans (one memory, every tick)
         self._fallback = SafetyController(
-            SimpleNamespace(filter=table, radar=self.radar_config, quad=scenario.quad)
+            SimpleNamespace(
+                filter=table, radar=self.radar_config, quad=scenario.quad, world=scenario.world
+            )
         )
         self.reset()
 
@@ -248,8 +251,9 @@ class HybridController:
         p = np.asarray(state.position, dtype=float)
         v_now = np.asarray(state.velocity, dtype=float)
         goal = np.asarray(obs.pilot.goal, dtype=float)
-        if self.local_map is not None and obs.scan is not None:
-            self.local_map.update(obs.scan, p)
+        scan_in, extra = (None, {}) if self.global_only else self._fallback.radar_scan(obs)
+        if self.local_map is not None and scan_in is not None:
+            self.local_map.update(scan_in, p)
         target = self._waypoint(obs.t, p, goal)
         v_goal = self._goal_velocity(p, target, goal)
         ground = self._ground_phase(p, goal)
@@ -264,9 +268,10 @@ class HybridController:
             "global_binding": ",".join(step.binding),
             "replans": self.replans,
             "target": target.copy(),
+            **extra,
         }
-        if self.filter is not None and obs.scan is not None and not ground:
-            scan = obs.scan
+        if self.filter is not None and scan_in is not None and not ground:
+            scan = scan_in
             lm = self.local_map
             if scan.mode == "targets" and lm is not None and lm.predicted is not None:
                 scan = mask_known(scan, lm, p)

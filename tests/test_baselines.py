@@ -494,12 +494,55 @@ def test_closed_loop_reactive_two_obstacles_threatens_safety():
     assert m2["min_clearance"] < sc2.d_safe  # Alg. 2 with two obstacles (§5.4.1)
 
 
-def test_closed_loop_vo_reaches_goal_grazing_the_margin():
-    for name in ("thesis-vo-1", "thesis-vo-4"):
-        sc, _, m = _fly(name)
-        assert not m["collided"] and m["time_to_goal"] is not None, name
-        # the VO picks velocities on the (enlarged) cone edge: it grazes d_safe
-        assert m["min_clearance"] < sc.d_safe + 0.1, name
+@pytest.mark.parametrize("name", ["thesis-vo-1", "thesis-vo-3"])
+def test_closed_loop_vo_one_and_three_obstacles_keep_the_margin(name):
+    sc, _, m = _fly(name)
+    assert not m["collided"] and m["time_to_goal"] is not None, name
+    # thesis §5.4.2: collision-free with "a decent safety margin determined by the
+    # threshold"; the VO flies the (enlarged) cone edge, so it grazes d_safe (±0.05 m)
+    assert sc.d_safe - 0.05 <= m["min_clearance"] < sc.d_safe + 0.1, name
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="§5.4.2 four-obstacle close call not reproduced (docs/baselines.md, VO section)",
+)
+def test_closed_loop_vo_four_obstacles_comes_too_close():
+    sc, _, m = _fly("thesis-vo-4")
+    assert not m["collided"]
+    # passes the third obstacle (the goal is beyond all four)
+    assert m["time_to_goal"] is not None
+    assert m["min_clearance"] < sc.d_safe - 0.1  # "safety threatened"
+
+
+def test_closed_loop_safefly_on_the_four_obstacles_keeps_the_margin():
+    from safefly.scenarios import load_scenario
+    from safefly.sim import simulate
+    from safefly.sim.metrics import metrics
+
+    sc = load_scenario("thesis-vo-4")
+    m = metrics(simulate(sc, algorithm="safefly"), sc)
+    assert not m["collided"] and m["time_to_goal"] is not None
+    assert m["min_clearance"] >= sc.d_safe - 0.05
+
+
+def test_vo_own_time_step_holds_the_command_and_scales_the_reachable_disc():
+    ctl = vo.VOController(None, a_max=2.0, step=0.25, n_radial=4, n_angle=8)
+    out = []
+    for k in range(7):
+        obs = make_obs(goal=(20.0, 0.0, 10.0), scan=make_scan({}))
+        obs = Observation(0.05 * k, obs.state, obs.scan, obs.pilot, 0.05)
+        out.append(ctl.update(obs).target.copy())
+    # a new choice at t = 0 and t = 0.25 s only; each a step of a_max·step = 0.5 m/s
+    for k in range(5):
+        np.testing.assert_allclose(out[k], [0.5, 0.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(out[5], [1.0, 0.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(out[6], out[5], atol=1e-12)
+    ctl.reset()
+    first = ctl.update(make_obs(goal=(20.0, 0.0, 10.0), scan=make_scan({}))).target
+    np.testing.assert_allclose(first, [0.5, 0.0, 0.0], atol=1e-12)
+    with pytest.raises(ConfigError, match="step"):
+        vo.VOController(None, step=0.0)
 
 
 @pytest.mark.parametrize(("rv_center", "second"), [("command", 0.2), ("measured", 0.1)])

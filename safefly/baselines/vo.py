@@ -227,6 +227,11 @@ class VOController:
         Gains toward the goal, horizontal and vertical [1/s].
     v_max : float
         Speed limit [m/s].
+    step : float or None
+        The VO's own time step ``Δt`` [s] (eq. 4.26–4.27, the "next time step"
+        of fig. 5.13): the VO is recomputed every ``step`` seconds, the reachable
+        disc has radius ``a_max · step`` and the command is held between steps.
+        None (default) steps at the simulator's high-level tick ``obs.dt``.
     """
 
     def __init__(
@@ -243,6 +248,7 @@ class VOController:
         k_goal: float = 1.0,
         k_z: float = 1.0,
         v_max: float = V_MAX,
+        step: float | None = None,
     ) -> None:
         self.time_horizon = positive("time_horizon", time_horizon, allow_inf=True)
         self.a_max = positive("a_max", a_max)
@@ -261,13 +267,25 @@ class VOController:
         self.k_goal = positive("k_goal", k_goal)
         self.k_z = positive("k_z", k_z)
         self.v_max = positive("v_max", v_max)
+        self.step = None if step is None else positive("step", step)
+        self._held: Command | None = None
+        self._t_next = -np.inf
 
     def reset(self) -> None:
-        """Forget the previous command (the VO itself is rebuilt from every scan)."""
+        """Forget the previous and the held command (the VO is rebuilt from every scan)."""
         self._v_prev = None
+        self._held = None
+        self._t_next = -np.inf
 
     def update(self, obs: Observation) -> Command:
-        """Pick the reachable velocity outside the VO nearest the desired one [m/s]."""
+        """Pick the reachable velocity outside the VO nearest the desired one [m/s].
+
+        With ``step`` set, a new velocity is chosen only once ``step`` seconds have
+        passed since the last choice; in between the last command is returned.
+        """
+        if self._held is not None and obs.t < self._t_next - 1e-9:
+            return self._held
+        dt = obs.dt if self.step is None else self.step
         v_des3 = reference_velocity(obs, self.k_goal, self.v_max)
         p = obs.state.position
         circles: list[Circle] = []
@@ -278,7 +296,7 @@ class VOController:
         v_now = np.asarray(obs.state.velocity, dtype=float)[:2]
         if self.rv_center == "command" and self._v_prev is not None:
             v_now = self._v_prev
-        cand = reachable_grid(v_now, self.a_max * obs.dt, self.n_radial, self.n_angle, self.v_max)
+        cand = reachable_grid(v_now, self.a_max * dt, self.n_radial, self.n_angle, self.v_max)
         blocked = in_velocity_obstacle(cand, p[:2], circles, self.time_horizon)
         v_h, trapped = choose_velocity(cand, blocked, v_des3[:2])
         v_z = v_des3[2]
@@ -286,7 +304,7 @@ class VOController:
             v_z = float(np.clip(self.k_z * (obs.pilot.goal[2] - p[2]), -self.v_max, self.v_max))
         v_cmd = saturate(np.array([v_h[0], v_h[1], v_z]), self.v_max)
         self._v_prev = v_cmd[:2].copy()
-        return Command(
+        cmd = Command(
             mode="velocity",
             target=v_cmd,
             yaw=heading(v_des3, obs.state.yaw),
@@ -297,6 +315,10 @@ class VOController:
                 "intervention": float(np.linalg.norm(v_cmd - v_des3)),
             },
         )
+        if self.step is not None:
+            self._held = cmd
+            self._t_next = obs.t + self.step
+        return cmd
 
 
 VO_OPTIONS = (
@@ -310,6 +332,7 @@ VO_OPTIONS = (
     "k_goal",
     "k_z",
     "v_max",
+    "step",
 )
 
 

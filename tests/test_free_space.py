@@ -97,6 +97,12 @@ def test_derived_bound_never_exceeds_true_range(spec, start, steps, up_down, til
         assert np.all(np.isinf(out.bounds[~det])) and np.all(np.isinf(out.scan.ranges[~det]))
         assert out.scan.mode == "range"
         np.testing.assert_array_equal(out.scan.ranges[det], out.bounds[det])  # floor = 0
+    # no cell marked free (at the last time) holds a point of an obstacle or the outside
+    cells = np.argwhere(mem.free_until() >= t)
+    if len(cells):
+        corners = np.array([[i, j, k] for i in (0, 1) for j in (0, 1) for k in (0, 1)])
+        pts = (cells[:, None, :] + np.vstack([corners, [[0.5, 0.5, 0.5]]])[None]) * 0.25
+        assert np.all(world.distance(pts.reshape(-1, 3)) >= -1e-9)
 
 
 def brute_force_inside(mem: FreeSpaceMemory, p: np.ndarray, R: np.ndarray, sensors, tol: float):

@@ -127,9 +127,15 @@ class _Geometry:
 
     key: tuple[tuple[float, ...], ...]
     normals: np.ndarray  # (S, 4, 3) body-frame outward unit normals of the pyramid faces
+    edges: np.ndarray  # (S, 4, 3) body-frame unit edge rays
     max_range: np.ndarray  # (S,) [m]
     col_x: np.ndarray  # (C,) int column offsets from the drone's cell
     col_y: np.ndarray  # (C,)
+    col_pxy: np.ndarray  # (2, C) column offset centres [m]
+    col_rmin: np.ndarray  # (C,) min horizontal distance of any point of the column [m]
+    spread: float  # every point of a column is within this of its offset centre [m]
+    col_flat: np.ndarray  # (C,) flat grid-index offset of each column's bottom cell
+    reach: int  # max |column offset| [cells]
 
 
 def _ragged(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -189,6 +195,7 @@ class FreeSpaceMemory:
         self.shape: tuple[int, int, int] = (shape[0], shape[1], shape[2])
         self._free_until = np.full(math.prod(shape), -np.inf)
         self._geom: _Geometry | None = None
+        self._sensors: tuple[SensorSpec, ...] | None = None
 
     # ------------------------------------------------------------------ state
     def reset(self) -> None:
@@ -216,9 +223,12 @@ class FreeSpaceMemory:
 
     # ------------------------------------------------------------------ geometry
     def _geometry(self, sensors: tuple[SensorSpec, ...]) -> _Geometry:
-        key = _geometry_key(sensors)
         g = self._geom
+        if g is not None and sensors is self._sensors:
+            return g
+        key = _geometry_key(sensors)
         if g is not None and g.key == key:
+            self._sensors = sensors
             return g
         for s in sensors:
             if not (0 < s.half_width < math.pi / 2 and 0 < s.half_height < math.pi / 2):
@@ -236,79 +246,128 @@ class FreeSpaceMemory:
         # nearest point of the column for any drone position inside its cell: (|o| - 1)·cell
         gap = np.maximum(np.abs(ox) - 1, 0) ** 2 + np.maximum(np.abs(oy) - 1, 0) ** 2
         keep = gap * cell * cell <= rmax * rmax
+        ox, oy = ox[keep], oy[keep]
+        # every point of a column lies within 2·√2·h (h = cell/2) of its offset's centre,
+        # whatever the drone's position inside its own cell
+        r0 = np.hypot(ox, oy) * cell
+        spread = math.sqrt(2.0) * cell
+        pyr = build_pyramids(sensors)
         geom = _Geometry(
             key=key,
-            normals=np.array(build_pyramids(sensors).normals),
+            normals=np.array(pyr.normals),
+            edges=np.array(pyr.edges),
             max_range=np.array([s.max_range for s in sensors], dtype=float),
-            col_x=ox[keep].astype(np.int64),
-            col_y=oy[keep].astype(np.int64),
+            col_x=ox.astype(np.int64),
+            col_y=oy.astype(np.int64),
+            col_pxy=np.stack([ox * cell, oy * cell]).astype(float),
+            col_rmin=np.maximum(r0 - spread, 0.0),
+            spread=spread + 1e-9,
+            col_flat=(ox * self.shape[1] + oy) * self.shape[2],
+            reach=int(np.abs(np.concatenate([ox, oy])).max()),
         )
         self._geom = geom
+        self._sensors = sensors
         return geom
+
+    @staticmethod
+    def _columns(
+        geom: _Geometry, edges_w: np.ndarray, normals_z: np.ndarray, sensors: np.ndarray
+    ) -> np.ndarray:
+        """Which columns can meet each sensor's field of view: bool (len(sensors), C).
+
+        A superset from the horizontal projection of the world-frame pyramid: a pyramid
+        that contains no vertical direction projects into the 2-D wedge of its projected
+        edge rays (a column meets it only if its offset centre lies within ``spread`` of
+        both bounding half-planes), one that does into the disc of radius
+        ``max_range·max sin(edge angle from vertical)`` (on a great-circle arc that angle
+        peaks at an end).
+
+        Parameters
+        ----------
+        geom : _Geometry
+            The array's precomputation.
+        edges_w : ndarray, shape (s, 4, 3)
+            World-frame edge rays of the sensors.
+        normals_z : ndarray, shape (s, 4)
+            Vertical components of their world-frame face normals.
+        sensors : ndarray of int, shape (s,)
+            Sensor indices.
+        """
+        rmax = geom.max_range[sensors]
+        exy = np.hypot(edges_w[:, :, 0], edges_w[:, :, 1])  # (s, 4)
+        vertical = np.all(normals_z <= 1e-9, axis=1) | np.all(normals_z >= -1e-9, axis=1)
+        vertical |= exy.min(axis=1) < 1e-6
+        az = np.arctan2(edges_w[:, :, 1], edges_w[:, :, 0])
+        rel = (az - az[:, :1] + np.pi) % (2.0 * np.pi) - np.pi
+        lo, hi = rel.min(axis=1), rel.max(axis=1)
+        a1, a2 = az[:, 0] + lo, az[:, 0] + hi  # the wedge's bounding directions
+        everywhere = vertical | (hi - lo >= np.pi - 1e-6)
+        m = np.where(everywhere, -np.inf, -geom.spread)[:, None]
+        # signed distances of the column centres left of direction 1 and right of 2
+        k = np.concatenate(
+            [np.stack([-np.sin(a1), np.cos(a1)], 1), np.stack([np.sin(a2), -np.cos(a2)], 1)]
+        )
+        side = k @ geom.col_pxy  # (2s, C)
+        ns = len(sensors)
+        reach = np.where(vertical, rmax * exy.max(axis=1), rmax) + 1e-9
+        return (np.minimum(side[:ns], side[ns:]) >= m) & (geom.col_rmin <= reach[:, None])
 
     def _intervals(
         self,
-        normals_w: np.ndarray,
+        normals_t: np.ndarray,
         rmax: np.ndarray,
         cx: np.ndarray,
         cy: np.ndarray,
         dz: float,
-        inside: bool,
+        inside: np.ndarray,
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Per sensor and column, the interval of height offsets ``k`` of passing cells.
+        """Per (sensor, column) pair, the interval of height offsets ``k`` of passing cells.
 
         Parameters
         ----------
-        normals_w : ndarray, shape (s, 4, 3)
-            World-frame face normals of the sensors.
-        rmax : ndarray, shape (s,)
-            Their ranges [m].
-        cx, cy : ndarray, shape (C,)
-            Column centres relative to the drone [m].
+        normals_t : ndarray, shape (3, 4, P)
+            World-frame face normals of each pair's sensor (component, face, pair).
+        rmax : ndarray, shape (P,)
+            Its range [m].
+        cx, cy : ndarray, shape (P,)
+            Each pair's column centre relative to the drone [m].
         dz : float
             Height of the drone cell's centre relative to the drone [m]; a cell ``k``
             above has ``c_z = k·cell + dz``.
-        inside : bool
+        inside : ndarray of bool, shape (P,)
             True: cells entirely inside the field of view (marking); False: a superset
             of the cells that meet it (bounding).
 
         Returns
         -------
-        lo, hi : ndarray of int, shape (s, C)
+        lo, hi : ndarray of int, shape (P,)
             Inclusive bounds (empty where ``lo > hi``).
         """
         cell = self.config.cell
         h = 0.5 * cell
-        l1 = h * np.abs(normals_w).sum(axis=2)  # (s, 4)
-        lin = normals_w[:, :, 0, None] * cx + normals_w[:, :, 1, None] * cy  # (s, 4, C)
-        if inside:
-            rhs = -lin - (l1 + _EPS)[:, :, None]
-        else:
-            rhs = -lin + (l1 + _EPS)[:, :, None]
-        az = normals_w[:, :, 2, None]  # (s, 4, 1)
+        s_in = np.where(inside, 1.0, -1.0)  # +1: farthest corner counts, -1: nearest point
+        ax, ay, az = normals_t[0], normals_t[1], normals_t[2]  # (4, P) each
+        l1 = h * (np.abs(ax) + np.abs(ay) + np.abs(az)) + _EPS
+        # face j passes iff a_z·c_z <= rhs: a·c + h‖a‖₁ <= 0 (inside), a·c - h‖a‖₁ <= 0
+        rhs = -(s_in * l1) - (ax * cx + ay * cy)
         up = az > 1e-12
         down = az < -1e-12
-        safe = np.where(up | down, az, 1.0)
-        zb = rhs / safe
-        zhi = np.where(up, zb, np.inf).min(axis=1)
-        zlo = np.where(down, zb, -np.inf).max(axis=1)
-        flat_fail = (~(up | down) & (rhs < 0)).any(axis=1)  # (s, C)
-        acx, acy = np.abs(cx), np.abs(cy)
-        if inside:
-            rem = ((rmax - _EPS) ** 2)[:, None] - ((acx + h) ** 2 + (acy + h) ** 2)
-            zmax = np.sqrt(np.maximum(rem, 0.0)) - h
-        else:
-            near_xy = np.maximum(acx - h, 0.0) ** 2 + np.maximum(acy - h, 0.0) ** 2
-            rem = (rmax**2)[:, None] - near_xy
-            zmax = np.sqrt(np.maximum(rem, 0.0)) + h
+        zb = rhs / np.where(up | down, az, 1.0)
+        flat_fail = ~(up | down) & (rhs < 0.0)
+        zhi = np.where(up, zb, np.where(flat_fail, -np.inf, np.inf)).min(axis=0)
+        zlo = np.where(down, zb, -np.inf).max(axis=0)
+        # ball: farthest corner <= rmax - eps (inside), nearest point <= rmax (meets)
+        ex = np.maximum(np.abs(cx) + s_in * h, 0.0)
+        ey = np.maximum(np.abs(cy) + s_in * h, 0.0)
+        r_in = np.where(inside, rmax - _EPS, rmax)
+        rem = r_in * r_in - (ex * ex + ey * ey)
+        zmax = np.sqrt(np.maximum(rem, 0.0)) - s_in * h
         zhi = np.minimum(zhi, zmax)
         zlo = np.maximum(zlo, -zmax)
-        bad = flat_fail | (rem < 0) | (zlo > zhi)
-        with np.errstate(invalid="ignore"):
-            lo = np.ceil((zlo - dz) / cell)
-            hi = np.floor((zhi - dz) / cell)
-        lo = np.where(bad, 1, np.clip(lo, -1e6, 1e6)).astype(np.int64)
-        hi = np.where(bad, 0, np.clip(hi, -1e6, 1e6)).astype(np.int64)
+        bad = (rem < 0.0) | (zlo > zhi)
+        lo = np.ceil((np.where(bad, 0.0, zlo) - dz) / cell).astype(np.int64)
+        hi = np.floor((np.where(bad, 0.0, zhi) - dz) / cell).astype(np.int64)
+        hi[bad] = lo[bad] - 1
         return lo, hi
 
     # ------------------------------------------------------------------ per scan
@@ -348,60 +407,70 @@ class FreeSpaceMemory:
 
         i0 = np.floor(p / cell).astype(np.int64)
         delta = (i0 + 0.5) * cell - p  # drone-cell centre relative to the drone [m]
-        cx = geom.col_x * cell + delta[0]
-        cy = geom.col_y * cell + delta[1]
-        gx, gy = i0[0] + geom.col_x, i0[1] + geom.col_y
-        col_ok = (gx >= 0) & (gx < nx) & (gy >= 0) & (gy < ny)
-        col_flat = (np.clip(gx, 0, nx - 1) * ny + np.clip(gy, 0, ny - 1)) * nz
-        normals_w = geom.normals @ rot.T  # (S, 4, 3)
+        dz = float(delta[2])
+        both = np.concatenate([geom.normals, geom.edges], axis=1) @ rot.T  # (S, 8, 3)
+        normals_t = np.ascontiguousarray(both[:, :4].transpose(2, 1, 0))  # (3, 4, S)
         fu = self._free_until
         kz_min, kz_max = -int(i0[2]), nz - 1 - int(i0[2])  # grid layers, as offsets
 
-        marked = 0
         empty = np.flatnonzero(fresh & ~detected) if in_tank else np.zeros(0, dtype=np.int64)
-        if empty.size:
-            lo, hi = self._intervals(
-                normals_w[empty], geom.max_range[empty], cx, cy, float(delta[2]), True
-            )
-            lo = np.where(col_ok, np.maximum(lo, kz_min), 1)
-            hi = np.where(col_ok, np.minimum(hi, kz_max), 0)
-            for row, s in enumerate(empty.tolist()):
-                col, kz = _ragged(lo[row], hi[row])
-                if kz.size:
-                    flat = col_flat[col] + (kz - kz_min)
-                    fu[flat] = np.maximum(fu[flat], stamps[s] + cfg.ttl)
-                    marked += int(kz.size)
-
+        derived = fresh & detected
+        det = np.flatnonzero(derived) if in_tank else np.zeros(0, dtype=np.int64)
+        marked = 0
         bounds = np.full(n, np.inf)
         bounds[~healthy] = np.nan
         stale = healthy & ~fresh
         bounds[stale] = 0.0
-        derived = fresh & detected
-        det = np.flatnonzero(derived)
-        if det.size and not in_tank:
-            bounds[det] = 0.0
-        elif det.size:
+        bounds[derived] = 0.0  # outside the tank nothing is known
+        used = np.concatenate([empty, det])
+        if used.size:
+            n_mark = empty.size
+            cols = self._columns(geom, both[used, 4:], both[used, :4, 2], used)
+            r = geom.reach
+            col_ok: np.ndarray | None = None
+            if not (r <= i0[0] < nx - r and r <= i0[1] < ny - r):  # ball leaves the grid
+                gx, gy = i0[0] + geom.col_x, i0[1] + geom.col_y
+                col_ok = (gx >= 0) & (gx < nx) & (gy >= 0) & (gy < ny)
+                cols[:n_mark] &= col_ok  # never mark outside the grid
+            base = (int(i0[0]) * ny + int(i0[1])) * nz + int(i0[2])
+            row, col = np.nonzero(cols)
+            sens = used[row]
+            mark = row < n_mark
+            ccx = geom.col_x * cell + delta[0]
+            ccy = geom.col_y * cell + delta[1]
+            cx, cy = ccx[col], ccy[col]
             lo, hi = self._intervals(
-                normals_w[det], geom.max_range[det], cx, cy, float(delta[2]), False
+                normals_t.take(sens, axis=2), geom.max_range[sens], cx, cy, dz, mark
             )
-            # cells just outside the grid are never free and nearer than any farther one
-            lo = np.maximum(lo, kz_min - 1)
-            hi = np.minimum(hi, kz_max + 1)
-            near_xy = np.maximum(np.abs(cx) - h, 0.0) ** 2 + np.maximum(np.abs(cy) - h, 0.0) ** 2
-            for row, s in enumerate(det.tolist()):
-                col, kz = _ragged(lo[row], hi[row])
-                rm = float(geom.max_range[s])
-                if not kz.size:  # nothing meets the field of view: cannot happen, be safe
-                    bounds[s] = 0.0
-                    continue
-                valid = col_ok[col] & (kz >= kz_min) & (kz <= kz_max)
-                flat = col_flat[col] + np.clip(kz - kz_min, 0, nz - 1)
-                free = valid & (fu[flat] >= t)
-                cz = np.maximum(np.abs(kz * cell + delta[2]) - h, 0.0)
-                d2 = near_xy[col] + cz * cz
-                blocked = d2[~free]
+            # marking stays in the grid; bounding also sees the never-free cells just outside
+            lo = np.maximum(lo, np.where(mark, kz_min, kz_min - 1))
+            hi = np.minimum(hi, np.where(mark, kz_max, kz_max + 1))
+            item, kz = _ragged(lo, hi)
+            n_items = int(np.count_nonzero(mark[item])) if n_mark else 0
+            pair = col[item]
+            if n_items:
+                flat = base + geom.col_flat[pair[:n_items]] + kz[:n_items]
+                fu[flat] = np.maximum(fu[flat], stamps[sens[item[:n_items]]] + cfg.ttl)
+                marked = n_items
+            if det.size:
+                q_pair, q_kz = pair[n_items:], kz[n_items:]
+                valid = (q_kz >= kz_min) & (q_kz <= kz_max)
+                if col_ok is not None:
+                    valid &= col_ok[q_pair]
+                flat = base + geom.col_flat[q_pair] + q_kz
+                free = np.zeros(len(q_kz), dtype=bool)
+                free[valid] = fu[flat[valid]] >= t
+                ez = np.maximum(np.abs(q_kz * cell + dz) - h, 0.0)
+                ex = np.maximum(np.abs(ccx[q_pair]) - h, 0.0)
+                ey = np.maximum(np.abs(ccy[q_pair]) - h, 0.0)
+                d2 = np.where(free, np.inf, ex * ex + ey * ey + ez * ez)
+                best = np.full(n, np.inf)
+                np.minimum.at(best, sens[item[n_items:]], d2)
                 # every meeting cell free: a moving object or a false return, assume the worst
-                bounds[s] = min(math.sqrt(float(blocked.min())), rm) if blocked.size else 0.0
+                found = np.isfinite(best[det])
+                bounds[det] = np.where(
+                    found, np.minimum(np.sqrt(best[det]), geom.max_range[det]), 0.0
+                )
 
         ranges = bounds.copy()
         lifted = derived | stale

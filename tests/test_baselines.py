@@ -322,6 +322,79 @@ def test_vo_bad_options():
         vo.VOController(SimpleNamespace(filter={"d_safe": -2.0}))
 
 
+def _ring_targets(yaw: float, bearings_deg: list[float], r: float = 3.0) -> RadarScan:
+    """Targets scan: one target at range ``r`` per body bearing, in the sensor whose
+    60° sector holds it (sensor k covers body azimuths k·60° ± 30°)."""
+    targets: dict[int, list[list[float]]] = {}
+    for b in bearings_deg:
+        k = int(np.round(b / 60.0)) % 6
+        u = [np.cos(b * DEG), np.sin(b * DEG), 0.0]
+        targets.setdefault(k, []).append([r, *u])
+    return make_scan({k: r for k in targets}, mode="targets", yaw=yaw, targets=targets)
+
+
+def test_vo_view_keeps_only_detections_around_the_heading():
+    yaw = 0.7  # the heading is the body x axis at scan time, not world +x
+    scan = _ring_targets(yaw, [0.0, 50.0, -70.0, 120.0, 170.0])
+    p = np.array([10.0, 10.0, 5.0])
+
+    def bearings(view: float, view_by: str = "bearing") -> list[float]:
+        out = vo.circles_from_scan(scan, p, 0.5, 1.0, view=view, view_by=view_by)
+        return sorted(
+            round(float(np.rad2deg(np.angle(np.exp(1j * (angle_of(c.center - p[:2]) - yaw))))))
+            for c in out
+        )
+
+    assert bearings(np.pi) == [-70, 0, 50, 120, 170]  # default: every detection
+    assert bearings(60 * DEG) == [0, 50]
+    assert bearings(75 * DEG) == [-70, 0, 50]
+    assert bearings(30 * DEG) == [0]
+    # by sector: a sensor counts only if its whole 60° sector lies inside ±view
+    # (-70° and 50° are seen by the ∓60° sensors, which span up to ±90°)
+    assert bearings(60 * DEG, "sector") == [0]
+    assert bearings(90 * DEG, "sector") == [-70, 0, 50]
+    assert bearings(150 * DEG, "sector") == [-70, 0, 50, 120]
+    # range mode: the boresight direction is the bearing
+    rscan = make_scan({0: 2.0, 3: 2.0}, mode="range", yaw=np.pi / 2)
+    front = vo.circles_from_scan(rscan, p, 0.5, 1.0, view=60 * DEG)
+    assert len(front) == 1
+    np.testing.assert_allclose(front[0].center, [10.0, 12.5], atol=1e-12)
+    with pytest.raises(ConfigError, match="view_by"):
+        vo.circles_from_scan(scan, p, 0.5, 1.0, view_by="cone")
+
+
+def test_vo_circle_behind_makes_no_cone_with_a_front_view():
+    # obstacle 1.5 m behind, goal behind it: the all-around VO steers off the line,
+    # a front view (±60°) sees no obstacle and heads straight for the goal
+    scan = make_scan({3: 1.5})
+    obs = make_obs(position=(0.0, 0.0, 10.0), goal=(-20.0, 0.0, 10.0), scan=scan)
+    all_round = fine_vo().update(obs)
+    front = fine_vo(view=60 * DEG).update(obs)
+    assert all_round.info["n_obstacles"] == 1 and front.info["n_obstacles"] == 0
+    np.testing.assert_allclose(front.target, [-3.0, 0.0, 0.0], atol=0.05)
+    assert abs(angle_of(all_round.target[:2])) < np.pi - 10 * DEG  # off the straight line
+    # the same obstacle ahead is seen by the front view
+    ahead = fine_vo(view=60 * DEG).update(
+        make_obs(goal=(20.0, 0.0, 10.0), scan=make_scan({0: 1.5}))
+    )
+    assert ahead.info["n_obstacles"] == 1
+
+
+@pytest.mark.parametrize("bad", [0.0, -0.1, np.pi + 0.01, np.nan, "wide"])
+def test_vo_bad_view(bad):
+    with pytest.raises(ConfigError, match="view"):
+        vo.VOController(None, view=bad)
+
+
+def test_vo_view_from_the_scenario_table_is_in_degrees():
+    ctl = vo.make_vo(SimpleNamespace(filter={"vo": {"view": 60.0, "view_by": "sector"}}))
+    assert ctl.view == pytest.approx(np.pi / 3) and ctl.view_by == "sector"
+    assert vo.make_vo(SimpleNamespace(filter={"vo": {"view": 180}})).view == pytest.approx(np.pi)
+    for bad in ({"view": 0}, {"view": 200.0}, {"view": "front"}, {"view_by": "x"}):
+        with pytest.raises(ConfigError, match="view"):
+            vo.make_vo(SimpleNamespace(filter={"vo": bad}))
+
+
 # ----------------------------------------------------------------------------- NSB
 
 

@@ -48,6 +48,7 @@ from safefly.radar.scan import RadarScan
 from safefly.sim.protocol import Command, Observation
 
 RV_CENTERS = ("command", "measured")
+VIEW_BY = ("bearing", "sector")
 
 
 @dataclass(frozen=True)
@@ -67,7 +68,12 @@ class Circle:
 
 
 def circles_from_scan(
-    scan: RadarScan, position: np.ndarray, assumed_radius: float, inflate: float
+    scan: RadarScan,
+    position: np.ndarray,
+    assumed_radius: float,
+    inflate: float,
+    view: float = np.pi,
+    view_by: str = "bearing",
 ) -> list[Circle]:
     """Reconstruct circular obstacles from one radar scan (see module notes).
 
@@ -81,19 +87,37 @@ def circles_from_scan(
         Radius given to every detected obstacle [m].
     inflate : float
         Added to each radius: drone radius plus margin [m].
+    view : float
+        Half-angle [rad] around the drone's heading (the body x axis at scan time,
+        projected on the horizontal plane) within which detections make circles;
+        ``π`` (default) keeps every detection.
+    view_by : {"bearing", "sector"}
+        ``"bearing"``: keep a detection whose horizontal world bearing (the
+        direction of its circle's centre) is within ``±view`` of the heading;
+        ``"sector"``: keep every detection of a sensor whose whole azimuth sector
+        (boresight azimuth ± ``half_width``, body frame) lies within ``±view``.
 
     Returns
     -------
     list of Circle
-        One per detection with a horizontal direction (up/down returns skipped).
+        One per kept detection with a horizontal direction (up/down returns skipped).
     """
     if scan.mode == "boolean":
         raise InputError("vo: the radar scan is boolean; the velocity obstacle needs ranges")
+    if view_by not in VIEW_BY:
+        raise ConfigError(f"vo view_by: expected one of {VIEW_BY}, got {view_by!r}")
+    rot = np.asarray(scan.rotation, dtype=float)
     p = np.asarray(position, dtype=float)[:2]
+    nose = rot[:2, 0]
+    nose_yaw = float(np.arctan2(nose[1], nose[0]))
     rays: list[tuple[float, np.ndarray]] = []
     for i, spec in enumerate(scan.sensors):
         if not (bool(scan.healthy[i]) and bool(scan.detected[i])):
             continue
+        if view_by == "sector" and view < np.pi:
+            b = np.asarray(spec.boresight, dtype=float)
+            if abs(float(np.arctan2(b[1], b[0]))) + float(spec.half_width) > view + 1e-9:
+                continue
         if scan.mode == "targets" and i < len(scan.targets) and len(scan.targets[i]):
             for row in np.asarray(scan.targets[i], dtype=float).reshape(-1, 4):
                 rays.append((float(row[0]), row[1:4]))
@@ -101,11 +125,15 @@ def circles_from_scan(
             rays.append((float(scan.ranges[i]), np.asarray(spec.boresight, dtype=float)))
     out: list[Circle] = []
     for r, u in rays:
-        d = np.asarray(scan.rotation, dtype=float) @ u
+        d = rot @ u
         h = float(np.hypot(d[0], d[1]))
         if h < 0.3 or not np.isfinite(r):
             continue
         dh = d[:2] / h
+        if view_by == "bearing" and view < np.pi:
+            bearing = float(np.arctan2(dh[1], dh[0])) - nose_yaw
+            if abs(float(np.angle(np.exp(1j * bearing)))) > view + 1e-9:
+                continue
         out.append(Circle(p + dh * (r * h + assumed_radius), assumed_radius + inflate))
     return out
 
@@ -232,6 +260,12 @@ class VOController:
         of fig. 5.13): the VO is recomputed every ``step`` seconds, the reachable
         disc has radius ``a_max · step`` and the command is held between steps.
         None (default) steps at the simulator's high-level tick ``obs.dt``.
+    view : float
+        Half-angle [rad] around the heading within which detections make cones
+        (:func:`circles_from_scan`); ``π`` = all detections. ``[filter.vo] view``
+        is in degrees.
+    view_by : {"bearing", "sector"}
+        How ``view`` selects detections (:func:`circles_from_scan`).
     """
 
     def __init__(
@@ -249,6 +283,8 @@ class VOController:
         k_z: float = 1.0,
         v_max: float = V_MAX,
         step: float | None = None,
+        view: float = np.pi,
+        view_by: str = "bearing",
     ) -> None:
         self.time_horizon = positive("time_horizon", time_horizon, allow_inf=True)
         self.a_max = positive("a_max", a_max)
@@ -270,6 +306,17 @@ class VOController:
         self.step = None if step is None else positive("step", step)
         self._held: Command | None = None
         self._t_next = -np.inf
+        bad_view = f"vo view: expected a half-angle in (0, π] rad, got {view!r}"
+        try:
+            self.view = float(view)
+        except (TypeError, ValueError):
+            raise ConfigError(bad_view) from None
+        if not (0.0 < self.view <= np.pi + 1e-12):
+            raise ConfigError(bad_view)
+        self.view = min(self.view, float(np.pi))
+        if view_by not in VIEW_BY:
+            raise ConfigError(f"vo view_by: expected one of {VIEW_BY}, got {view_by!r}")
+        self.view_by = view_by
 
     def reset(self) -> None:
         """Forget the previous and the held command (the VO is rebuilt from every scan)."""
@@ -291,7 +338,12 @@ class VOController:
         circles: list[Circle] = []
         if obs.scan is not None:
             circles = circles_from_scan(
-                obs.scan, p, self.assumed_radius, self.drone_radius + self.margin
+                obs.scan,
+                p,
+                self.assumed_radius,
+                self.drone_radius + self.margin,
+                view=self.view,
+                view_by=self.view_by,
             )
         v_now = np.asarray(obs.state.velocity, dtype=float)[:2]
         if self.rv_center == "command" and self._v_prev is not None:
@@ -333,9 +385,22 @@ VO_OPTIONS = (
     "k_z",
     "v_max",
     "step",
+    "view",
+    "view_by",
 )
 
 
 def make_vo(scenario: Any) -> VOController:
-    """Registry factory: options from the scenario's ``[filter.vo]`` table."""
-    return VOController(scenario, **table_options(scenario, "vo", VO_OPTIONS))
+    """Registry factory: options from the scenario's ``[filter.vo]`` table.
+
+    ``view`` is given in degrees there (``180`` = all detections).
+    """
+    opts = dict(table_options(scenario, "vo", VO_OPTIONS))
+    if "view" in opts:
+        try:
+            opts["view"] = float(opts["view"]) * np.pi / 180.0
+        except (TypeError, ValueError):
+            raise ConfigError(
+                f"filter.vo view: expected degrees in (0, 180], got {opts['view']!r}"
+            ) from None
+    return VOController(scenario, **opts)

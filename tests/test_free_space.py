@@ -19,6 +19,7 @@ from safefly.radar.free_space import FreeSpaceConfig, FreeSpaceMemory
 from safefly.radar.geometry import build_pyramids
 from safefly.scenarios import load_scenario
 from safefly.sim import metrics, simulate
+from safefly.sim.protocol import Observation, PilotInput
 from safefly.world import Box, Cylinder, Tank, World
 
 TANK = (12.0, 12.0, 8.0)
@@ -303,6 +304,12 @@ def test_stick_pilot_at_wall_with_boolean_radar_stops_at_d_safe():
     assert ctrl.memory is not None  # the boolean scans went through the memory
     assert not m["collided"]
     assert m["min_clearance"] >= sc.d_safe - 0.05
-    # it does approach the wall (not frozen at 5 m as a boolean stop would leave it)
+    # it does approach the wall: without the memory it stops 2.76 m from it, ~5 m range
     wall_gap = sc.world.tank.size[1] - log.position[:, 1].max() - log.radius
-    assert wall_gap < sc.d_safe + 1.5, wall_gap
+    assert wall_gap < 2.2, wall_gap
+    p_end = log.position[-1]
+    state = VehicleState.from_vector(9.0, np.r_[p_end, np.zeros(9)])
+    radar = RadarArray(sc.radar, RadarFaults(), sc.world)
+    scan = radar.scan(9.0, p_end, state.rotation)
+    cmd = ctrl.update(Observation(9.0, state, scan, PilotInput(velocity=np.zeros(3)), 0.05))
+    assert cmd.info["derived_ranges"] and cmd.info["memory_us"] > 0.0

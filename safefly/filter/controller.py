@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from collections.abc import Mapping
 from typing import Any
 
@@ -107,7 +108,8 @@ class SafetyController:
 
         A ``boolean`` scan becomes the memory's derived ``range`` scan (position from
         ``obs.state``, rotation from the scan) when ``boolean_memory`` is on and the tank
-        is known; any other scan is returned as is.
+        is known (info: ``derived_ranges`` and the memory's time ``memory_us`` [µs]); any
+        other scan is returned as is.
         """
         scan = obs.scan
         if scan is None or scan.mode != "boolean" or not self.config.boolean_memory:
@@ -120,8 +122,10 @@ class SafetyController:
                 stale_timeout=cfg.stale_timeout, floor=cfg.d_safe + cfg.radius
             )
             self.memory = FreeSpaceMemory(self._tank_size, mem_cfg)
+        t0 = time.perf_counter()
         derived = self.memory.update(scan, obs.state.position)
-        return derived.scan, {"derived_ranges": True}
+        memory_us = (time.perf_counter() - t0) * 1e6
+        return derived.scan, {"derived_ranges": True, "memory_us": memory_us}
 
     def _pilot_velocity(self, obs: Observation) -> np.ndarray:
         pilot = obs.pilot

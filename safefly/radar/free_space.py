@@ -295,7 +295,7 @@ class FreeSpaceMemory:
         """
         rmax = geom.max_range[sensors]
         exy = np.hypot(edges_w[:, :, 0], edges_w[:, :, 1])  # (s, 4)
-        vertical = np.all(normals_z <= 1e-9, axis=1) | np.all(normals_z >= -1e-9, axis=1)
+        vertical = (normals_z.max(axis=1) <= 1e-9) | (normals_z.min(axis=1) >= -1e-9)
         vertical |= exy.min(axis=1) < 1e-6
         az = np.arctan2(edges_w[:, :, 1], edges_w[:, :, 0])
         rel = (az - az[:, :1] + np.pi) % (2.0 * np.pi) - np.pi
@@ -304,9 +304,9 @@ class FreeSpaceMemory:
         everywhere = vertical | (hi - lo >= np.pi - 1e-6)
         m = np.where(everywhere, -np.inf, -geom.spread)[:, None]
         # signed distances of the column centres left of direction 1 and right of 2
-        k = np.concatenate(
-            [np.stack([-np.sin(a1), np.cos(a1)], 1), np.stack([np.sin(a2), -np.cos(a2)], 1)]
-        )
+        ang = np.concatenate([a1, a2])
+        sgn = np.repeat([1.0, -1.0], len(a1))[:, None]
+        k = sgn * np.stack([-np.sin(ang), np.cos(ang)], axis=1)
         side = k @ geom.col_pxy  # (2s, C)
         ns = len(sensors)
         reach = np.where(vertical, rmax * exy.max(axis=1), rmax) + 1e-9
@@ -506,7 +506,8 @@ class FreeSpaceMemory:
             if shape != (n,):
                 raise InputError(f"scan.{name} has shape {shape}, expected ({n},)")
         rot = np.asarray(scan.rotation, dtype=float)
-        if rot.shape != (3, 3) or not np.all(np.isfinite(rot)):
+        # a sum is finite iff every entry is (entries near 1e308 count as not finite)
+        if rot.shape != (3, 3) or not math.isfinite(sum(rot.ravel().tolist())):
             raise InputError(f"scan.rotation must be a finite (3, 3) array, got {np.shape(rot)}")
         try:
             t = float(scan.t)
@@ -515,12 +516,12 @@ class FreeSpaceMemory:
         if not math.isfinite(t):
             raise InputError(f"scan.t must be finite, got {t}")
         stamps = np.asarray(scan.stamps, dtype=float)
-        if not np.all(np.isfinite(stamps)):
+        if not math.isfinite(sum(stamps.tolist())):
             raise InputError("scan.stamps must be finite")
         try:
             p = np.asarray(position, dtype=float).reshape(-1)
         except (TypeError, ValueError) as exc:
             raise InputError(f"position must be 3 finite numbers [m], got {position!r}") from exc
-        if p.shape != (3,) or not np.all(np.isfinite(p)):
+        if p.shape != (3,) or not math.isfinite(sum(p.tolist())):
             raise InputError(f"position must be 3 finite numbers [m], got {position!r}")
         return p, rot, t, t - stamps

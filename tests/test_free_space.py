@@ -10,9 +10,11 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from safefly.algorithms import make_controller
 from safefly.errors import ConfigError, InputError
 from safefly.filter import FilterConfig, SafetyFilter
 from safefly.filter.controller import SafetyController
+from safefly.hybrid import HybridController
 from safefly.model.state import VehicleState, rotation_zxy
 from safefly.radar import RadarArray, RadarConfig, RadarFaults
 from safefly.radar.free_space import FreeSpaceConfig, FreeSpaceMemory
@@ -279,11 +281,17 @@ def with_memory(sc, on: bool):
 def test_reactive_scenarios_reach_goal_with_boolean_radar(name):
     sc = load_scenario(name)
     assert sc.radar.mode == "boolean"
-    log = simulate(sc, "safefly")
+    ctrl = make_controller("safefly", sc)
+    assert isinstance(ctrl, HybridController)
+    # 40 s = 4 x the thesis' 10.05 s, the run length of benchmarks/thesis_table.py
+    log = simulate(sc, controller=ctrl, duration=40.0)
     m = metrics(log, sc)
     assert not m["collided"]
     assert m["time_to_goal"] is not None, m
     assert m["min_clearance"] >= sc.d_safe - 0.05
+    assert ctrl.memory is not None and np.isfinite(ctrl.memory.free_until()).any()
+    ctrl.reset()
+    assert not np.isfinite(ctrl.memory.free_until()).any()
 
 
 @pytest.mark.parametrize("name", ["thesis-reactive-1", "thesis-reactive-2"])

@@ -173,6 +173,11 @@ class HybridController:
         self._next_improve = -math.inf
         self.replans = 0
 
+    @property
+    def memory(self) -> Any:
+        """The free-space memory boolean scans go through (None until the first one)."""
+        return self._fallback.memory
+
     # ---------------------------------------------------------------- pieces
     def _points(self) -> np.ndarray | None:
         return None if self.local_map is None else self.local_map.points()

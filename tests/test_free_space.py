@@ -186,6 +186,24 @@ def test_unhealthy_and_stale_sensors_never_mark_free():
     assert not out.derived[:2].any()
 
 
+def test_only_readings_at_the_scan_pose_mark_and_time_going_back_forgets():
+    world = World(Tank((30.0, 30.0, 20.0)), ())
+    boolean = RadarArray(RadarConfig(mode="boolean"), RadarFaults(), world)
+    p, R = np.array([15.0, 15.0, 10.0]), rot(0.0, 0.0, 0.0)
+    scan = boolean.scan(1.0, p, R)
+    ahead = np.array([p + 3.0 * np.asarray(s.boresight) for s in scan.sensors])
+    late = dataclasses.replace(scan, stamps=np.full(scan.n, 0.9))  # 0.1 s old: fresh
+    mem = FreeSpaceMemory((30.0, 30.0, 20.0))
+    out = mem.update(late, p)
+    assert out.marked == 0 and not mem.is_free(ahead, 1.0).any()
+    assert np.isinf(out.bounds).all()  # still fresh: nothing detected means inf
+    mem = FreeSpaceMemory((30.0, 30.0, 20.0), FreeSpaceConfig(mark_age=0.2))
+    assert mem.update(late, p).marked > 0 and mem.is_free(ahead, 1.0).all()
+    mem.update(boolean.scan(0.5, p, R), p)  # earlier than the last scan: a new run
+    assert mem.is_free(ahead, 0.5).all()  # re-marked by this scan alone ...
+    assert np.nanmax(mem.free_until()) == pytest.approx(0.5 + mem.config.ttl)  # ... only
+
+
 def test_ttl_forgets_and_bound_falls_back_to_floor():
     world = World(Tank((30.0, 30.0, 20.0)), (Cylinder((15.0, 21.0), 1.0, (0.0, 20.0)),))
     boolean, ranging = radar_pair(world)
@@ -226,6 +244,7 @@ def test_first_scan_degrades_to_boolean_worst_case():
         ({"stale_timeout": 0.0}, "stale_timeout"),
         ({"floor": math.nan}, "floor"),
         ({"floor": -0.1}, "floor"),
+        ({"mark_age": -0.1}, "mark_age"),
         ({"ttl": True}, "ttl"),
     ],
 )

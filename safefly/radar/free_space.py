@@ -61,8 +61,13 @@ class FreeSpaceConfig:
     ttl : float
         A free mark is forgotten this long after the reading that made it [s] (> 0).
     stale_timeout : float
-        A reading older than this at scan time never marks free and its derived range is
-        the worst case [s] (> 0; the filter's own ``stale_timeout``).
+        A reading older than this at scan time is stale: its derived range is the worst
+        case [s] (> 0; the filter's own ``stale_timeout``).
+    mark_age : float
+        Only readings at most this old at scan time mark cells free [s] (>= 0). The
+        field of view is placed at the scan-time pose, so an older reading would mark
+        the cone of a pose the drone no longer has; the simulator's fresh readings are
+        stamped at the scan time (age 0).
     floor : float
         Reported ranges of detecting sectors are at least this [m] (>= 0). ``0`` reports
         the raw bound; ``d_safe + radius`` reproduces boolean mode when nothing is known.
@@ -71,10 +76,11 @@ class FreeSpaceConfig:
     cell: float = 0.25
     ttl: float = 10.0
     stale_timeout: float = 0.25
+    mark_age: float = 0.0
     floor: float = 0.0
 
     def __post_init__(self) -> None:
-        for name in ("cell", "ttl", "stale_timeout", "floor"):
+        for name in ("cell", "ttl", "stale_timeout", "mark_age", "floor"):
             val = getattr(self, name)
             if isinstance(val, bool) or not isinstance(val, int | float) or not math.isfinite(val):
                 raise ConfigError(f"FreeSpaceConfig.{name} must be a finite number, got {val!r}")
@@ -84,8 +90,9 @@ class FreeSpaceConfig:
         for name in ("ttl", "stale_timeout"):
             if getattr(self, name) <= 0:
                 raise ConfigError(f"FreeSpaceConfig.{name} must be > 0, got {getattr(self, name)}")
-        if self.floor < 0:
-            raise ConfigError(f"FreeSpaceConfig.floor must be >= 0, got {self.floor}")
+        for name in ("mark_age", "floor"):
+            if getattr(self, name) < 0:
+                raise ConfigError(f"FreeSpaceConfig.{name} must be >= 0, got {getattr(self, name)}")
 
 
 @dataclass(frozen=True)
@@ -196,11 +203,13 @@ class FreeSpaceMemory:
         self._free_until = np.full(math.prod(shape), -np.inf)
         self._geom: _Geometry | None = None
         self._sensors: tuple[SensorSpec, ...] | None = None
+        self._last_t = -math.inf
 
     # ------------------------------------------------------------------ state
     def reset(self) -> None:
         """Forget every free mark."""
         self._free_until.fill(-np.inf)
+        self._last_t = -math.inf
 
     def free_until(self) -> np.ndarray:
         """Read-only view of the free-until times [s], shape ``self.shape``."""
@@ -386,6 +395,11 @@ class FreeSpaceMemory:
         DerivedScan
             The ``range``-mode scan and the raw bounds.
 
+        Notes
+        -----
+        A scan older than the previous one (time went back: a new run without
+        :meth:`reset`) first forgets every mark; forgetting is always conservative.
+
         Raises
         ------
         InputError
@@ -393,6 +407,9 @@ class FreeSpaceMemory:
             rotation, time or position, or a sensor with half-angles >= 90°.
         """
         p, rot, t, ages = self._checked(scan, position)
+        if t < self._last_t:  # time went back: a new run without reset(), forget it all
+            self.reset()
+        self._last_t = t
         geom = self._geometry(scan.sensors)
         cfg = self.config
         cell = cfg.cell
@@ -401,6 +418,7 @@ class FreeSpaceMemory:
         detected = np.asarray(scan.detected, dtype=bool)
         healthy = np.asarray(scan.healthy, dtype=bool)
         fresh = healthy & (np.abs(ages) <= cfg.stale_timeout)
+        current = fresh & (np.abs(ages) <= cfg.mark_age)  # taken at the scan-time pose
         stamps = np.asarray(scan.stamps, dtype=float)
         n = scan.n
         in_tank = bool(np.all(p >= 0.0) and np.all(p < self.extent))
@@ -413,7 +431,7 @@ class FreeSpaceMemory:
         fu = self._free_until
         kz_min, kz_max = -int(i0[2]), nz - 1 - int(i0[2])  # grid layers, as offsets
 
-        empty = np.flatnonzero(fresh & ~detected) if in_tank else np.zeros(0, dtype=np.int64)
+        empty = np.flatnonzero(current & ~detected) if in_tank else np.zeros(0, dtype=np.int64)
         derived = fresh & detected
         det = np.flatnonzero(derived) if in_tank else np.zeros(0, dtype=np.int64)
         marked = 0

@@ -368,7 +368,7 @@ def test_vo_circle_behind_makes_no_cone_with_a_front_view():
     # a front view (±60°) sees no obstacle and heads straight for the goal
     scan = make_scan({3: 1.5})
     obs = make_obs(position=(0.0, 0.0, 10.0), goal=(-20.0, 0.0, 10.0), scan=scan)
-    all_round = fine_vo().update(obs)
+    all_round = fine_vo(view=np.pi).update(obs)
     front = fine_vo(view=60 * DEG).update(obs)
     assert all_round.info["n_obstacles"] == 1 and front.info["n_obstacles"] == 0
     np.testing.assert_allclose(front.target, [-3.0, 0.0, 0.0], atol=0.05)
@@ -572,20 +572,27 @@ def test_closed_loop_vo_one_and_three_obstacles_keep_the_margin(name):
     sc, _, m = _fly(name)
     assert not m["collided"] and m["time_to_goal"] is not None, name
     # thesis §5.4.2: collision-free with "a decent safety margin determined by the
-    # threshold"; the VO flies the (enlarged) cone edge, so it grazes d_safe (±0.05 m)
-    assert sc.d_safe - 0.05 <= m["min_clearance"] < sc.d_safe + 0.1, name
+    # threshold"; the VO flies the (enlarged) cone edge, so it keeps d_safe (-0.05 m)
+    # and stays within 0.2 m of it
+    assert sc.d_safe - 0.05 <= m["min_clearance"] < sc.d_safe + 0.2, name
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="§5.4.2 four-obstacle close call not reproduced (docs/baselines.md, VO section)",
-)
-def test_closed_loop_vo_four_obstacles_comes_too_close():
-    sc, _, m = _fly("thesis-vo-4")
+def test_closed_loop_vo_four_obstacles_comes_too_close_to_the_third():
+    from safefly.scenarios import load_scenario
+
+    sc, log, m = _fly("thesis-vo-4")
     assert not m["collided"]
-    # passes the third obstacle (the goal is beyond all four)
-    assert m["time_to_goal"] is not None
-    assert m["min_clearance"] < sc.d_safe - 0.1  # "safety threatened"
+    assert m["time_to_goal"] is not None  # passes all four
+    assert m["min_clearance"] < sc.d_safe - 0.1  # "safety threatened" (measured 0.37 m)
+    # the close call is with the third obstacle passed (the one at the largest y of the
+    # first three), just after the fourth pushed the drone off its path (§5.4.2)
+    centres = np.array([c.center[:2] for c in sc.world.obstacles], dtype=float)
+    gaps = np.linalg.norm(log.position[:, None, :2] - centres[None], axis=2).min(axis=0)
+    assert int(np.argmin(gaps)) == int(np.argmax(centres[:3, 1]))
+    # the mechanism is the front view: an all-round VO keeps the margin here
+    all_round = vo.VOController(load_scenario("thesis-vo-4"), view=np.pi)
+    _, _, m_all = _fly("thesis-vo-4", controller=all_round)
+    assert m_all["min_clearance"] >= sc.d_safe - 0.05
 
 
 def test_closed_loop_safefly_on_the_four_obstacles_keeps_the_margin():

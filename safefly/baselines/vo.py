@@ -4,8 +4,10 @@ Faithful to the thesis, including its weaknesses: the cone is a plain
 collision cone (no braking distance), imminent-collision filtering with a
 time horizon (eq. 4.25) *allows* slow velocities straight at an obstacle, the
 one-step choice only looks at the reachable set around the current velocity
-(eq. 4.27), and an obstacle out of the radar's view is forgotten at once (the
-four-obstacle close call of §5.4.2).
+(eq. 4.27), and cones are built only from detections in front of the drone
+(``view``, default ±60° about the heading), so an obstacle beside or behind it is
+forgotten at once and the drone turns back toward the goal across its threshold
+(thesis §6.3; the four-obstacle close call of §5.4.2).
 
 Obstacle reconstruction
 -----------------------
@@ -21,6 +23,8 @@ build one circle per detection, in the horizontal plane:
   the boresight: a known weakness of range-only data);
 * ``boolean`` mode carries no range and is refused.
 
+Only detections whose bearing lies within ``±view`` of the heading are kept (or,
+with ``view_by="sector"``, those of sensors whose whole sector lies within it).
 Each circle is then enlarged by the drone radius and a margin (the thesis'
 threshold; default ``d_safe``) to give the configured obstacle ``B̂`` of §4.6.1.
 """
@@ -49,6 +53,10 @@ from safefly.sim.protocol import Command, Observation
 
 RV_CENTERS = ("command", "measured")
 VIEW_BY = ("bearing", "sector")
+VIEW_DEFAULT = float(np.deg2rad(60.0))
+"""Default ``view`` [rad]: the thesis' front sectors 1 and 6 (fig. 4.1, split at the nose;
+§4.5.1 "sector 1 and 6 will face towards the desired path") span ±60° about the heading,
+and its VO steers toward the goal "when no obstacle occurs in front of the drone" (§6.3)."""
 
 
 @dataclass(frozen=True)
@@ -262,8 +270,9 @@ class VOController:
         None (default) steps at the simulator's high-level tick ``obs.dt``.
     view : float
         Half-angle [rad] around the heading within which detections make cones
-        (:func:`circles_from_scan`); ``π`` = all detections. ``[filter.vo] view``
-        is in degrees.
+        (:func:`circles_from_scan`); default ±60° (:data:`VIEW_DEFAULT`, the thesis'
+        front sectors 1 and 6), ``π`` = all detections. ``[filter.vo] view`` is in
+        degrees.
     view_by : {"bearing", "sector"}
         How ``view`` selects detections (:func:`circles_from_scan`).
     """
@@ -283,7 +292,7 @@ class VOController:
         k_z: float = 1.0,
         v_max: float = V_MAX,
         step: float | None = None,
-        view: float = np.pi,
+        view: float = VIEW_DEFAULT,
         view_by: str = "bearing",
     ) -> None:
         self.time_horizon = positive("time_horizon", time_horizon, allow_inf=True)

@@ -9,6 +9,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from safefly.errors import ConfigError
+from safefly.validation import check_numbers
 
 
 @dataclass(frozen=True)
@@ -107,14 +108,7 @@ class FilterConfig:
         positive = ("radius", "a_brake", "v_max", "a_max", "dt", "slack_weight")
         positive += ("stale_timeout", "t_safe", "eps")
         nonneg = ("d_safe", "t_delay", "smoothing", "target_angle_noise")
-        for name in positive + nonneg:
-            val = getattr(self, name)
-            if isinstance(val, bool) or not isinstance(val, int | float) or not math.isfinite(val):
-                raise ConfigError(f"filter.{name} must be a finite number, got {val!r}")
-            if name in positive and val <= 0:
-                raise ConfigError(f"filter.{name} must be > 0, got {val!r}")
-            if name in nonneg and val < 0:
-                raise ConfigError(f"filter.{name} must be >= 0, got {val!r}")
+        check_numbers(self, "filter", positive, nonneg)
         if len(self.weights) != 3 or not all(
             isinstance(w, int | float) and math.isfinite(w) and w > 0 for w in self.weights
         ):

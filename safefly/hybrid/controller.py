@@ -43,6 +43,7 @@ from safefly.hybrid.local_map import LocalMap, LocalMapConfig, mask_known
 from safefly.hybrid.planner import GridPlanner, PlannerConfig
 from safefly.sim.pilots import WaypointSpec
 from safefly.sim.protocol import Command, Observation
+from safefly.validation import check_numbers
 
 
 @dataclass(frozen=True)
@@ -88,10 +89,7 @@ class HybridOptions:
                 if not isinstance(val, bool):
                     raise ConfigError(f"filter.hybrid.{f.name} must be true or false, got {val!r}")
                 continue
-            if isinstance(val, bool) or not isinstance(val, int | float) or not math.isfinite(val):
-                raise ConfigError(f"filter.hybrid.{f.name} must be a finite number, got {val!r}")
-            if val <= 0:
-                raise ConfigError(f"filter.hybrid.{f.name} must be > 0, got {val!r}")
+            check_numbers(self, "filter.hybrid", positive=(f.name,))
 
     @classmethod
     def from_mapping(cls, table: Mapping[str, Any] | None) -> HybridOptions:

@@ -24,7 +24,6 @@ is no "lock" unless the goal pulls exactly into the obstacle normal (then the pl
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -34,6 +33,7 @@ from safefly.errors import ConfigError, InputError
 from safefly.hqp.cascade import Cascade
 from safefly.solvers.registry import make_solver
 from safefly.tasks.base import TaskRow
+from safefly.validation import check_numbers
 
 _FD_STEP = 1e-4
 _FACE_NAMES = ("wall_x0", "wall_x1", "wall_y0", "wall_y1", "floor", "roof")
@@ -90,14 +90,7 @@ class GlobalHQPConfig:
     def __post_init__(self) -> None:
         positive = ("radius", "a_brake", "k_clear", "v_max", "a_max", "dt", "influence")
         nonneg = ("d_safe", "t_delay", "recover_speed")
-        for name in positive + nonneg:
-            val = getattr(self, name)
-            if isinstance(val, bool) or not isinstance(val, int | float) or not math.isfinite(val):
-                raise ConfigError(f"hybrid.{name} must be a finite number, got {val!r}")
-            if name in positive and val <= 0:
-                raise ConfigError(f"hybrid.{name} must be > 0, got {val!r}")
-            if name in nonneg and val < 0:
-                raise ConfigError(f"hybrid.{name} must be >= 0, got {val!r}")
+        check_numbers(self, "hybrid", positive, nonneg)
         for name in ("n_points", "n_tasks"):
             val = getattr(self, name)
             if isinstance(val, bool) or not isinstance(val, int) or not 0 <= val <= 64:

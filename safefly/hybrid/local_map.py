@@ -29,6 +29,7 @@ import numpy as np
 
 from safefly.errors import ConfigError, InputError
 from safefly.radar.scan import RadarScan
+from safefly.validation import check_numbers
 
 
 @dataclass(frozen=True)
@@ -59,12 +60,7 @@ class LocalMapConfig:
     def __post_init__(self) -> None:
         if not (isinstance(self.angle_slope, int | float) and 0 <= self.angle_slope < 1):
             raise ConfigError(f"local_map.angle_slope must be in [0, 1), got {self.angle_slope!r}")
-        for name in ("cell", "ttl", "tolerance"):
-            val = getattr(self, name)
-            if isinstance(val, bool) or not isinstance(val, int | float) or not math.isfinite(val):
-                raise ConfigError(f"local_map.{name} must be a finite number, got {val!r}")
-            if val <= 0:
-                raise ConfigError(f"local_map.{name} must be > 0, got {val!r}")
+        check_numbers(self, "local_map", positive=("cell", "ttl", "tolerance"))
         if isinstance(self.arc_points, bool) or not isinstance(self.arc_points, int):
             raise ConfigError(f"local_map.arc_points must be an integer, got {self.arc_points!r}")
         if not 1 <= self.arc_points <= 31:

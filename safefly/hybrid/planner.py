@@ -31,7 +31,8 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 from scipy.spatial import cKDTree
 
-from safefly.errors import ConfigError, InputError
+from safefly.errors import InputError
+from safefly.validation import check_numbers
 
 _OFFSETS = np.array(
     [
@@ -90,15 +91,8 @@ class PlannerConfig:
     tolerance: float = 0.05
 
     def __post_init__(self) -> None:
-        names = ("clearance", "radius", "cell", "slab", "step", "climb_cost", "horizon")
-        for name in (*names, "prefer", "weight", "tolerance"):
-            val = getattr(self, name)
-            if isinstance(val, bool) or not isinstance(val, int | float) or not math.isfinite(val):
-                raise ConfigError(f"planner.{name} must be a finite number, got {val!r}")
-            if name in names and val <= 0:
-                raise ConfigError(f"planner.{name} must be > 0, got {val!r}")
-            if val < 0:
-                raise ConfigError(f"planner.{name} must be >= 0, got {val!r}")
+        positive = ("clearance", "radius", "cell", "slab", "step", "climb_cost", "horizon")
+        check_numbers(self, "planner", positive, nonneg=("prefer", "weight", "tolerance"))
 
     @property
     def preferred(self) -> float:

@@ -45,6 +45,7 @@ import numpy as np
 from safefly.errors import ConfigError, InputError
 from safefly.radar.geometry import build_pyramids
 from safefly.radar.scan import RadarScan, SensorSpec
+from safefly.validation import check_numbers
 
 _EPS = 1e-9
 _MAX_CELLS = 50_000_000
@@ -80,19 +81,12 @@ class FreeSpaceConfig:
     floor: float = 0.0
 
     def __post_init__(self) -> None:
-        for name in ("cell", "ttl", "stale_timeout", "mark_age", "floor"):
-            val = getattr(self, name)
-            if isinstance(val, bool) or not isinstance(val, int | float) or not math.isfinite(val):
-                raise ConfigError(f"FreeSpaceConfig.{name} must be a finite number, got {val!r}")
-            object.__setattr__(self, name, float(val))
+        names = ("cell", "ttl", "stale_timeout", "mark_age", "floor")
+        check_numbers(self, "FreeSpaceConfig", names[:3], names[3:])
+        for name in names:
+            object.__setattr__(self, name, float(getattr(self, name)))
         if not 0.05 <= self.cell <= 2.0:
             raise ConfigError(f"FreeSpaceConfig.cell must be in [0.05, 2] m, got {self.cell}")
-        for name in ("ttl", "stale_timeout"):
-            if getattr(self, name) <= 0:
-                raise ConfigError(f"FreeSpaceConfig.{name} must be > 0, got {getattr(self, name)}")
-        for name in ("mark_age", "floor"):
-            if getattr(self, name) < 0:
-                raise ConfigError(f"FreeSpaceConfig.{name} must be >= 0, got {getattr(self, name)}")
 
 
 @dataclass(frozen=True)

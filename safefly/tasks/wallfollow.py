@@ -22,11 +22,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from safefly.errors import ConfigError, InputError
+from safefly.errors import InputError
 from safefly.model.state import VehicleState
 from safefly.radar.scan import RadarScan
 from safefly.tasks.base import TaskRow
 from safefly.tasks.wall import WallDistance
+from safefly.validation import check_numbers
 
 WALL_CONE = np.radians(10.0)
 """Detections within this angle of the side direction may be the followed wall [rad]."""
@@ -61,10 +62,8 @@ class LaneConfig:
     behind: float = 0.3
 
     def __post_init__(self) -> None:
-        for name in ("d_safe", "band", "margin", "max_detour", "lookahead", "behind"):
-            val = getattr(self, name)
-            if not np.isfinite(val) or val < 0:
-                raise ConfigError(f"LaneConfig.{name} must be a finite number >= 0, got {val!r}")
+        names = ("d_safe", "band", "margin", "max_detour", "lookahead", "behind")
+        check_numbers(self, "LaneConfig", nonneg=names)
 
 
 class WallFollow:

@@ -595,15 +595,19 @@ def test_closed_loop_vo_four_obstacles_comes_too_close_to_the_third():
     assert m_all["min_clearance"] >= sc.d_safe - 0.05
 
 
-def test_closed_loop_safefly_on_the_four_obstacles_keeps_the_margin():
+@pytest.mark.parametrize("name", ["thesis-nsb-lock", "thesis-vo-1", "thesis-vo-3", "thesis-vo-4"])
+def test_closed_loop_safefly_keeps_the_margin_where_the_baselines_fail(name):
+    # the NSB lock, and the VO rows incl. the four-obstacle close call: safefly on the
+    # same scenario reaches the goal without entering d_safe (reactive rows with the
+    # boolean radar: tests/test_free_space.py)
     from safefly.scenarios import load_scenario
     from safefly.sim import simulate
     from safefly.sim.metrics import metrics
 
-    sc = load_scenario("thesis-vo-4")
+    sc = load_scenario(name)
     m = metrics(simulate(sc, algorithm="safefly"), sc)
-    assert not m["collided"] and m["time_to_goal"] is not None
-    assert m["min_clearance"] >= sc.d_safe - 0.05
+    assert not m["collided"] and m["time_to_goal"] is not None, name
+    assert m["min_clearance"] >= sc.d_safe - 0.05, name
 
 
 def test_vo_own_time_step_holds_the_command_and_scales_the_reachable_disc():

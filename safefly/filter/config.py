@@ -72,6 +72,18 @@ class FilterConfig:
         turn ``boolean`` scans into conservative ``range`` scans through a
         :class:`~safefly.radar.free_space.FreeSpaceMemory` (see ``docs/radar.md``).
         :class:`~safefly.filter.core.SafetyFilter` itself ignores it.
+    hold_altitude : bool
+        :class:`~safefly.filter.controller.SafetyController` adds a level-2
+        :class:`~safefly.tasks.altitude.HoldAltitude` for stick pilots (no goal, no
+        wall-follow) while the vertical stick is inside ``hold_deadband``, holding the
+        altitude latched when it was released (see ``docs/filter.md``). Needs
+        ``max_tasks ≥ 1``. :class:`~safefly.filter.core.SafetyFilter` itself ignores it.
+    hold_deadband : float
+        Vertical stick speeds ``|v_pilot,z|`` up to this count as "no climb" [m/s].
+    hold_gain : float
+        Gain ``k`` of the hold ``v_z = k·(z* − z)`` [1/s].
+    hold_rate : float
+        Largest climb/descent rate the hold commands [m/s].
     """
 
     d_safe: float = 1.0
@@ -93,6 +105,10 @@ class FilterConfig:
     eps: float = 1e-5
     max_tasks: int = 2
     boolean_memory: bool = True
+    hold_altitude: bool = True
+    hold_deadband: float = 0.05
+    hold_gain: float = 1.0
+    hold_rate: float = 1.0
 
     def __post_init__(self) -> None:
         self.validate()
@@ -106,8 +122,8 @@ class FilterConfig:
             Naming the first bad field and its value.
         """
         positive = ("radius", "a_brake", "v_max", "a_max", "dt", "slack_weight")
-        positive += ("stale_timeout", "t_safe", "eps")
-        nonneg = ("d_safe", "t_delay", "smoothing", "target_angle_noise")
+        positive += ("stale_timeout", "t_safe", "eps", "hold_gain", "hold_rate")
+        nonneg = ("d_safe", "t_delay", "smoothing", "target_angle_noise", "hold_deadband")
         check_numbers(self, "filter", positive, nonneg)
         if len(self.weights) != 3 or not all(
             isinstance(w, int | float) and math.isfinite(w) and w > 0 for w in self.weights
@@ -126,10 +142,10 @@ class FilterConfig:
             raise ConfigError(
                 f"filter.target_angle_noise must be < 30° (0.52 rad), got {self.target_angle_noise}"
             )
-        if not isinstance(self.boolean_memory, bool):
-            raise ConfigError(
-                f"filter.boolean_memory must be true or false, got {self.boolean_memory!r}"
-            )
+        for name in ("boolean_memory", "hold_altitude"):
+            flag = getattr(self, name)
+            if not isinstance(flag, bool):
+                raise ConfigError(f"filter.{name} must be true or false, got {flag!r}")
         if not isinstance(self.backend, str) or not self.backend:
             raise ConfigError(f"filter.backend must be a backend name, got {self.backend!r}")
 

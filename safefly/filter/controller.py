@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Mapping
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -11,16 +13,36 @@ import numpy as np
 from safefly.errors import ConfigError
 from safefly.filter.config import FilterConfig
 from safefly.filter.core import SafetyFilter
+from safefly.filter.result import FilterResult
+from safefly.model.state import VehicleState
 from safefly.radar.free_space import FreeSpaceConfig, FreeSpaceMemory
 from safefly.radar.scan import RadarScan
 from safefly.sim.protocol import Command, Observation
-from safefly.tasks.base import Task
+from safefly.tasks.altitude import AltitudeLatch
+from safefly.tasks.base import Task, TaskRow
 from safefly.tasks.wall import WallDistance
 from safefly.tasks.wallfollow import LaneConfig, WallFollow
 
 DEFAULT_RADIUS = 0.3
 WALL_FOLLOW_TASK_SLOTS = 3
 """Task slots a wall-follow needs (band, progress, exact distance)."""
+HOLD_TOL = 0.01
+"""Allowed miss of the altitude hold's climb rate before the soft rows yield [m/s]."""
+
+
+@dataclass(frozen=True)
+class _RowTask:
+    """A task whose row was computed before the filter call (state not needed)."""
+
+    task_row: TaskRow
+
+    @property
+    def name(self) -> str:
+        return self.task_row.name
+
+    def row(self, scan: RadarScan | None, state: VehicleState | None) -> TaskRow:
+        """The precomputed row, whatever ``scan`` and ``state``."""
+        return self.task_row
 
 
 def _preset_radius(quad: object) -> float:
@@ -67,6 +89,14 @@ class SafetyController:
     go through a :class:`~safefly.radar.free_space.FreeSpaceMemory` first and reach the
     filter as conservative ``range`` scans (``info["derived_ranges"]``).
 
+    With ``[filter] hold_altitude = true`` (default) a stick pilot (no goal, no
+    wall-follow) whose vertical stick is inside ``hold_deadband`` gets a level-2
+    :class:`~safefly.tasks.altitude.HoldAltitude` of the altitude latched by an
+    :class:`~safefly.tasks.altitude.AltitudeLatch` (``info["hold_z"]``, NaN when
+    nothing is held): the braking rows of a pitched body no longer make it climb or sink.
+    It is level 2, so safety still wins; wall-follow runs get no hold (their three task
+    slots stay theirs), and ``max_tasks = 0`` disables it.
+
     Parameters
     ----------
     scenario : object
@@ -95,11 +125,14 @@ class SafetyController:
         tank = getattr(getattr(scenario, "world", None), "tank", None)
         self._tank_size = None if tank is None else tuple(tank.size)
         self.memory: FreeSpaceMemory | None = None
+        cfg = self.config
+        self.latch = AltitudeLatch(cfg.hold_deadband, cfg.hold_gain, cfg.hold_rate)
 
     def reset(self) -> None:
-        """Forget the filter's smoothing state and the free-space memory."""
+        """Forget the filter's smoothing state, the altitude latch and the free-space memory."""
         self.filter.reset()
         self._wall = None
+        self.latch.reset()
         if self.memory is not None:
             self.memory.reset()
 
@@ -140,6 +173,25 @@ class SafetyController:
             return np.asarray(pilot.velocity, dtype=float)
         return np.zeros(3)
 
+    def _hold(self, obs: Observation, v_pilot: np.ndarray) -> TaskRow | None:
+        """This tick's altitude-hold row for a stick pilot, or None (see the class doc).
+
+        Only for a stick pilot without goal and wall-follow, with ``hold_altitude`` on
+        and a task slot free; otherwise the latch is forgotten, so switching back to
+        the stick latches the altitude of that moment.
+        """
+        cfg = self.config
+        pilot = obs.pilot
+        if (
+            not cfg.hold_altitude
+            or cfg.max_tasks < 1
+            or pilot.goal is not None
+            or pilot.wall_side is not None
+        ):
+            self.latch.reset()
+            return None
+        return self.latch.row(float(v_pilot[2]), obs.state)
+
     def _tasks(self, obs: Observation, v_pilot: np.ndarray) -> list[Task]:
         side, dist = obs.pilot.wall_side, obs.pilot.wall_distance
         if side is None or dist is None:
@@ -165,6 +217,25 @@ class SafetyController:
             return None
         return float(np.arctan2(v_pilot[1], v_pilot[0]))
 
+    def _filter_holding(
+        self, v_pilot: np.ndarray, scan: RadarScan, obs: Observation, hold: TaskRow
+    ) -> tuple[FilterResult, bool]:
+        """Filter with the altitude-hold row at level 2; ``(result, soft rows dropped)``.
+
+        The cascade freezes level 1's slack of the soft reachable-velocity rows
+        (``|v − v_now| ≤ a_max·dt``), so when braking harder than they allow, level 1
+        may buy that slack with a climb the hold at level 2 can no longer undo. The hold
+        outranks those comfort rows: when the first answer misses the hold's climb rate
+        by more than :data:`HOLD_TOL`, the tick is filtered again without them (no
+        state; the hold row is already computed). Hard rows are the same in both calls,
+        so the answer is as safe either way.
+        """
+        task = _RowTask(hold)
+        res = self.filter.filter(v_pilot, scan, obs.state, (task,))
+        if abs(float(res.velocity[2]) - hold.target) <= HOLD_TOL:
+            return res, False
+        return self.filter.filter(v_pilot, scan, None, (task,)), True
+
     def update(self, obs: Observation) -> Command:
         """Filter this tick's request; with no scan yet, command a stop."""
         v_pilot = self._pilot_velocity(obs)
@@ -173,7 +244,13 @@ class SafetyController:
             info |= {"solve_us": 0.0, "override": True}
             return Command(mode="velocity", target=np.zeros(3), info=info)
         scan, extra = self.radar_scan(obs)
-        res = self.filter.filter(v_pilot, scan, obs.state, self._tasks(obs, v_pilot))
+        hold = self._hold(obs, v_pilot)
+        if hold is None:
+            res = self.filter.filter(v_pilot, scan, obs.state, self._tasks(obs, v_pilot))
+            hold_z, soft_dropped = math.nan, False
+        else:
+            res, soft_dropped = self._filter_holding(v_pilot, scan, obs, hold)
+            hold_z = float(self.latch.z) if self.latch.z is not None else math.nan
         return Command(
             mode="velocity",
             target=res.velocity,
@@ -185,6 +262,8 @@ class SafetyController:
                 "override": res.override,
                 "ttc": res.ttc,
                 "sensor_fault": res.sensor_fault,
+                "hold_z": hold_z,
+                "hold_soft_dropped": soft_dropped,
                 **extra,
             },
         )

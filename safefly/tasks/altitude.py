@@ -48,3 +48,81 @@ class HoldAltitude:
             np.clip(self.gain * (self.z - float(state.position[2])), -self.v_max, self.v_max)
         )
         return TaskRow(self.name, _EZ, rate)
+
+
+class AltitudeLatch:
+    """Stick-pilot altitude hold: latch the altitude the vertical stick was left at.
+
+    Three phases, advanced once per tick by :meth:`row`:
+
+    * **pilot climbs/descends** (``|v_pilot,z| > deadband``): nothing is latched, no row;
+    * **settling** (stick just released, drone still moving vertically,
+      ``|v_z| > deadband``): row ``v_z = 0`` (stop climbing, hold nothing yet), so the
+      drone comes to rest where the release leaves it, without overshooting and coming
+      back;
+    * **holding**: the altitude is latched once the drone's climb rate is inside the
+      deadband (at the first tick: the start altitude) and held by
+      :class:`HoldAltitude` (``v_z = sat(k·(z* − z), rate)``) until the stick leaves
+      the deadband again.
+
+    Parameters
+    ----------
+    deadband : float
+        Vertical stick (and, for latching, drone) speeds up to this count as "no
+        climb" [m/s], ≥ 0.
+    gain : float
+        Hold gain ``k`` [1/s], > 0.
+    rate : float
+        Largest climb rate the hold commands [m/s], > 0.
+
+    Raises
+    ------
+    ConfigError
+        A non-finite or out-of-range parameter (named).
+    """
+
+    name = "hold_altitude"
+
+    def __init__(self, deadband: float, gain: float = 1.0, rate: float = 1.0) -> None:
+        if not np.isfinite(deadband) or deadband < 0:
+            raise ConfigError(f"altitude deadband must be finite and >= 0 [m/s], got {deadband!r}")
+        HoldAltitude(0.0, gain, rate)  # validates gain and rate
+        self.deadband, self.gain, self.rate = float(deadband), float(gain), float(rate)
+        self.z: float | None = None
+        self._hold: HoldAltitude | None = None
+
+    def reset(self) -> None:
+        """Forget the latched altitude (the next tick starts a new latch)."""
+        self.z = None
+        self._hold = None
+
+    def row(self, v_pilot_z: float, state: VehicleState) -> TaskRow | None:
+        """Advance one tick; the hold row, or None while the pilot climbs/descends.
+
+        Parameters
+        ----------
+        v_pilot_z : float
+            Pilot's vertical stick velocity [m/s].
+        state : VehicleState
+            Current state (altitude ``position[2]`` [m], climb rate ``velocity[2]``
+            [m/s]).
+
+        Raises
+        ------
+        InputError
+            A non-finite stick value or state altitude/climb rate.
+        """
+        z, v_z = float(state.position[2]), float(state.velocity[2])
+        if not (np.isfinite(v_pilot_z) and np.isfinite(z) and np.isfinite(v_z)):
+            raise InputError(
+                f"altitude latch needs finite v_pilot_z, z, v_z, got {v_pilot_z}, {z}, {v_z}"
+            )
+        if abs(v_pilot_z) > self.deadband:
+            self.reset()
+            return None
+        if self._hold is None:
+            if abs(v_z) > self.deadband:
+                return TaskRow(self.name, _EZ, 0.0)
+            self._hold = HoldAltitude(z, self.gain, self.rate)
+            self.z = z
+        return self._hold.row(None, state)

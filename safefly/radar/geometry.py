@@ -267,6 +267,86 @@ def _in_plane_batch(
     return np.array([o[0] for o in out]), np.array([o[1] for o in out]).reshape(len(out), 3)
 
 
+def _screen(relevant: np.ndarray, a_pt: np.ndarray, bound: np.ndarray | None) -> np.ndarray:
+    """``relevant`` (m, S) without the pairs whose ``|a_pt|`` (m, 3) is not below ``bound``.
+
+    ``bound`` (S,) is the per-sensor range already realised elsewhere [m]
+    (``None``: no pruning). Every candidate of a primitive is at least ``|A|``
+    away, so a dropped pair cannot lower its sensor's minimum.
+    """
+    if bound is None:
+        return relevant
+    return relevant & (np.sqrt(np.einsum("mc,mc->m", a_pt, a_pt))[:, None] < bound)
+
+
+def _no_hits(shape: tuple[int, int], with_points: bool) -> tuple[np.ndarray, np.ndarray | None]:
+    """The result of a batch with no relevant pair: ``inf`` (m, S) and zero points (m, S, 3)."""
+    return np.full(shape, np.inf), (np.zeros((*shape, 3)) if with_points else None)
+
+
+def _finish(
+    relevant: np.ndarray,
+    a_pt: np.ndarray,
+    a_in: np.ndarray,
+    side: np.ndarray,
+    c_t: np.ndarray,
+    cones: Pyramids,
+    columns: tuple[np.ndarray, ...],
+    batch: Callable[..., tuple[np.ndarray, np.ndarray]],
+    one: Callable[..., tuple[float, tuple[float, float, float]]] | None,
+    bound: np.ndarray | None,
+    with_points: bool,
+) -> tuple[np.ndarray, np.ndarray | None]:
+    """Candidates B (in-plane nearest points of the active faces), then the best of A, B, C.
+
+    Parameters
+    ----------
+    relevant : ndarray of bool, shape (m, S)
+        Pairs that survived culling.
+    a_pt : ndarray, shape (m, 3)
+        Nearest point of each primitive to the apex (candidate A) [m].
+    a_in : ndarray of bool, shape (m, S)
+        Whether ``a_pt`` lies in each cone.
+    side : ndarray, shape (m, S, 4)
+        ``a_j·A`` per face (see :func:`_faces`).
+    c_t : ndarray, shape (m, S, 4)
+        Edge-ray entry distances (candidates C) [m], ``inf`` for a miss.
+    cones : Pyramids
+        The sensor cones.
+    columns : tuple of ndarray
+        Per-primitive arrays (leading axis m) that the in-plane solvers take
+        after the plane normal; they are indexed by the entries' primitive.
+    batch : callable
+        Vectorised in-plane solver ``batch(normals (E, 3), *columns[mi])`` returning
+        distances (E,) and points (E, 3).
+    one : callable or None
+        Its scalar twin in Python floats, used for at most ``_SCALAR_MAX``
+        entries (``None``: always ``batch``).
+    bound : ndarray, shape (S,), optional
+        Running per-sensor range (see :func:`_need_faces`).
+    with_points : bool
+        Also return the minimising points.
+
+    Returns
+    -------
+    dist : ndarray, shape (m, S)
+    points : ndarray, shape (m, S, 3), or None
+    """
+    a = cones.normals
+    entries = _entries(_need_faces(relevant, a_in, a_pt, c_t, bound), a_in, side)
+    mi, si, ji = entries
+    if len(mi):
+        cols = [a[si, ji]] + [c[mi] for c in columns]
+        if one is not None and len(mi) <= _SCALAR_MAX:
+            b_d, b_pt = _in_plane_batch(one, cols)
+        else:
+            b_d, b_pt = batch(*cols)
+        b_d = np.where(_entries_in_cone(b_pt, a[si]), b_d, np.inf)
+    else:
+        b_d, b_pt = np.zeros(0), np.zeros((0, 3))
+    return _combine(relevant, a_pt, a_in, entries, b_d, b_pt, c_t, cones.edges, with_points)
+
+
 def _newton_min(
     derivs: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]],
     lo: np.ndarray,
@@ -413,10 +493,10 @@ def halfspace_ranges(
 # ----------------------------------------------------------------------------- boxes
 
 
-def _box_in_plane(lo: np.ndarray, hi: np.ndarray, pa: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _box_in_plane(pa: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Nearest point of ``box ∩ {x : pa·x = 0}`` to the origin, per entry.
 
-    ``lo``, ``hi``, ``pa``: shapes (E, 3). It is the nearest over the six faces of
+    ``pa``, ``lo``, ``hi``: shapes (E, 3). It is the nearest over the six faces of
     the segments ``face ∩ plane``. Returns distances (E,) (``inf``: no
     intersection) and points (E, 3).
     """
@@ -471,12 +551,9 @@ def box_ranges(
     relevant = (low_sup.reshape(side.shape).max(axis=2) <= _CONE_TOL * (1.0 + max_range)) & (
         np.all(lo_c <= hi_c, axis=1) & (np.sqrt(np.einsum("mc,mc->m", a_pt, a_pt)) <= max_range)
     )[:, None]
-    if bound is not None:
-        relevant &= np.sqrt(np.einsum("mc,mc->m", a_pt, a_pt))[:, None] < bound
+    relevant = _screen(relevant, a_pt, bound)
     if not relevant.any():
-        return np.full(relevant.shape, np.inf), (
-            np.zeros((*relevant.shape, 3)) if with_points else None
-        )
+        return _no_hits(relevant.shape, with_points)
 
     # C: slab test along each edge ray.
     small_e = np.abs(e) < 1e-12
@@ -490,15 +567,9 @@ def box_ranges(
     hit = (t_in <= t_out) & (t_out >= 0.0)
     c_t = np.where(hit, np.maximum(t_in, 0.0), np.inf)
 
-    # B: in-plane nearest points, only for active faces.
-    entries = _entries(_need_faces(relevant, a_in, a_pt, c_t, bound), a_in, side)
-    mi, si, ji = entries
-    if len(mi):
-        b_d, b_pt = _box_in_plane(lo[mi], hi[mi], a[si, ji])
-        b_d = np.where(_entries_in_cone(b_pt, a[si]), b_d, np.inf)
-    else:
-        b_d, b_pt = np.zeros(0), np.zeros((0, 3))
-    return _combine(relevant, a_pt, a_in, entries, b_d, b_pt, c_t, e, with_points)
+    return _finish(
+        relevant, a_pt, a_in, side, c_t, cones, (lo, hi), _box_in_plane, None, bound, with_points
+    )
 
 
 # ----------------------------------------------------------------------------- cylinders
@@ -695,12 +766,9 @@ def cylinder_ranges(
     relevant = (low_sup.max(axis=2) <= _CONE_TOL * (1.0 + max_range)) & (
         (zl <= zh) & (np.sqrt(np.einsum("mc,mc->m", a_pt, a_pt)) <= max_range)
     )[:, None]
-    if bound is not None:
-        relevant &= np.sqrt(np.einsum("mc,mc->m", a_pt, a_pt))[:, None] < bound
+    relevant = _screen(relevant, a_pt, bound)
     if not relevant.any():
-        return np.full(relevant.shape, np.inf), (
-            np.zeros((*relevant.shape, 3)) if with_points else None
-        )
+        return _no_hits(relevant.shape, with_points)
 
     # C: rays against the lateral surface and the two caps.
     exy = e[..., :2]
@@ -725,19 +793,9 @@ def cylinder_ranges(
     )
     t_best = np.minimum(t_best, np.where(cap_ok, t_cap, np.inf).min(axis=0))
 
-    # B: in-plane nearest points, only for active faces.
-    entries = _entries(_need_faces(relevant, a_in, a_pt, t_best, bound), a_in, side)
-    mi, si, ji = entries
-    if len(mi):
-        cols = [a[si, ji], center[mi], radius[mi], z0[mi], z1[mi], a_xy[mi]]
-        if len(mi) <= _SCALAR_MAX:
-            b_d, b_pt = _in_plane_batch(_cylinder_in_plane_one, cols)
-        else:
-            b_d, b_pt = _cylinder_in_plane(*cols)
-        b_d = np.where(_entries_in_cone(b_pt, a[si]), b_d, np.inf)
-    else:
-        b_d, b_pt = np.zeros(0), np.zeros((0, 3))
-    return _combine(relevant, a_pt, a_in, entries, b_d, b_pt, t_best, e, with_points)
+    columns = (center, radius, z0, z1, a_xy)
+    solvers = (_cylinder_in_plane, _cylinder_in_plane_one)
+    return _finish(relevant, a_pt, a_in, side, t_best, cones, columns, *solvers, bound, with_points)
 
 
 # ----------------------------------------------------------------------------- capsules
@@ -904,12 +962,9 @@ def segment_ranges(
     relevant = (low_sup.max(axis=2) <= _CONE_TOL * (1.0 + max_range)) & (
         (disc >= 0.0) & (t_lo <= t_hi) & (axn - radius <= max_range)
     )[:, None]
-    if bound is not None:
-        relevant &= np.sqrt(np.einsum("mc,mc->m", a_pt, a_pt))[:, None] < bound
+    relevant = _screen(relevant, a_pt, bound)
     if not relevant.any():
-        return np.full(relevant.shape, np.inf), (
-            np.zeros((*relevant.shape, 3)) if with_points else None
-        )
+        return _no_hits(relevant.shape, with_points)
 
     # C: rays against the lateral surface and the two end spheres.
     length = np.sqrt(dd)
@@ -935,16 +990,6 @@ def segment_ranges(
     sph_ok = (dsc >= 0.0) & (t_sph >= 0.0)
     t_best = np.minimum(t_best, np.where(sph_ok, t_sph, np.inf).min(axis=0))
 
-    # B: in-plane nearest points, only for active faces.
-    entries = _entries(_need_faces(relevant, a_in, a_pt, t_best, bound), a_in, side)
-    mi, si, ji = entries
-    if len(mi):
-        cols = [a[si, ji], a0[mi], dv[mi], radius[mi]]
-        if len(mi) <= _SCALAR_MAX:
-            b_d, b_pt = _in_plane_batch(_segment_in_plane_one, cols)
-        else:
-            b_d, b_pt = _segment_in_plane(*cols)
-        b_d = np.where(_entries_in_cone(b_pt, a[si]), b_d, np.inf)
-    else:
-        b_d, b_pt = np.zeros(0), np.zeros((0, 3))
-    return _combine(relevant, a_pt, a_in, entries, b_d, b_pt, t_best, e, with_points)
+    columns = (a0, dv, radius)
+    solvers = (_segment_in_plane, _segment_in_plane_one)
+    return _finish(relevant, a_pt, a_in, side, t_best, cones, columns, *solvers, bound, with_points)

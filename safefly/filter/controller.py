@@ -28,6 +28,8 @@ WALL_FOLLOW_TASK_SLOTS = 3
 """Task slots a wall-follow needs (band, progress, exact distance)."""
 HOLD_TOL = 0.01
 """Allowed miss of the altitude hold's climb rate before the soft rows yield [m/s]."""
+HOLD_FAST_TOL = 1e-3
+"""Miss of the hold's climb rate accepted from the task-free fast path [m/s]."""
 
 
 @dataclass(frozen=True)
@@ -219,22 +221,48 @@ class SafetyController:
 
     def _filter_holding(
         self, v_pilot: np.ndarray, scan: RadarScan, obs: Observation, hold: TaskRow
-    ) -> tuple[FilterResult, bool]:
-        """Filter with the altitude-hold row at level 2; ``(result, soft rows dropped)``.
+    ) -> tuple[FilterResult, bool, float]:
+        """Filter with the altitude-hold row at level 2.
 
-        The cascade freezes level 1's slack of the soft reachable-velocity rows
-        (``|v − v_now| ≤ a_max·dt``), so when braking harder than they allow, level 1
-        may buy that slack with a climb the hold at level 2 can no longer undo. The hold
-        outranks those comfort rows: when the first answer misses the hold's climb rate
-        by more than :data:`HOLD_TOL`, the tick is filtered again without them (no
-        state; the hold row is already computed). Hard rows are the same in both calls,
-        so the answer is as safe either way.
+        Up to three passes, each kept only if it meets the hold's climb rate
+        ``hold.target``:
+
+        1. no task (the one-QP fast path), accepted when its ``v_z`` is within
+           :data:`HOLD_FAST_TOL` of the rate (then the cascade would return the same
+           answer up to that tolerance: the row is already met);
+        2. the cascade with the hold row, accepted within :data:`HOLD_TOL`;
+        3. the cascade without the soft reachable-velocity rows (no state). The cascade
+           freezes level 1's slack of those rows (``|v − v_now| ≤ a_max·dt``), so when
+           braking harder than they allow level 1 may buy that slack with a climb the
+           hold at level 2 can no longer undo; the hold outranks those comfort rows.
+
+        The hard rows are the same in every pass, so the answer is as safe whichever
+        pass gives it. Each pass starts from the same smoothing reference ``v_prev``.
+
+        Returns
+        -------
+        result : FilterResult
+            The accepted pass.
+        soft_dropped : bool
+            Pass 3 answered.
+        solve_us : float
+            QP backend time of all passes [µs].
         """
+        f = self.filter
+        v_prev = f._v_prev  # every pass smooths towards the previous tick's answer
+        res = f.filter(v_pilot, scan, obs.state)
+        solve_us = res.solve_us
+        if abs(float(res.velocity[2]) - hold.target) <= HOLD_FAST_TOL:
+            return res, False, solve_us
         task = _RowTask(hold)
-        res = self.filter.filter(v_pilot, scan, obs.state, (task,))
+        f._v_prev = v_prev
+        res = f.filter(v_pilot, scan, obs.state, (task,))
+        solve_us += res.solve_us
         if abs(float(res.velocity[2]) - hold.target) <= HOLD_TOL:
-            return res, False
-        return self.filter.filter(v_pilot, scan, None, (task,)), True
+            return res, False, solve_us
+        f._v_prev = v_prev
+        res = f.filter(v_pilot, scan, None, (task,))
+        return res, True, solve_us + res.solve_us
 
     def update(self, obs: Observation) -> Command:
         """Filter this tick's request; with no scan yet, command a stop."""
@@ -247,9 +275,9 @@ class SafetyController:
         hold = self._hold(obs, v_pilot)
         if hold is None:
             res = self.filter.filter(v_pilot, scan, obs.state, self._tasks(obs, v_pilot))
-            hold_z, soft_dropped = math.nan, False
+            hold_z, soft_dropped, solve_us = math.nan, False, res.solve_us
         else:
-            res, soft_dropped = self._filter_holding(v_pilot, scan, obs, hold)
+            res, soft_dropped, solve_us = self._filter_holding(v_pilot, scan, obs, hold)
             hold_z = float(self.latch.z) if self.latch.z is not None else math.nan
         return Command(
             mode="velocity",
@@ -258,7 +286,7 @@ class SafetyController:
             info={
                 "status": res.status.value,
                 "intervention": res.intervention,
-                "solve_us": res.solve_us,
+                "solve_us": solve_us,
                 "override": res.override,
                 "ttc": res.ttc,
                 "sensor_fault": res.sensor_fault,

@@ -6,6 +6,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from safefly.errors import ConfigError, InputError
 from safefly.model.state import rotation_zxy
@@ -601,3 +603,49 @@ def test_support_culling_behind_and_just_inside() -> None:
     # ... and s2 sees the face x = 13 only through its 30° boundary plane.
     assert s.ranges[1] == pytest.approx(3.0 / math.cos(math.radians(30)), abs=1e-9)
     assert np.isinf(s.ranges[2:]).all()
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    k=st.integers(1, 6),
+    up_down=st.booleans(),
+    scalar_max=st.sampled_from([None, -1]),
+)
+def test_pruned_targets_equal_straightforward(
+    seed: int, k: int, up_down: bool, scalar_max: int | None
+) -> None:
+    """Targets with the k-nearest bound equal the full per-pair computation (same order).
+
+    Bit-for-bit with the default solver choice; within 1e-12 when every in-plane
+    problem is forced through the vectorised Newton (its batches then differ).
+    """
+    import safefly.radar.geometry as geometry
+
+    rng = np.random.default_rng(seed)
+    world = _random_scene(rng)
+    radar = _radar(world, mode="targets", max_targets=k, up_down=up_down)
+    old = geometry._SCALAR_MAX
+    if scalar_max is not None:
+        geometry._SCALAR_MAX = scalar_max
+    try:
+        for p, rot in _poses(rng, world, 4):
+            ranges, fast = radar.true_targets(p, rot)
+            ref_ranges, ref = radar.true_targets(p, rot, prune=False)
+            dist, _ = radar.true_hits(p, rot)
+            np.testing.assert_array_equal(ref_ranges, dist.min(axis=0))
+            np.testing.assert_array_equal(ranges, ref_ranges)
+            assert len(fast) == len(ref) == len(radar.sensors)
+            for a, b, col in zip(fast, ref, dist.T, strict=True):
+                assert a.shape == b.shape == (min(k, int(np.isfinite(col).sum())), 4)
+                if scalar_max is None:
+                    np.testing.assert_array_equal(a, b)
+                else:
+                    np.testing.assert_allclose(a, b, rtol=0.0, atol=1e-12)
+                # The straightforward targets are the k smallest per-primitive ranges.
+                np.testing.assert_array_equal(b[:, 0], np.sort(col)[: len(b)])
+            scan = radar.scan(0.0, p, rot)
+            for a, b in zip(scan.targets, fast, strict=True):
+                np.testing.assert_array_equal(a, b)
+    finally:
+        geometry._SCALAR_MAX = old

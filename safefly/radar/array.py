@@ -14,6 +14,7 @@ from safefly.radar.geometry import (
     build_pyramids,
     cylinder_ranges,
     halfspace_ranges,
+    k_smallest,
     segment_ranges,
     sensor_axes,
 )
@@ -81,6 +82,7 @@ class RadarArray:
         self._cyl_rows = np.arange(counts[0], counts[1])
         self._seg_rows = np.arange(counts[1], counts[2])
         self._box_rows = np.arange(counts[2], counts[3])
+        self._first = {"cyl": int(counts[0]), "seg": int(counts[1]), "box": int(counts[2])}
         self.reset()
 
     def reset(self) -> None:
@@ -128,13 +130,18 @@ class RadarArray:
         return p, rot
 
     def _hits(
-        self, p: np.ndarray, rot: np.ndarray, per_primitive: bool
+        self, p: np.ndarray, rot: np.ndarray, per_primitive: bool, nearest: int = 0
     ) -> tuple[np.ndarray, np.ndarray | None]:
         """Exact ranges: per primitive (see :meth:`true_hits`) or only the per-sensor minimum.
 
         With ``per_primitive=False`` it returns the nearest range per sensor
         (S,) and no points; primitives that cannot beat the range found so far
-        for a sensor are skipped (the minimum stays exact).
+        for a sensor are skipped (the minimum stays exact). With
+        ``per_primitive=True`` and ``nearest = k > 0``, (primitive, sensor)
+        pairs that cannot be among the sensor's k nearest are skipped: the k
+        smallest entries of each column, their points and their order under a
+        stable sort are those of the full table; other entries may be ``inf``
+        or larger than the exact range.
         """
         cones = self._pyramids.rotated(rot)
         pk = self.world.packed
@@ -146,13 +153,26 @@ class RadarArray:
         else:
             best = np.full(n_s, np.inf)
             points = None
+        filled = 0  # rows put so far
 
         def put(rows: np.ndarray, result: tuple[np.ndarray, np.ndarray | None]) -> None:
-            nonlocal best
+            nonlocal best, filled
             if per_primitive:
                 dist[rows], points[rows] = result  # type: ignore[index]
             else:
                 best = np.minimum(best, result[0].min(axis=0))
+            filled += len(rows)
+
+        def bound(first: int, m: int) -> np.ndarray | None:
+            """Bound for ``m`` rows from row ``first`` on: running minimum, k nearest or None."""
+            if not per_primitive:
+                return best
+            if nearest == 0 or filled + m <= nearest:
+                return None  # no pruning asked, or at most k primitives: none can be pruned
+            prior = dist[:first]  # every row put so far (the others are inf)
+            if first < nearest:
+                prior = np.concatenate([prior, np.full((nearest - first, n_s), np.inf)])
+            return k_smallest(prior, nearest)
 
         # Only primitives whose nearest point is within range can be seen at all.
         px, py, pz = p.tolist()
@@ -183,7 +203,7 @@ class RadarArray:
                     z[near_c],
                     cones,
                     rmax,
-                    bound=None if per_primitive else best,
+                    bound=bound(self._first["cyl"], len(near_c)),
                     **opts,
                 )
                 put(self._cyl_rows[near_c], res)
@@ -201,7 +221,7 @@ class RadarArray:
                     pk.seg_radius[near_s],
                     cones,
                     rmax,
-                    bound=None if per_primitive else best,
+                    bound=bound(self._first["seg"], len(near_s)),
                     **opts,
                 )
                 put(self._seg_rows[near_s], res)
@@ -215,7 +235,7 @@ class RadarArray:
                     hi[near_b],
                     cones,
                     rmax,
-                    bound=None if per_primitive else best,
+                    bound=bound(self._first["box"], len(near_b)),
                     **opts,
                 )
                 put(self._box_rows[near_b], res)
@@ -252,10 +272,7 @@ class RadarArray:
         mode = self.config.mode
         targets: list[np.ndarray] | None = None
         if mode == "targets":
-            dist, points = self._hits(p, rot, per_primitive=True)
-            assert points is not None
-            ranges = dist.min(axis=0)
-            targets = self._targets(dist, points, rot)
+            ranges, targets = self._exact_targets(p, rot, prune=True)
         else:
             ranges = self._hits(p, rot, per_primitive=False)[0]
         ranges, targets = corrupt(ranges, targets, self.faults, self._frames, self._rng)
@@ -290,6 +307,42 @@ class RadarArray:
             healthy=self._healthy,
             targets=tuple(targets) if targets is not None else (),
         )
+
+    def true_targets(
+        self, position: np.ndarray, rotation: np.ndarray, *, prune: bool = True
+    ) -> tuple[np.ndarray, list[np.ndarray]]:
+        """Exact ``targets`` output of every sensor, before faults.
+
+        Parameters
+        ----------
+        position : ndarray, shape (3,)
+            Drone centre, world frame [m].
+        rotation : ndarray, shape (3, 3)
+            Body-to-world rotation.
+        prune : bool
+            Skip (primitive, sensor) pairs that cannot be among a sensor's
+            ``max_targets`` nearest (what :meth:`scan` does). ``False``: the
+            straightforward computation, every pair in full (a reference).
+
+        Returns
+        -------
+        ranges : ndarray, shape (S,)
+            Nearest range per sensor [m] (``inf``: nothing within range).
+        targets : list of ndarray, each shape (n_i, 4)
+            Per sensor up to ``max_targets`` rows ``[range, u_body]``, nearest
+            first (ties in primitive order: walls, cylinders, segments, boxes).
+        """
+        p, rot = self._checked_pose(position, rotation)
+        return self._exact_targets(p, rot, prune=prune)
+
+    def _exact_targets(
+        self, p: np.ndarray, rot: np.ndarray, prune: bool
+    ) -> tuple[np.ndarray, list[np.ndarray]]:
+        """:meth:`true_targets` for a checked pose."""
+        k = min(self.config.max_targets, self._n_rows) if prune else 0
+        dist, points = self._hits(p, rot, per_primitive=True, nearest=k)
+        assert points is not None
+        return dist.min(axis=0), self._targets(dist, points, rot)
 
     def _targets(self, dist: np.ndarray, points: np.ndarray, rot: np.ndarray) -> list[np.ndarray]:
         """Per sensor up to ``max_targets`` detections ``[range, u_body]``, nearest first."""

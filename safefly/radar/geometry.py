@@ -37,11 +37,15 @@ Pruning (exact, it never changes a result)
   towards ``A`` stays in ``K`` (convexity) and in ``C`` (no other face is
   active) and shortens ``‖x‖``. So ``B_j`` is computed only for faces with
   ``a_j·A > 0``, as one flat batch of (primitive, sensor, face) entries.
-* **Running bound (range/boolean scans only, ``bound=``).** Every candidate is
-  at least ``|A|`` away, so a pair whose ``|A|`` is not below the range already
+* **Running bound (``bound=``).** Every candidate is at least ``|A|`` away, so
+  in range/boolean scans a pair whose ``|A|`` is not below the range already
   realised for that sensor (by walls, earlier primitive types or this batch's
   A/C candidates) cannot lower the sensor's minimum and is skipped. The
   per-sensor minimum stays exact; per-primitive values are then not complete.
+  Targets scans keep the k smallest ranges per sensor instead: a pair whose
+  ``|A|`` is above the k-th smallest realised upper bound of other primitives
+  has k primitives strictly nearer and is skipped; the k nearest (values,
+  points, and their order under a stable sort, ties included) stay exact.
 
 Cost: numpy call overhead, not arithmetic, dominates at these sizes (a few
 primitives, 6–8 sensors). Walls are therefore one closed-form batch, and a
@@ -198,19 +202,41 @@ def _need_faces(
     c_t: np.ndarray,
     bound: np.ndarray | None,
 ) -> np.ndarray:
-    """Pairs (m, S) whose in-plane candidates may still lower a sensor's minimum.
+    """Pairs (m, S) whose in-plane candidates may still matter for a sensor.
 
-    Without ``bound`` every relevant pair. With it (range scans), a pair is
-    skipped when its nearest point ``|A|`` (a lower bound of every candidate) is
-    not below the best range already realised for that sensor: ``bound`` or any
-    valid A or C candidate of this batch.
+    Without ``bound`` every relevant pair. Every candidate of a pair is at least
+    its nearest point ``|A|`` away, and every valid A or C candidate of this
+    batch is an upper bound of its pair's range. With ``bound`` of shape (S,)
+    (running minimum, range scans) a pair is skipped when ``|A|`` is not below
+    the best range realised for its sensor: ``bound`` or any A or C candidate of
+    this batch. With ``bound`` of shape (k, S) (the k smallest ranges realised
+    so far, targets scans) a pair is skipped when ``|A|`` is above the k-th
+    smallest of those and of this batch's per-pair upper bounds: at least k
+    other primitives are then strictly nearer, so it cannot be among the k
+    nearest (ties are kept, so a stable sort gives the same k nearest).
     """
     if bound is None:
         return relevant
     a_norm = np.sqrt(np.einsum("mc,mc->m", a_pt, a_pt))[:, None]
-    tight = np.minimum(bound, np.where(relevant[..., None], c_t, np.inf).min(axis=(0, 2)))
-    tight = np.minimum(tight, np.where(relevant & a_in, a_norm, np.inf).min(axis=0))
-    return relevant & (a_norm < tight)
+    if bound.ndim == 1:
+        tight = np.minimum(bound, np.where(relevant[..., None], c_t, np.inf).min(axis=(0, 2)))
+        tight = np.minimum(tight, np.where(relevant & a_in, a_norm, np.inf).min(axis=0))
+        return relevant & (a_norm < tight)
+    upper = np.minimum(
+        np.where(relevant[..., None], c_t, np.inf).min(axis=2),
+        np.where(relevant & a_in, a_norm, np.inf),
+    )
+    k = len(bound)
+    return relevant & (a_norm <= k_smallest(np.concatenate([bound, upper]), k)[k - 1])
+
+
+def k_smallest(values: np.ndarray, k: int) -> np.ndarray:
+    """The ``k`` smallest entries of each column of ``values`` (n, S), ``n >= k >= 1``.
+
+    Returns shape (k, S): unordered except that the last row is each column's
+    ``k``-th smallest (so it is also the row-wise maximum).
+    """
+    return np.partition(values, k - 1, axis=0)[:k]
 
 
 def _entries_in_cone(pts: np.ndarray, normals: np.ndarray) -> np.ndarray:
@@ -268,15 +294,21 @@ def _in_plane_batch(
 
 
 def _screen(relevant: np.ndarray, a_pt: np.ndarray, bound: np.ndarray | None) -> np.ndarray:
-    """``relevant`` (m, S) without the pairs whose ``|a_pt|`` (m, 3) is not below ``bound``.
+    """``relevant`` (m, S) without the pairs that ``bound`` rules out by ``|a_pt|`` (m, 3).
 
-    ``bound`` (S,) is the per-sensor range already realised elsewhere [m]
-    (``None``: no pruning). Every candidate of a primitive is at least ``|A|``
-    away, so a dropped pair cannot lower its sensor's minimum.
+    Every candidate of a primitive is at least ``|A|`` away. ``bound`` (S,) is
+    the per-sensor range already realised elsewhere [m]: pairs with ``|A|`` not
+    below it cannot lower the sensor's minimum. ``bound`` (k, S) holds the k
+    smallest ranges realised elsewhere, in any order (``inf`` where fewer):
+    pairs with ``|A|`` above the largest of them cannot be among the k nearest.
+    ``None``: no pruning.
     """
     if bound is None:
         return relevant
-    return relevant & (np.sqrt(np.einsum("mc,mc->m", a_pt, a_pt))[:, None] < bound)
+    a_norm = np.sqrt(np.einsum("mc,mc->m", a_pt, a_pt))[:, None]
+    if bound.ndim == 1:
+        return relevant & (a_norm < bound)
+    return relevant & (a_norm <= bound.max(axis=0))
 
 
 def _no_hits(shape: tuple[int, int], with_points: bool) -> tuple[np.ndarray, np.ndarray | None]:
@@ -322,8 +354,8 @@ def _finish(
     one : callable or None
         Its scalar twin in Python floats, used for at most ``_SCALAR_MAX``
         entries (``None``: always ``batch``).
-    bound : ndarray, shape (S,), optional
-        Running per-sensor range (see :func:`_need_faces`).
+    bound : ndarray, shape (S,) or (k, S), optional
+        Running per-sensor minimum or k smallest ranges (see :func:`_need_faces`).
     with_points : bool
         Also return the minimising points.
 
@@ -743,10 +775,15 @@ def cylinder_ranges(
         (their range is inf).
     with_points : bool
         Also return the minimising points (else ``None``).
-    bound : ndarray, shape (S,), optional
-        Per-sensor range already found elsewhere [m]: pairs whose nearest point
-        is not closer are skipped (inf). The per-sensor minimum over this and
-        the other results stays exact; the per-primitive values do not.
+    bound : ndarray, shape (S,) or (k, S), optional
+        Shape (S,): per-sensor range already found elsewhere [m]; pairs whose
+        nearest point is not closer are skipped (inf). The per-sensor minimum
+        over this and the other results stays exact; the per-primitive values
+        do not. Shape (k, S): the k smallest per-primitive ranges found
+        elsewhere (``inf`` where fewer) [m]; pairs that cannot be among a
+        sensor's k nearest are skipped (inf or a value above the k-th nearest).
+        The k nearest of this and the other results, with their points and
+        their order under a stable sort, stay exact.
     """
     a, e = cones.normals, cones.edges
     z0, z1 = z[:, 0], z[:, 1]

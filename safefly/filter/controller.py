@@ -249,18 +249,18 @@ class SafetyController:
             QP backend time of all passes [µs].
         """
         f = self.filter
-        v_prev = f._v_prev  # every pass smooths towards the previous tick's answer
+        v_prev = f.smoothing_reference  # every pass smooths towards the last tick's answer
         res = f.filter(v_pilot, scan, obs.state)
         solve_us = res.solve_us
         if abs(float(res.velocity[2]) - hold.target) <= HOLD_FAST_TOL:
             return res, False, solve_us
         task = _RowTask(hold)
-        f._v_prev = v_prev
+        f.smoothing_reference = v_prev
         res = f.filter(v_pilot, scan, obs.state, (task,))
         solve_us += res.solve_us
         if abs(float(res.velocity[2]) - hold.target) <= HOLD_TOL:
             return res, False, solve_us
-        f._v_prev = v_prev
+        f.smoothing_reference = v_prev
         res = f.filter(v_pilot, scan, None, (task,))
         return res, True, solve_us + res.solve_us
 

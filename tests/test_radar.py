@@ -634,7 +634,10 @@ def test_pruned_targets_equal_straightforward(
             ref_ranges, ref = radar.true_targets(p, rot, prune=False)
             dist, _ = radar.true_hits(p, rot)
             np.testing.assert_array_equal(ref_ranges, dist.min(axis=0))
-            np.testing.assert_array_equal(ranges, ref_ranges)
+            if scalar_max is None:
+                np.testing.assert_array_equal(ranges, ref_ranges)
+            else:  # the vectorised Newton batches differ with pruning: rounding only
+                np.testing.assert_allclose(ranges, ref_ranges, rtol=0.0, atol=1e-12)
             assert len(fast) == len(ref) == len(radar.sensors)
             for a, b, col in zip(fast, ref, dist.T, strict=True):
                 assert a.shape == b.shape == (min(k, int(np.isfinite(col).sum())), 4)

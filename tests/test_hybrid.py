@@ -20,6 +20,7 @@ from safefly.hybrid import (
     PlannerConfig,
     approach_limit,
 )
+from safefly.hybrid.global_hqp import braking_speed, point_approach_limit
 from safefly.hybrid.local_map import mask_known
 from safefly.model.state import rotation_zxy
 from safefly.radar import RadarArray, RadarConfig, RadarFaults
@@ -49,11 +50,55 @@ def test_approach_limit_is_exact_braking_root_and_linear_cap():
     assert approach_limit(np.array([1.0]), cfg2)[0] == 0.0
 
 
+def test_point_rows_use_the_filter_braking_root_without_linear_cap():
+    cfg = GlobalHQPConfig(d_safe=1.0, k_clear=0.4, point_a_brake=3.0, point_t_delay=1.0)
+    c = np.array([1.05, 1.5, 2.0, 4.0])
+    v = point_approach_limit(c, cfg)
+    s = c - cfg.d_safe
+    # exactly the stopping root v·t + v²/(2a) = s of the filter's model ...
+    np.testing.assert_allclose(v * 1.0 + v**2 / (2 * 3.0), s, rtol=1e-12)
+    # ... which at 1.5 m clearance allows ≈ 0.44 m/s of approach, not k_c·s = 0.2
+    assert v[1] == pytest.approx(3.0 * (np.sqrt(1.0 + 2.0 * 0.5 / 3.0) - 1.0), rel=1e-12)
+    assert np.all(v > approach_limit(c, cfg))
+    # inside the margin points back off like map rows; at the margin no approach
+    np.testing.assert_allclose(point_approach_limit(np.array([0.9, -5.0]), cfg), [-0.04, -0.5])
+    assert point_approach_limit(np.array([1.0]), cfg)[0] == 0.0
+    # the helper: zero for no spare, inf for an infinite one, no delay = sqrt(2·a·s)
+    np.testing.assert_allclose(braking_speed(np.array([-1.0, 0.0]), 3.0, 1.0), [0.0, 0.0])
+    assert braking_speed(np.array([np.inf]), 3.0, 1.0)[0] == np.inf
+    assert braking_speed(np.array([2.0]), 3.0, 0.0)[0] == pytest.approx(np.sqrt(12.0))
+
+
+def test_point_row_limits_only_the_approach_and_map_rows_keep_their_cap():
+    hqp = GlobalHQP(valve_world(known=False))  # no obstacle row: only faces and points
+    cfg = hqp.config
+    p = np.array([10.0, 5.0, 10.0])
+    # a point 1.8 m ahead (clearance 1.5): the approach is cut to the braking root
+    ahead = np.array([[11.8, 5.0, 10.0]])
+    step = hqp.solve(p, np.array([3.0, 0.0, 0.0]), np.array([3.0, 0.0, 0.0]), points=ahead)
+    limit = point_approach_limit(np.array([1.5]), cfg)[0]
+    assert step.velocity[0] == pytest.approx(limit, abs=2e-3)
+    assert step.binding == ("point0",)
+    # the same point abeam: a 3 m/s pass along it is not slowed at all
+    abeam = np.array([[10.0, 6.8, 10.0]])
+    v_goal = np.array([3.0, 0.0, 0.0])
+    step = hqp.solve(p, v_goal, v_goal, points=abeam)
+    np.testing.assert_allclose(step.velocity, v_goal, atol=1e-4)
+    # a mapped cylinder at the same clearance keeps the gentler map law (k_c cap)
+    known = GlobalHQP(World(Tank((20.0, 20.0, 20.0)), (Cylinder((12.8, 5.0), 1.0, (0, 20)),)))
+    step = known.solve(p, v_goal, v_goal)
+    assert step.velocity[0] == pytest.approx(approach_limit(np.array([1.5]), cfg)[0], abs=2e-3)
+
+
 def test_config_rejects_bad_values():
     with pytest.raises(ConfigError, match="a_brake"):
         GlobalHQPConfig(a_brake=0.0)
     with pytest.raises(ConfigError, match="n_points"):
         GlobalHQPConfig(n_points=-1)
+    with pytest.raises(ConfigError, match="point_a_brake"):
+        GlobalHQPConfig(point_a_brake=-3.0)
+    with pytest.raises(ConfigError, match="point_t_delay"):
+        GlobalHQPConfig(point_t_delay=float("nan"))
     with pytest.raises(ConfigError, match="backend"):
         GlobalHQP(valve_world(), GlobalHQPConfig(backend="nope"))
     with pytest.raises(ConfigError, match="climb_cost"):
@@ -255,3 +300,32 @@ def test_hybrid_goes_around_a_head_on_unmapped_valve():
     # the global layer alone would fly into it (it is not on the map)
     m_g = metrics(simulate(sc, "safefly-global", duration=15.0, stop_on_collision=True), sc)
     assert m_g["collided"]
+
+
+def _shifted(sc, seed: int, shift: float = 0.2):
+    """``sc`` with every obstacle moved by up to ``shift`` [m] in x and y (seeded)."""
+    rng = np.random.default_rng(seed)
+    obs = []
+    for o in sc.world.obstacles:
+        c = np.asarray(o.center, dtype=float) + rng.uniform(-shift, shift, 2)
+        obs.append(dataclasses.replace(o, center=(float(c[0]), float(c[1]))))
+    return dataclasses.replace(sc, world=dataclasses.replace(sc.world, obstacles=tuple(obs)))
+
+
+@pytest.mark.parametrize(
+    ("name", "seed", "noise"),
+    [("thesis-vo-3", None, 0.0), ("thesis-vo-4", None, 0.0), ("thesis-vo-4", 2, 0.02)],
+)
+def test_hybrid_passes_unmapped_clutter_fast_and_keeps_d_safe(name, seed, noise):
+    # before the point rows used the filter's braking law (and v_cruise 2 m/s): 13.25 / 13.30 s
+    sc = load_scenario(name)
+    if seed is not None:
+        sc = _shifted(sc, seed)
+    if noise:
+        faults = dataclasses.replace(sc.radar_faults, noise_std=noise, seed=1)
+        sc = dataclasses.replace(sc, radar_faults=faults)
+    log = simulate(sc, "safefly", duration=20.0)
+    m = metrics(log, sc)
+    assert m["d_safe_violation"] == 0.0 and not m["collided"]
+    assert m["time_to_goal"] is not None and m["time_to_goal"] < 12.5
+    assert float(np.max(np.linalg.norm(log.velocity, axis=1))) > 2.5  # cruises near v_max

@@ -73,7 +73,7 @@ class HybridOptions:
     """
 
     goal_gain: float = 1.0
-    v_cruise: float = 2.0
+    v_cruise: float = 3.0
     margin: float = 0.6
     replan_period: float = 0.25
     ttl: float = 30.0

@@ -15,6 +15,15 @@ after a reaction delay ``t_delay`` at deceleration ``a_brake`` (exact root of
 boundary smooth. Inside the margin (``c_i < d_safe``) the bound is negative, i.e. the drone
 backs out at up to ``recover_speed``.
 
+Point rows (the local radar map: unmapped obstacles the radar sees) use a different law,
+``v_ok = v_brake'(c_i − d_safe)`` with the radar filter's own braking model
+(``point_a_brake``, ``point_t_delay``, default 3 m/s² and 1.0 s as in
+:class:`safefly.filter.FilterConfig`) and *no* linear cap: the radar filter brakes for the
+same obstacles with the same model underneath, so a stricter cascade row only throttles a
+pass (with ``k_c`` it allowed 0.2 m/s of approach at 1.5 m clearance). A point row limits
+the approach speed toward the point to what the drone can still stop from; the tangential
+speed is free. Inside the margin points back off like every other row.
+
 These rows are level 1 (hard) of :class:`safefly.hqp.Cascade`; optional level-2 tasks
 follow; the reach-goal task ``v = v_goal`` is the lowest level. An inactive set task has no
 effect at all (no activation rule), and the goal task slides along a binding one, so there
@@ -54,7 +63,8 @@ class GlobalHQPConfig:
     t_delay : float
         Reaction delay before braking [s].
     k_clear : float
-        Linear cap ``k_c`` of the allowed approach speed per metre of spare clearance [1/s].
+        Linear cap ``k_c`` of the allowed approach speed per metre of spare clearance [1/s]
+        (map rows; inside the margin also the back-off gain of point rows).
     recover_speed : float
         Largest back-off speed asked for inside the margin [m/s].
     v_max : float
@@ -65,6 +75,10 @@ class GlobalHQPConfig:
         Controller period [s].
     influence : float
         Primitives with a clearance above this get no row this tick [m].
+    point_a_brake : float
+        Deceleration of the point rows' braking law [m/s²] (the radar filter's default).
+    point_t_delay : float
+        Reaction delay of the point rows' braking law [s] (the radar filter's default).
     n_points : int
         Row slots for extra point obstacles (the local radar map).
     n_tasks : int
@@ -83,13 +97,16 @@ class GlobalHQPConfig:
     a_max: float = 10.0
     dt: float = 0.05
     influence: float = 6.0
+    point_a_brake: float = 3.0
+    point_t_delay: float = 1.0
     n_points: int = 8
     n_tasks: int = 2
     backend: str = "daqp"
 
     def __post_init__(self) -> None:
         positive = ("radius", "a_brake", "k_clear", "v_max", "a_max", "dt", "influence")
-        nonneg = ("d_safe", "t_delay", "recover_speed")
+        positive += ("point_a_brake",)
+        nonneg = ("d_safe", "t_delay", "recover_speed", "point_t_delay")
         check_numbers(self, "hybrid", positive, nonneg)
         for name in ("n_points", "n_tasks"):
             val = getattr(self, name)
@@ -126,18 +143,40 @@ class GlobalStep:
     solve_us: float
 
 
+def braking_speed(spare: np.ndarray, a_brake: float, t_delay: float) -> np.ndarray:
+    """Speed [m/s] from which the drone stops within ``spare`` (k,) [m] (0 where ``spare ≤ 0``).
+
+    The exact positive root of ``v·t_delay + v²/(2·a_brake) = spare`` (``inf`` for an
+    infinite ``spare``).
+    """
+    sp = np.maximum(np.asarray(spare, dtype=float), 0.0)
+    td = float(t_delay)
+    return a_brake * (np.sqrt(td * td + 2.0 * sp / a_brake) - td)
+
+
 def approach_limit(clearance: np.ndarray, cfg: GlobalHQPConfig) -> np.ndarray:
-    """Allowed approach speed ``v_ok`` [m/s] for body clearances ``clearance`` (k,) [m].
+    """Allowed approach speed ``v_ok`` [m/s] of map rows for body clearances (k,) [m].
 
     ``v_ok = min(v_brake(s), k_c·s)`` with ``s = c − d_safe``; for ``s < 0`` it is
     ``max(k_c·s, −recover_speed)`` (a back-off request).
     """
     s = np.asarray(clearance, dtype=float) - cfg.d_safe
-    sp = np.maximum(s, 0.0)
-    a, td = cfg.a_brake, cfg.t_delay
-    v_brake = a * (-td + np.sqrt(td * td + 2.0 * sp / a))
+    v_brake = braking_speed(s, cfg.a_brake, cfg.t_delay)
     inside = np.maximum(cfg.k_clear * s, -cfg.recover_speed)
     return np.where(s >= 0.0, np.minimum(v_brake, cfg.k_clear * s), inside)
+
+
+def point_approach_limit(clearance: np.ndarray, cfg: GlobalHQPConfig) -> np.ndarray:
+    """Allowed approach speed ``v_ok`` [m/s] of point rows for body clearances (k,) [m].
+
+    ``v_ok = v_brake'(s)`` with ``s = c − d_safe`` and the radar filter's braking model
+    (``point_a_brake``, ``point_t_delay``), no linear cap; for ``s < 0`` the same back-off
+    request as :func:`approach_limit`.
+    """
+    s = np.asarray(clearance, dtype=float) - cfg.d_safe
+    v_brake = braking_speed(s, cfg.point_a_brake, cfg.point_t_delay)
+    inside = np.maximum(cfg.k_clear * s, -cfg.recover_speed)
+    return np.where(s >= 0.0, v_brake, inside)
 
 
 class GlobalHQP:
@@ -268,6 +307,8 @@ class GlobalHQP:
         if ignore_floor:
             use[4] = False
         vok = approach_limit(c, cfg)
+        j0 = self.m_obst - cfg.n_points
+        vok[j0:] = point_approach_limit(c[j0:], cfg)
         A = self.cascade.hard_A
         A[: self.m_obst] = -n
         self.ub[: self.m_obst] = np.where(use, vok, np.inf)

@@ -20,7 +20,7 @@ from safefly.hybrid import (
     PlannerConfig,
     approach_limit,
 )
-from safefly.hybrid.global_hqp import braking_speed, point_approach_limit
+from safefly.hybrid.global_hqp import point_approach_limit
 from safefly.hybrid.local_map import mask_known
 from safefly.model.state import rotation_zxy
 from safefly.radar import RadarArray, RadarConfig, RadarFaults
@@ -63,10 +63,6 @@ def test_point_rows_use_the_filter_braking_root_without_linear_cap():
     # inside the margin points back off like map rows; at the margin no approach
     np.testing.assert_allclose(point_approach_limit(np.array([0.9, -5.0]), cfg), [-0.04, -0.5])
     assert point_approach_limit(np.array([1.0]), cfg)[0] == 0.0
-    # the helper: zero for no spare, inf for an infinite one, no delay = sqrt(2·a·s)
-    np.testing.assert_allclose(braking_speed(np.array([-1.0, 0.0]), 3.0, 1.0), [0.0, 0.0])
-    assert braking_speed(np.array([np.inf]), 3.0, 1.0)[0] == np.inf
-    assert braking_speed(np.array([2.0]), 3.0, 0.0)[0] == pytest.approx(np.sqrt(12.0))
 
 
 def test_point_row_limits_only_the_approach_and_map_rows_keep_their_cap():

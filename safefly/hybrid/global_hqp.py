@@ -38,6 +38,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from safefly.constraints.stopping import stopping_speed
 from safefly.errors import ConfigError, InputError
 from safefly.hqp.cascade import Cascade
 from safefly.solvers.registry import make_solver
@@ -143,17 +144,6 @@ class GlobalStep:
     solve_us: float
 
 
-def braking_speed(spare: np.ndarray, a_brake: float, t_delay: float) -> np.ndarray:
-    """Speed [m/s] from which the drone stops within ``spare`` (k,) [m] (0 where ``spare ≤ 0``).
-
-    The exact positive root of ``v·t_delay + v²/(2·a_brake) = spare`` (``inf`` for an
-    infinite ``spare``).
-    """
-    sp = np.maximum(np.asarray(spare, dtype=float), 0.0)
-    td = float(t_delay)
-    return a_brake * (np.sqrt(td * td + 2.0 * sp / a_brake) - td)
-
-
 def approach_limit(clearance: np.ndarray, cfg: GlobalHQPConfig) -> np.ndarray:
     """Allowed approach speed ``v_ok`` [m/s] of map rows for body clearances (k,) [m].
 
@@ -161,7 +151,7 @@ def approach_limit(clearance: np.ndarray, cfg: GlobalHQPConfig) -> np.ndarray:
     ``max(k_c·s, −recover_speed)`` (a back-off request).
     """
     s = np.asarray(clearance, dtype=float) - cfg.d_safe
-    v_brake = braking_speed(s, cfg.a_brake, cfg.t_delay)
+    v_brake = stopping_speed(s, 0.0, 0.0, cfg.a_brake, cfg.t_delay)
     inside = np.maximum(cfg.k_clear * s, -cfg.recover_speed)
     return np.where(s >= 0.0, np.minimum(v_brake, cfg.k_clear * s), inside)
 
@@ -174,7 +164,7 @@ def point_approach_limit(clearance: np.ndarray, cfg: GlobalHQPConfig) -> np.ndar
     request as :func:`approach_limit`.
     """
     s = np.asarray(clearance, dtype=float) - cfg.d_safe
-    v_brake = braking_speed(s, cfg.point_a_brake, cfg.point_t_delay)
+    v_brake = stopping_speed(s, 0.0, 0.0, cfg.point_a_brake, cfg.point_t_delay)
     inside = np.maximum(cfg.k_clear * s, -cfg.recover_speed)
     return np.where(s >= 0.0, v_brake, inside)
 

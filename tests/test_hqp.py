@@ -105,3 +105,43 @@ def test_band_out_of_reach_becomes_an_objective(backend):
     assert r.ok
     assert r.v[1] == pytest.approx(0.1, abs=1e-4)  # safety wins, the band gets its nearest
     assert r.v[0] == pytest.approx(0.5, abs=1e-4)  # and the pilot keeps the rest
+
+
+@pytest.mark.parametrize("backend", ["daqp", "osqp"])
+def test_over_soft_row_outranks_the_reachable_rows_never_the_hard_ones(backend):
+    # a pitched braking facet: stop approaching along u (forward and a little down);
+    # the reachable rows (v_y ≥ 1.5) want to keep flying, so level 1 climbs to keep speed
+    c = cascade(backend)
+    u_facet = np.array([0.0, 0.9, -0.436])
+    lb, ub = set_rows(c, np.vstack([u_facet, np.eye(3)]), [0.0, 3, 3, 3])
+    soft_lb, soft_ub = np.array([-0.5, 1.5, -0.5]), np.array([0.5, 2.5, 0.5])
+    pilot = np.array([0.0, 2.0, 0.0])
+    hold = TaskRow("hold", np.array([0.0, 0, 1]), 0.0)
+    plain = c.solve(lb, ub, soft_lb, soft_ub, pilot, np.zeros(3), 0.0, [hold])
+    assert plain.v[2] > 0.05  # frozen slack: the hold cannot undo the climb
+    strong = c.solve(
+        lb,
+        ub,
+        soft_lb,
+        soft_ub,
+        pilot,
+        np.zeros(3),
+        0.0,
+        [TaskRow("hold", hold.J, 0.0, over_soft=True)],
+    )
+    assert "tasks:soft" in [lv.name for lv in strong.levels]
+    assert abs(strong.v[2]) < 1e-3
+    assert u_facet @ strong.v <= 1e-4  # still safe
+
+
+def test_task_met_by_level_one_skips_the_lower_levels():
+    c = cascade()
+    lb, ub = set_rows(c, np.vstack([[1.0, 0, 0], np.eye(3)]), [1.0, 3, 3, 3])
+    met = TaskRow("z", np.array([0.0, 0, 1]), 0.0)  # the pilot asks v_z = 0 anyway
+    r = c.solve(lb, ub, -INF3, INF3, np.array([2.0, 1.0, 0.0]), np.zeros(3), 0.0, [met])
+    assert [lv.name for lv in r.levels] == ["safety"]
+    np.testing.assert_allclose(r.v, [1.0, 1.0, 0.0], atol=1e-4)
+    unmet = TaskRow("z", np.array([0.0, 0, 1]), 0.5)
+    r2 = c.solve(lb, ub, -INF3, INF3, np.array([2.0, 1.0, 0.0]), np.zeros(3), 0.0, [unmet])
+    assert [lv.name for lv in r2.levels] == ["safety", "tasks", "pilot"]
+    assert r2.v[2] == pytest.approx(0.5, abs=1e-3)

@@ -5,7 +5,6 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Mapping
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -13,8 +12,6 @@ import numpy as np
 from safefly.errors import ConfigError
 from safefly.filter.config import FilterConfig
 from safefly.filter.core import SafetyFilter
-from safefly.filter.result import FilterResult
-from safefly.model.state import VehicleState
 from safefly.radar.free_space import FreeSpaceConfig, FreeSpaceMemory
 from safefly.radar.scan import RadarScan
 from safefly.sim.protocol import Command, Observation
@@ -26,25 +23,6 @@ from safefly.tasks.wallfollow import LaneConfig, WallFollow
 DEFAULT_RADIUS = 0.3
 WALL_FOLLOW_TASK_SLOTS = 3
 """Task slots a wall-follow needs (band, progress, exact distance)."""
-HOLD_TOL = 0.01
-"""Allowed miss of the altitude hold's climb rate before the soft rows yield [m/s]."""
-HOLD_FAST_TOL = 1e-3
-"""Miss of the hold's climb rate accepted from the task-free fast path [m/s]."""
-
-
-@dataclass(frozen=True)
-class _RowTask:
-    """A task whose row was computed before the filter call (state not needed)."""
-
-    task_row: TaskRow
-
-    @property
-    def name(self) -> str:
-        return self.task_row.name
-
-    def row(self, scan: RadarScan | None, state: VehicleState | None) -> TaskRow:
-        """The precomputed row, whatever ``scan`` and ``state``."""
-        return self.task_row
 
 
 def _preset_radius(quad: object) -> float:
@@ -219,51 +197,6 @@ class SafetyController:
             return None
         return float(np.arctan2(v_pilot[1], v_pilot[0]))
 
-    def _filter_holding(
-        self, v_pilot: np.ndarray, scan: RadarScan, obs: Observation, hold: TaskRow
-    ) -> tuple[FilterResult, bool, float]:
-        """Filter with the altitude-hold row at level 2.
-
-        Up to three passes, each kept only if it meets the hold's climb rate
-        ``hold.target``:
-
-        1. no task (the one-QP fast path), accepted when its ``v_z`` is within
-           :data:`HOLD_FAST_TOL` of the rate (then the cascade would return the same
-           answer up to that tolerance: the row is already met);
-        2. the cascade with the hold row, accepted within :data:`HOLD_TOL`;
-        3. the cascade without the soft reachable-velocity rows (no state). The cascade
-           freezes level 1's slack of those rows (``|v − v_now| ≤ a_max·dt``), so when
-           braking harder than they allow level 1 may buy that slack with a climb the
-           hold at level 2 can no longer undo; the hold outranks those comfort rows.
-
-        The hard rows are the same in every pass, so the answer is as safe whichever
-        pass gives it. Each pass starts from the same smoothing reference ``v_prev``.
-
-        Returns
-        -------
-        result : FilterResult
-            The accepted pass.
-        soft_dropped : bool
-            Pass 3 answered.
-        solve_us : float
-            QP backend time of all passes [µs].
-        """
-        f = self.filter
-        v_prev = f.smoothing_reference  # every pass smooths towards the last tick's answer
-        res = f.filter(v_pilot, scan, obs.state)
-        solve_us = res.solve_us
-        if abs(float(res.velocity[2]) - hold.target) <= HOLD_FAST_TOL:
-            return res, False, solve_us
-        task = _RowTask(hold)
-        f.smoothing_reference = v_prev
-        res = f.filter(v_pilot, scan, obs.state, (task,))
-        solve_us += res.solve_us
-        if abs(float(res.velocity[2]) - hold.target) <= HOLD_TOL:
-            return res, False, solve_us
-        f.smoothing_reference = v_prev
-        res = f.filter(v_pilot, scan, None, (task,))
-        return res, True, solve_us + res.solve_us
-
     def update(self, obs: Observation) -> Command:
         """Filter this tick's request; with no scan yet, command a stop."""
         v_pilot = self._pilot_velocity(obs)
@@ -273,12 +206,9 @@ class SafetyController:
             return Command(mode="velocity", target=np.zeros(3), info=info)
         scan, extra = self.radar_scan(obs)
         hold = self._hold(obs, v_pilot)
-        if hold is None:
-            res = self.filter.filter(v_pilot, scan, obs.state, self._tasks(obs, v_pilot))
-            hold_z, soft_dropped, solve_us = math.nan, False, res.solve_us
-        else:
-            res, soft_dropped, solve_us = self._filter_holding(v_pilot, scan, obs, hold)
-            hold_z = float(self.latch.z) if self.latch.z is not None else math.nan
+        tasks = self._tasks(obs, v_pilot) if hold is None else [hold]
+        res = self.filter.filter(v_pilot, scan, obs.state, tasks)
+        hold_z = math.nan if hold is None or self.latch.z is None else float(self.latch.z)
         return Command(
             mode="velocity",
             target=res.velocity,
@@ -286,12 +216,12 @@ class SafetyController:
             info={
                 "status": res.status.value,
                 "intervention": res.intervention,
-                "solve_us": solve_us,
+                "solve_us": res.solve_us,
                 "override": res.override,
                 "ttc": res.ttc,
                 "sensor_fault": res.sensor_fault,
                 "hold_z": hold_z,
-                "hold_soft_dropped": soft_dropped,
+                "hold_soft_dropped": any(lv.name == "tasks:soft" for lv in res.levels),
                 **extra,
             },
         )

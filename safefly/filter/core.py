@@ -196,8 +196,9 @@ class SafetyFilter:
             Latest scan.
         state : VehicleState, optional
             Current state: enables the reachable-velocity rows and state-based tasks.
-        tasks : sequence of Task
-            Level-2 behaviours (e.g. :class:`~safefly.tasks.WallDistance`).
+        tasks : sequence of Task or TaskRow
+            Level-2 behaviours (e.g. :class:`~safefly.tasks.WallDistance`), or rows
+            computed by the caller.
 
         Returns
         -------
@@ -349,9 +350,15 @@ class SafetyFilter:
 def _task_rows(
     tasks: Sequence[Task], radar: RadarScan, state: VehicleState | None
 ) -> list[TaskRow]:
-    """This tick's task rows: ``rows()`` of multi-row tasks, else ``row()`` when not None."""
+    """This tick's task rows: ``rows()`` of multi-row tasks, else ``row()`` when not None.
+
+    A :class:`~safefly.tasks.base.TaskRow` given directly is taken as it is.
+    """
     out: list[TaskRow] = []
     for t in tasks:
+        if isinstance(t, TaskRow):
+            out.append(t)
+            continue
         many = getattr(t, "rows", None)
         if many is not None:
             out.extend(many(radar, state))

@@ -14,6 +14,13 @@ hard rows: with no level-2 task this is the only QP (the fast path). With tasks,
 is frozen, level 2 minimises ``Σ‖J_k v − e_k‖²`` (+ a 1e-6 regulariser) in what remains,
 its task values ``J_k v`` are frozen, and level 3 re-solves the pilot objective in that
 null space. A failed lower level keeps the higher level's answer.
+
+Two refinements of the single-level (equality rows) path: when level 1's answer already
+meets every task row within ``met_tol``, levels 2–3 would return it again and are
+skipped; and when a row marked ``over_soft`` stays unmet (residual above ``met_tol``, or
+level 2 infeasible) because level 1 bought comfort with the soft rows' slack, level 2 is
+re-solved with that slack free (level ``"tasks:soft"``): such a behaviour outranks the
+reachable-velocity rows, never the hard ones.
 """
 
 from __future__ import annotations
@@ -97,6 +104,9 @@ class Cascade:
         Half-width of the band a frozen quantity may move in at lower levels [m/s]; must
         exceed the backend's feasibility accuracy (else an inexact level-1 answer makes
         level 2 infeasible): ~1e-7 for exact solvers, a few ``eps`` for OSQP.
+    met_tol : float
+        Task residual [m/s] up to which an equality row counts as met (skip of levels
+        2–3, ``over_soft`` re-solve).
     """
 
     def __init__(
@@ -107,9 +117,11 @@ class Cascade:
         weights: np.ndarray,
         slack_weight: float,
         freeze_tol: float = 1e-7,
+        met_tol: float = 1e-3,
     ) -> None:
         self.solver = solver
         self.freeze_tol = float(freeze_tol)
+        self.met_tol = float(met_tol)
         self.m_hard, self.n_tasks = int(m_hard), int(n_tasks)
         self.r_soft = self.m_hard
         self.r_slack = self.m_hard + 3
@@ -235,12 +247,14 @@ class Cascade:
             return CascadeResult(True, v, slack, (levels[0],))
         if any(t.level != 0 or t.is_band for t in tasks):
             return self._solve_levels(v, slack, levels, v_pilot, v_prev, smoothing, tasks)
+        J = np.array([t.J for t in tasks], dtype=float)
+        e = np.array([t.target for t in tasks], dtype=float)
+        if float(np.max(np.abs(J @ v - e))) <= self.met_tol:
+            return CascadeResult(True, v, slack, (levels[0],))
         # Level 2: freeze slack, minimise the task residuals.
         self._lower_dirty = True
         l[self.r_slack : self.r_task] = slack - self.freeze_tol
         u[self.r_slack : self.r_task] = slack + self.freeze_tol
-        J = np.array([t.J for t in tasks], dtype=float)
-        e = np.array([t.target for t in tasks], dtype=float)
         P, q = self.P, self.q
         P[:] = 0.0
         P[0:3, 0:3] = 2.0 * (J.T @ J) + 2.0 * _REG * np.eye(3)
@@ -250,9 +264,23 @@ class Cascade:
         sol2 = self.solver.solve(P, q, A, l, u)
         res2 = float(np.linalg.norm(J @ sol2.x[0:3] - e)) if sol2.ok else float("nan")
         levels.append(LevelInfo("tasks", sol2.ok, sol2.status, sol2.solve_us, res2))
+        over = np.array([t.over_soft for t in tasks], dtype=bool)
+        if over.any() and (
+            not sol2.ok or float(np.max(np.abs((J @ sol2.x[0:3] - e)[over]))) > self.met_tol
+        ):
+            # a behaviour that outranks the comfort rows: give level 1's slack back
+            l[self.r_slack : self.r_task] = -np.inf
+            u[self.r_slack : self.r_task] = np.inf
+            q[3:6] = 0.0
+            soft = self.solver.solve(P, q, A, l, u)
+            res_s = float(np.linalg.norm(J @ soft.x[0:3] - e)) if soft.ok else float("nan")
+            levels.append(LevelInfo("tasks:soft", soft.ok, soft.status, soft.solve_us, res_s))
+            if soft.ok:
+                sol2 = soft
         if not sol2.ok:
             return CascadeResult(True, v, slack.copy(), tuple(levels))
         v2 = sol2.x[0:3].copy()
+        slack = sol2.x[3:6].copy()
         # Level 3: freeze the task values, pilot objective in the remaining null space.
         k = len(tasks)
         Jv = J @ v2

@@ -23,16 +23,21 @@ class HoldAltitude:
         Proportional gain [1/s].
     v_max : float
         Saturation of the commanded climb rate [m/s].
+    over_soft : bool
+        Its row outranks the soft reachable-velocity rows (:class:`TaskRow` ``over_soft``).
     """
 
     name = "hold_altitude"
 
-    def __init__(self, z: float, gain: float = 1.0, v_max: float = 1.0) -> None:
+    def __init__(
+        self, z: float, gain: float = 1.0, v_max: float = 1.0, over_soft: bool = False
+    ) -> None:
         if not np.isfinite(z):
             raise ConfigError(f"altitude must be finite [m], got {z!r}")
         if gain <= 0 or v_max <= 0:
             raise ConfigError(f"altitude gain and v_max must be > 0, got {gain}, {v_max}")
         self.z, self.gain, self.v_max = float(z), float(gain), float(v_max)
+        self.over_soft = bool(over_soft)
 
     def row(self, scan: RadarScan | None, state: VehicleState | None) -> TaskRow:
         """Row from the state's altitude.
@@ -47,7 +52,7 @@ class HoldAltitude:
         rate = float(
             np.clip(self.gain * (self.z - float(state.position[2])), -self.v_max, self.v_max)
         )
-        return TaskRow(self.name, _EZ, rate)
+        return TaskRow(self.name, _EZ, rate, over_soft=self.over_soft)
 
 
 class AltitudeLatch:
@@ -122,7 +127,7 @@ class AltitudeLatch:
             return None
         if self._hold is None:
             if abs(v_z) > self.deadband:
-                return TaskRow(self.name, _EZ, 0.0)
-            self._hold = HoldAltitude(z, self.gain, self.rate)
+                return TaskRow(self.name, _EZ, 0.0, over_soft=True)
+            self._hold = HoldAltitude(z, self.gain, self.rate, over_soft=True)
             self.z = z
         return self._hold.row(None, state)

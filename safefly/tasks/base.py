@@ -30,6 +30,11 @@ class TaskRow:
     lower, upper : float
         Band ``lower ≤ J·v ≤ upper`` [m/s]. With both infinite (the default) the row is
         the equality ``J·v = target``.
+    over_soft : bool
+        The row outranks the soft reachable-velocity rows: when the slack level 1 froze
+        keeps it from being met, its level is re-solved with that slack free (see
+        :class:`safefly.hqp.Cascade`). For behaviours such as an altitude hold that must
+        not give way to a comfort limit; never above the hard (safety) rows.
     """
 
     name: str
@@ -38,6 +43,7 @@ class TaskRow:
     level: int = 0
     lower: float = -np.inf
     upper: float = np.inf
+    over_soft: bool = False
 
     @property
     def is_band(self) -> bool:

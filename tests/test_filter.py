@@ -172,21 +172,6 @@ def test_reachable_rows_soft_with_state():
     assert res.velocity[0] <= 1e-4 and np.linalg.norm(res.slack) > 1.0
 
 
-def test_smoothing_reference_is_the_last_answer_and_can_be_set_back():
-    f = SafetyFilter(FilterConfig(smoothing=1.0))
-    assert f.smoothing_reference is None
-    first = f.filter(np.array([1.0, 0, 0]), wall_ahead(3.0)).velocity
-    np.testing.assert_allclose(f.smoothing_reference, first)
-    f.filter(np.array([-1.0, 0, 0]), wall_ahead(3.0))
-    f.smoothing_reference = first  # a second try this tick smooths towards the same answer
-    again = f.filter(np.array([1.0, 0, 0]), wall_ahead(3.0)).velocity
-    np.testing.assert_allclose(again, first, atol=1e-6)
-    with pytest.raises(InputError, match="smoothing_reference"):
-        f.smoothing_reference = np.array([np.nan, 0.0, 0.0])
-    f.smoothing_reference = None
-    assert f.smoothing_reference is None
-
-
 def test_ttc_and_override():
     f = SafetyFilter(FilterConfig(t_safe=2.0))
     res = f.filter(np.array([2.0, 0, 0]), wall_ahead(2.0))

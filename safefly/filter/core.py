@@ -144,31 +144,6 @@ class SafetyFilter:
         """Forget the previous output (smoothing reference)."""
         self._v_prev = None
 
-    @property
-    def smoothing_reference(self) -> np.ndarray | None:
-        """The answer the next :meth:`filter` call smooths towards [m/s], shape (3,).
-
-        The previous call's output (None after :meth:`reset`). A caller that tries
-        several requests in one tick sets it back before each try, so every try smooths
-        towards the previous tick's answer.
-
-        Raises
-        ------
-        InputError
-            On assignment of anything but None or 3 finite numbers.
-        """
-        return None if self._v_prev is None else self._v_prev.copy()
-
-    @smoothing_reference.setter
-    def smoothing_reference(self, value: np.ndarray | None) -> None:
-        if value is None:
-            self._v_prev = None
-            return
-        v = np.asarray(value, dtype=float).reshape(-1)
-        if v.shape != (3,) or not np.all(np.isfinite(v)):
-            raise InputError(f"smoothing_reference must be 3 finite numbers [m/s], got {value!r}")
-        self._v_prev = v.copy()
-
     def _layout_for(self, scan: RadarScan) -> _Layout:
         lay = self._layout
         if lay is not None and lay.sensors is scan.sensors and lay.key[0] == scan.mode:
@@ -184,7 +159,7 @@ class SafetyFilter:
         pilot_cmd: np.ndarray,
         radar: RadarScan,
         state: VehicleState | None = None,
-        tasks: Sequence[Task] = (),
+        tasks: Sequence[Task | TaskRow] = (),
     ) -> FilterResult:
         """Closest safe velocity to ``pilot_cmd`` given the scan.
 
@@ -348,7 +323,7 @@ class SafetyFilter:
 
 
 def _task_rows(
-    tasks: Sequence[Task], radar: RadarScan, state: VehicleState | None
+    tasks: Sequence[Task | TaskRow], radar: RadarScan, state: VehicleState | None
 ) -> list[TaskRow]:
     """This tick's task rows: ``rows()`` of multi-row tasks, else ``row()`` when not None.
 

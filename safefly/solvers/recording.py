@@ -241,8 +241,8 @@ class RecordingSolver(QPBackend):
 class LabellingFilter:
     """Wraps a recording :class:`~safefly.filter.core.SafetyFilter`; labels each tick's QPs.
 
-    Has the filter's ``filter``/``reset`` methods, ``config`` and ``smoothing_reference``,
-    so it can stand in for ``SafetyController.filter``.
+    Has the filter's ``filter``/``reset`` methods and ``config`` attribute, so it can stand
+    in for ``SafetyController.filter``.
 
     Parameters
     ----------
@@ -260,15 +260,6 @@ class LabellingFilter:
     def reset(self) -> None:
         """Reset the wrapped filter."""
         self.inner.reset()
-
-    @property
-    def smoothing_reference(self) -> Any:
-        """The wrapped filter's smoothing reference (read and write)."""
-        return self.inner.smoothing_reference
-
-    @smoothing_reference.setter
-    def smoothing_reference(self, value: Any) -> None:
-        self.inner.smoothing_reference = value
 
     def filter(self, *args: Any, **kwargs: Any) -> Any:
         """Call the wrapped filter, then label the QPs it solved with ``result.levels``."""

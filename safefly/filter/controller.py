@@ -206,7 +206,7 @@ class SafetyController:
             return Command(mode="velocity", target=np.zeros(3), info=info)
         scan, extra = self.radar_scan(obs)
         hold = self._hold(obs, v_pilot)
-        tasks = self._tasks(obs, v_pilot) if hold is None else [hold]
+        tasks: list[Task | TaskRow] = self._tasks(obs, v_pilot) if hold is None else [hold]
         res = self.filter.filter(v_pilot, scan, obs.state, tasks)
         hold_z = math.nan if hold is None or self.latch.z is None else float(self.latch.z)
         return Command(

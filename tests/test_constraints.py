@@ -152,14 +152,16 @@ def test_dead_and_stale_sensors_are_blocked_and_flagged():
     assert max_along(rows.A, rows.ub, -bore)[0] > 1.0
 
 
-def test_nan_range_allowed_only_for_faulty_sensor():
+def test_nan_range_makes_the_sensor_faulty_never_raises():
     ranges = np.full(8, np.inf)
     ranges[4] = np.nan
-    with pytest.raises(InputError, match="NaN range"):
-        readings(scan_of(ranges))
+    rd = readings(scan_of(ranges))
+    assert rd.fault.tolist() == [i == 4 for i in range(8)] and rd.reasons[4] == "bad range"
+    assert rd.stop[4] == 0.0
     healthy = np.ones(8, bool)
     healthy[4] = False
-    assert readings(scan_of(ranges, healthy=healthy)).fault[4]
+    rd = readings(scan_of(ranges, healthy=healthy))
+    assert rd.fault[4] and rd.reasons[4] == "dead"
 
 
 def test_bad_scans_raise_input_error_naming_the_problem():
@@ -170,10 +172,9 @@ def test_bad_scans_raise_input_error_naming_the_problem():
                 0, "range", sc.sensors, np.eye(3), sc.detected, np.ones(7), sc.stamps, sc.healthy
             )
         )
-    with pytest.raises(InputError, match="negative"):
-        r = np.full(8, np.inf)
-        r[0] = -1
-        readings(scan_of(r))
+    r = np.full(8, np.inf)
+    r[0] = -1  # sensor content: a fault, not an error
+    assert readings(scan_of(r)).reasons[0] == "bad range"
     with pytest.raises(InputError, match="mode"):
         readings(
             RadarScan(

@@ -135,8 +135,8 @@ def test_dead_and_stale_sensor_flagged_and_blocked_but_can_move_away():
     res = SafetyFilter().filter(np.array([-1.0, 0.0, 0.0]), scan(stamps=stamps))
     assert res.fault_sensors == ("s4",) and res.velocity[0] >= -1e-4
     # the other directions stay free (PX4 blocks everything on stale data; we do not)
-    res = SafetyFilter().filter(np.array([1.0, 0.5, 0.3]), scan(stamps=stamps))
-    np.testing.assert_allclose(res.velocity, [1.0, 0.5, 0.3], atol=1e-4)
+    res = SafetyFilter().filter(np.array([1.0, 0.5, 0.2]), scan(stamps=stamps))
+    np.testing.assert_allclose(res.velocity, [1.0, 0.5, 0.2], atol=1e-4)
 
 
 def test_targets_mode_limits_only_near_bearing():

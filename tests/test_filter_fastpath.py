@@ -32,7 +32,7 @@ def readings_of(d: np.ndarray, stop: np.ndarray | None = None) -> SensorReadings
     d = np.asarray(d, dtype=float)
     s = np.ones(len(d)) if stop is None else stop
     z = np.zeros(len(d), dtype=bool)
-    return SensorReadings("range", d, d, s, z, z)
+    return SensorReadings("range", d, d, s, z, z, z, ("",) * len(d))
 
 
 def lp_max(A, ub, u, box=50.0):
@@ -217,18 +217,20 @@ def test_cheap_scan_checks_still_name_the_problem():
     R[1, 2] = np.nan
     with pytest.raises(InputError, match="rotation"):
         rd(scan(rotation=R))
+    # sensor content is never raised: it makes the sensor faulty, with a reason
     st = np.zeros(N)
     st[2] = np.nan
-    with pytest.raises(InputError, match="stamps contain NaN"):
-        rd(scan(stamps=st))
-    st[2], st[3] = np.inf, -np.inf  # +inf - inf sums to NaN but is not NaN: no error
     out = rd(scan(stamps=st))
-    assert out.fault[3] and not out.fault[2]
+    assert out.fault.tolist() == [i == 2 for i in range(N)] and out.reasons[2] == "nan stamp"
+    st[2], st[3] = np.inf, -np.inf  # a stamp in the future, and one infinitely old
+    out = rd(scan(stamps=st))
+    assert out.reasons[2] == "future stamp" and out.reasons[3] == "stale"
     r = np.full(N, np.nan)
-    r[4] = -1.0  # a negative range hidden among NaNs (boolean mode) is still found
-    with pytest.raises(InputError, match=r"negative radar range for sensor\(s\) \['s5'\]"):
-        rd(scan(mode="boolean", ranges=r))
+    r[4] = -1.0  # boolean mode ignores ranges
+    assert not rd(scan(mode="boolean", ranges=r)).fault.any()
     r = np.full(N, np.inf)
     r[1] = np.nan
-    with pytest.raises(InputError, match=r"NaN range .* \['s2'\]"):
-        rd(scan(ranges=r))
+    r[5] = -1.0
+    out = rd(scan(ranges=r))
+    assert out.reasons[1] == out.reasons[5] == "bad range"
+    assert out.stop[1] == out.stop[5] == 0.0 and np.isinf(out.stop[0])

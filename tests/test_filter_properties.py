@@ -10,6 +10,7 @@ from hypothesis import strategies as st
 
 from safefly import FilterConfig, FilterStatus, SafetyFilter
 from safefly.constraints import BrakingCone, TargetCones, read_scan
+from safefly.constraints.coverage import Coverage
 from safefly.model.state import rotation_zxy
 from safefly.radar import RadarConfig, sensor_specs
 from safefly.radar.scan import RadarScan
@@ -18,6 +19,7 @@ from safefly.radar.scan import RadarScan
 SENSORS = sensor_specs(RadarConfig(up_down=True, up_down_half_angle=math.radians(20)))
 CFG = FilterConfig()
 FILTERS = {b: SafetyFilter(FilterConfig(backend=b)) for b in ("osqp", "daqp")}
+COVERAGE = Coverage(SENSORS)
 
 stick = st.lists(st.floats(-5, 5, allow_nan=False), min_size=3, max_size=3).map(np.array)
 rng_value = st.one_of(st.just(math.inf), st.just(0.0), st.floats(0.3, 6.0, allow_nan=False))
@@ -101,12 +103,23 @@ def test_output_finite_in_box_and_safe(scan, v, backend):
     angles=angles,
 )
 def test_open_space_passes_pilot_command(v, angles):
+    """Nothing in range: a command into a covered direction passes unchanged; one into a
+    blind direction is turned into the home sensor's pyramid (never sped up)."""
     n = len(SENSORS)
     R = rotation_zxy(np.array([angles[0], angles[1], 0.3]))
     r = np.full(n, np.inf)
     scan = RadarScan(0.0, "range", SENSORS, R, np.zeros(n, bool), r, np.zeros(n), np.ones(n, bool))
+    speed = float(np.linalg.norm(v))
+    # > 0: strictly inside some sensor's pyramid [m/s]
+    depth = float((-(COVERAGE.normals @ (R.T @ v)).max(axis=1)).max())
     for f in FILTERS.values():
         res = f.filter(v, scan)  # repeated calls: smoothing must not act in open space
-        np.testing.assert_allclose(res.velocity, v, atol=1e-4)
-        if np.max(np.abs(v)) < CFG.v_max - 1e-3:  # on the box boundary the box row binds
-            assert res.status is FilterStatus.NOMINAL
+        if depth > 1e-4:
+            np.testing.assert_allclose(res.velocity, v, atol=1e-4)
+            if np.max(np.abs(v)) < CFG.v_max - 1e-3 and speed > 1e-3:
+                assert res.status is FilterStatus.NOMINAL
+        else:
+            out_body = R.T @ res.velocity
+            inside = (COVERAGE.normals @ out_body <= 1e-4).all(axis=1).any()
+            assert inside or np.linalg.norm(res.velocity) <= 1e-4
+            assert np.linalg.norm(res.velocity) <= speed + 1e-4

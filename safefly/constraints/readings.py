@@ -1,9 +1,17 @@
 """Checking a radar scan and turning it into per-sensor stopping speeds.
 
-This is where sensor faults are handled *in flight*: a dead (``healthy=False``) or stale
-(``scan.t − stamp > stale_timeout``) sensor is treated as blocked at the closest range the
-filter respects (``d_safe + radius``): stopping speed 0 over its cone, so the drone may
-still move away from it or sideways, never into it.
+Two kinds of bad data are told apart:
+
+* **programmer errors** raise :class:`~safefly.errors.InputError` naming the field: a
+  value that is not a :class:`RadarScan`, an unknown mode, fields of the wrong shape, a
+  ``rotation`` that is not a rotation (orthonormal with determinant +1 within
+  :data:`ROTATION_TOL`), a non-finite scan time, target arrays not of shape (k, 4);
+* **sensor content in flight** never raises: a sensor that is dead (``healthy=False``),
+  stale (``scan.t − stamp > stale_timeout``), stamped in the future or earlier than its
+  previous reading, stamped NaN, or that reports a NaN or negative range or a non-finite
+  target is *faulty*. A faulty sensor is blocked at the closest range the filter
+  respects (``d_safe + radius``): stopping speed 0 over its cone, so the drone may still
+  move away from it or sideways, never into it. :attr:`SensorReadings.reasons` says why.
 """
 
 from __future__ import annotations
@@ -15,6 +23,36 @@ import numpy as np
 
 from safefly.errors import InputError
 from safefly.radar.scan import RADAR_MODES, RadarScan
+
+#: ``rotation`` must satisfy ``|RᵀR − I| ≤ ROTATION_TOL`` entry-wise and ``|det R − 1| ≤``
+#: the same.
+ROTATION_TOL = 1e-6
+#: A stamp up to this far after ``scan.t`` is not "in the future" (clock rounding) [s].
+FUTURE_TOL = 1e-6
+_EYE = np.eye(3)
+
+
+@dataclass(frozen=True)
+class ScanCheck:
+    """A scan's shapes checked and each sensor's content judged (shape (n,) each).
+
+    Attributes
+    ----------
+    ranges : ndarray
+        ``scan.ranges`` as floats [m] (``nan`` in boolean mode).
+    ages : ndarray
+        ``scan.t − stamps`` [s].
+    fault : ndarray of bool
+        The sensor's reading cannot be used this tick.
+    reasons : tuple of str
+        Per sensor ``""`` or why it is faulty (``"dead"``, ``"stale"``, ``"future stamp"``,
+        ``"stamp went back"``, ``"nan stamp"``, ``"bad range"``, ``"bad target"``).
+    """
+
+    ranges: np.ndarray
+    ages: np.ndarray
+    fault: np.ndarray
+    reasons: tuple[str, ...]
 
 
 @dataclass(frozen=True)
@@ -32,9 +70,15 @@ class SensorReadings:
     stop : ndarray
         Stopping speed of the sector cone [m/s] (``inf`` = unconstrained).
     fault : ndarray of bool
-        Sensor is dead or stale.
+        Sensor is faulty (see the module doc); blocked at ``d_safe + radius``.
     use_targets : ndarray of bool
-        ``targets`` mode: the sensor's rows come from its target list.
+        ``targets`` mode: the sensor has target rows.
+    folded : ndarray of bool
+        ``targets`` mode: the sensor reported more targets than it has row slots; the
+        targets beyond the slots are covered by its sector cone at the nearest of their
+        ranges.
+    reasons : tuple of str
+        Per sensor ``""`` or why it is faulty.
     """
 
     mode: str
@@ -43,19 +87,62 @@ class SensorReadings:
     stop: np.ndarray
     fault: np.ndarray
     use_targets: np.ndarray
+    folded: np.ndarray
+    reasons: tuple[str, ...]
 
 
-def check_scan(scan: RadarScan) -> None:
-    """Raise :class:`InputError` naming what is wrong with ``scan``'s shapes or values."""
-    _check_scan(scan)
+def check_rotation(R: object, what: str = "radar scan rotation") -> np.ndarray:
+    """``R`` as a float (3, 3) array, or :class:`InputError` if it is not a rotation.
+
+    A rotation is orthonormal with determinant +1, each within :data:`ROTATION_TOL`; a
+    zero, scaled or mirrored matrix is refused (it would turn the braking rows around).
+    """
+    if not (isinstance(R, np.ndarray) and R.dtype == np.float64):
+        try:
+            R = np.asarray(R, dtype=float)
+        except (TypeError, ValueError) as exc:
+            raise InputError(f"{what} must be a (3, 3) rotation matrix: {exc}") from exc
+    if R.shape != (3, 3):
+        raise InputError(f"{what} must be a (3, 3) rotation matrix, got shape {R.shape}")
+    err = float(np.abs(R.T @ R - _EYE).max())
+    if not err <= ROTATION_TOL:  # NaN fails too
+        raise InputError(f"{what} is not orthonormal (max |RᵀR − I| = {err:.3g})")
+    det = float(np.linalg.det(R))
+    if not abs(det - 1.0) <= ROTATION_TOL:
+        raise InputError(f"{what} has determinant {det:.6g}, expected +1 (a mirror?)")
+    return R
 
 
 def _shape(arr: object) -> tuple[int, ...]:
     return arr.shape if isinstance(arr, np.ndarray) else np.shape(arr)
 
 
-def _check_scan(scan: RadarScan) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`check_scan`; returns ``(ranges, ages)`` as float arrays, shape (n,) each."""
+def check_scan(
+    scan: RadarScan,
+    stale_timeout: float = math.inf,
+    prev_stamps: np.ndarray | None = None,
+) -> ScanCheck:
+    """Check ``scan``'s shapes (raising) and judge each sensor's content (never raising).
+
+    Parameters
+    ----------
+    scan : RadarScan
+        The scan (n sensors).
+    stale_timeout : float
+        Readings older than this are stale [s].
+    prev_stamps : ndarray, shape (n,), optional
+        The stamps of the previous scan of the same array: a stamp earlier than its
+        previous one is a fault.
+
+    Returns
+    -------
+    ScanCheck
+
+    Raises
+    ------
+    InputError
+        Programmer errors only (see the module doc).
+    """
     if not isinstance(scan, RadarScan):
         raise InputError(f"radar scan must be a RadarScan, got {type(scan).__name__}")
     mode = scan.mode
@@ -65,60 +152,80 @@ def _check_scan(scan: RadarScan) -> tuple[np.ndarray, np.ndarray]:
     if n == 0:
         raise InputError("radar scan has no sensors")
     want = (n,)
-    if (
-        _shape(scan.detected) != want
-        or _shape(scan.ranges) != want
-        or _shape(scan.stamps) != want
-        or _shape(scan.healthy) != want
-    ):
-        for name in ("detected", "ranges", "stamps", "healthy"):
-            shape = _shape(getattr(scan, name))
-            if shape != want:
-                raise InputError(
-                    f"radar scan field {name!r} has shape {shape}, expected ({n},) "
-                    f"(one entry per sensor)"
-                )
-    R = scan.rotation
-    if _shape(R) != (3, 3):
-        raise InputError(f"radar scan rotation must be a finite (3, 3) matrix, got {np.shape(R)}")
-    # A sum is finite iff every entry is (entries near 1e308 count as not finite).
-    if not math.isfinite(sum(np.asarray(R, dtype=float).ravel().tolist())):
-        raise InputError(f"radar scan rotation must be a finite (3, 3) matrix, got {np.shape(R)}")
-    if not math.isfinite(scan.t):
+    for name in ("detected", "ranges", "stamps", "healthy"):
+        shape = _shape(getattr(scan, name))
+        if shape != want:
+            raise InputError(
+                f"radar scan field {name!r} has shape {shape}, expected ({n},) "
+                f"(one entry per sensor)"
+            )
+    check_rotation(scan.rotation)
+    try:
+        t = float(scan.t)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"radar scan time t must be a number, got {scan.t!r}") from exc
+    if not math.isfinite(t):
         raise InputError(f"radar scan time t = {scan.t} is not finite")
-    ages = scan.t - np.asarray(scan.stamps, dtype=float)
-    if math.isnan(ages.sum()) and np.isnan(ages).any():  # cheap test first (+inf - inf)
-        raise InputError("radar scan stamps contain NaN")
-    ranges = np.asarray(scan.ranges, dtype=float)
-    low = min(ranges.tolist())
-    if low < 0 or (low != low and (ranges < 0).any()):  # min() may stop at a NaN
-        bad = [scan.sensors[i].name for i in np.flatnonzero(ranges < 0)]
-        raise InputError(f"negative radar range for sensor(s) {bad}")
-    if mode == "targets":
-        _check_targets(scan, n)
-    return ranges, ages
-
-
-def _check_targets(scan: RadarScan, n: int) -> None:
-    if len(scan.targets) != n:
+    try:
+        stamps = np.asarray(scan.stamps, dtype=float)
+        ranges = np.asarray(scan.ranges, dtype=float)
+        healthy = np.asarray(scan.healthy, dtype=bool)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"radar scan stamps, ranges and healthy must be numeric: {exc}") from exc
+    if mode == "targets" and len(scan.targets) != n:
         raise InputError(
             f"targets mode: scan.targets has {len(scan.targets)} entries, expected {n}"
         )
-    for i, tg in enumerate(scan.targets):
-        tg = np.asarray(tg, dtype=float)
-        if tg.size == 0:
-            continue
-        if tg.ndim != 2 or tg.shape[1] != 4:
-            raise InputError(
-                f"targets of sensor {scan.sensors[i].name!r} have shape {tg.shape}, "
-                "expected (k, 4) [range, ux, uy, uz]"
-            )
-        if not np.all(np.isfinite(tg)) or np.any(tg[:, 0] < 0):
-            raise InputError(
-                f"targets of sensor {scan.sensors[i].name!r} contain NaN/inf or a negative range"
-            )
-        if np.any(np.linalg.norm(tg[:, 1:], axis=1) < 1e-9):
-            raise InputError(f"targets of sensor {scan.sensors[i].name!r}: zero direction")
+    ages = t - stamps
+    reasons = ["" if h else "dead" for h in healthy.tolist()]
+    bad = not math.isfinite(sum(ages.tolist())) or min(ages.tolist()) < -FUTURE_TOL
+    bad = bad or max(ages.tolist()) > stale_timeout or not all(healthy.tolist())
+    if mode != "boolean":
+        bad = bad or not bool((ranges >= 0.0).all())  # NaN or negative somewhere
+    if prev_stamps is not None and len(prev_stamps) == n:
+        bad = bad or bool((stamps < prev_stamps).any())
+    if bad:
+        rows = zip(ages.tolist(), stamps.tolist(), ranges.tolist(), strict=True)
+        for i, (a, st, r) in enumerate(rows):
+            if reasons[i]:
+                continue
+            if st != st:
+                reasons[i] = "nan stamp"
+            elif a < -FUTURE_TOL:
+                reasons[i] = "future stamp"
+            elif prev_stamps is not None and len(prev_stamps) == n and st < prev_stamps[i]:
+                reasons[i] = "stamp went back"
+            elif a > stale_timeout:
+                reasons[i] = "stale"
+            elif mode != "boolean" and not r >= 0.0:
+                reasons[i] = "bad range"
+    if mode == "targets":
+        for i, tg in enumerate(scan.targets):
+            if not reasons[i] and _bad_targets(tg, scan.sensors[i].name):
+                reasons[i] = "bad target"
+    fault = np.array([bool(r) for r in reasons], dtype=bool)
+    return ScanCheck(ranges, ages, fault, tuple(reasons))
+
+
+def _bad_targets(tg: object, name: str) -> bool:
+    """True for non-finite values, negative ranges or zero directions (sensor content).
+
+    Raises
+    ------
+    InputError
+        The array is not of shape (k, 4) (a programmer error).
+    """
+    arr = np.asarray(tg, dtype=float)
+    if arr.size == 0:
+        return False
+    if arr.ndim != 2 or arr.shape[1] != 4:
+        raise InputError(
+            f"targets of sensor {name!r} have shape {arr.shape}, expected (k, 4) "
+            "[range, ux, uy, uz]"
+        )
+    if not math.isfinite(float(arr.sum())) or float(arr[:, 0].min()) < 0.0:
+        return True
+    return bool((np.einsum("kc,kc->k", arr[:, 1:], arr[:, 1:]) < 1e-18).any())
 
 
 def read_scan(
@@ -128,6 +235,11 @@ def read_scan(
     a_brake: float,
     t_delay: float,
     stale_timeout: float,
+    *,
+    max_targets: int | None = None,
+    checked: ScanCheck | None = None,
+    ranges: np.ndarray | None = None,
+    sector: np.ndarray | None = None,
 ) -> SensorReadings:
     """Validate ``scan`` and compute each sensor's effective reading.
 
@@ -143,6 +255,15 @@ def read_scan(
         Reaction delay [s].
     stale_timeout : float
         Readings older than this are stale [s].
+    max_targets : int, optional
+        ``targets`` mode: row slots per sensor; targets beyond them fold into the sector
+        cone (:attr:`SensorReadings.folded`). None: no limit.
+    checked : ScanCheck, optional
+        :func:`check_scan` of this scan, when the caller already has it.
+    ranges : ndarray, shape (n,), optional
+        Ranges to use instead of ``checked.ranges`` (e.g. a detection memory's) [m].
+    sector : ndarray of bool, shape (n,), optional
+        ``targets`` mode: sensors whose sector cone is kept besides their target rows.
 
     Returns
     -------
@@ -151,17 +272,15 @@ def read_scan(
     Raises
     ------
     InputError
-        Inconsistent array lengths, negative ranges, unknown mode, or a NaN range in
-        ``range``/``targets`` mode for a healthy, fresh sensor.
+        Programmer errors (see :func:`check_scan`).
     """
-    ranges, ages = _check_scan(scan)
+    chk = check_scan(scan, stale_timeout) if checked is None else checked
+    rng = chk.ranges if ranges is None else ranges
     n = len(scan.sensors)
     mode = scan.mode
     # Per-sensor work on Python floats: for n ≈ 8 this is several times cheaper than a
     # dozen numpy calls on tiny arrays (same formulas as :func:`stopping_speed`).
-    age_l = ages.tolist()
-    healthy_l = np.asarray(scan.healthy, dtype=bool).tolist()
-    fault_l = [not h or a > stale_timeout for h, a in zip(healthy_l, age_l, strict=True)]
+    fault_l = chk.fault.tolist()
     d_block = d_safe + radius
     at = a_brake * t_delay
     at2, two_a = at * at, 2.0 * a_brake
@@ -171,27 +290,34 @@ def read_scan(
         eff_l = [d_block if b else math.inf for b in blocked]
         stop_l = [0.0 if b else math.inf for b in blocked]
     else:
-        eff_l, stop_l, nan_bad = [], [], []
-        for i, (r, f) in enumerate(zip(ranges.tolist(), fault_l, strict=True)):
-            if f:
+        eff_l, stop_l = [], []
+        for r, f in zip(rng.tolist(), fault_l, strict=True):
+            if f or not r >= 0.0:
                 eff_l.append(d_block)
                 stop_l.append(0.0)
                 continue
-            if r != r:
-                nan_bad.append(scan.sensors[i].name)
             eff_l.append(r)
             room = r - d_block
             stop_l.append(max(math.sqrt(at2 + two_a * room) - at, 0.0) if room > 0 else 0.0)
-        if nan_bad:
-            raise InputError(f"NaN range in {mode!r} mode for healthy, fresh sensor(s) {nan_bad}")
+    folded = np.zeros(n, dtype=bool)
+    if mode == "targets":
+        counts = [0 if f else len(tg) for tg, f in zip(scan.targets, fault_l, strict=True)]
+        use_targets = np.array(counts, dtype=bool)
+        keep = np.zeros(n, dtype=bool) if sector is None else np.asarray(sector, dtype=bool)
+        if max_targets is not None:
+            for i, c in enumerate(counts):
+                if c > max_targets:  # the nearest beyond the slots bounds all of them
+                    far = np.sort(np.asarray(scan.targets[i], dtype=float)[:, 0])[max_targets]
+                    if not keep[i] or far < eff_l[i]:
+                        eff_l[i] = float(far)
+                        room = far - d_block
+                        stop_l[i] = max(math.sqrt(at2 + two_a * room) - at, 0.0) if room > 0 else 0
+                    folded[i] = True
+        for i in np.flatnonzero(use_targets & ~keep & ~folded):
+            stop_l[i] = math.inf
+    else:
+        use_targets = np.zeros(n, dtype=bool)
     fault = np.array(fault_l, dtype=bool)
     eff = np.array(eff_l)
     stop = np.array(stop_l)
-    if mode == "targets":
-        has = np.array([np.asarray(tg).size > 0 for tg in scan.targets], dtype=bool)
-        use_targets = has & ~fault
-        if use_targets.any():
-            stop = np.where(use_targets, np.inf, stop)
-    else:
-        use_targets = np.zeros(n, dtype=bool)
-    return SensorReadings(mode, eff, eff, stop, fault, use_targets)
+    return SensorReadings(mode, eff, eff, stop, fault, use_targets, folded, chk.reasons)

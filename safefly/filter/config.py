@@ -11,6 +11,9 @@ from typing import Any
 from safefly.errors import ConfigError
 from safefly.validation import check_numbers
 
+#: Declared range noise widens ``d_safe`` by this many standard deviations.
+NOISE_SIGMAS = 3.0
+
 
 @dataclass(frozen=True)
 class FilterConfig:
@@ -84,6 +87,23 @@ class FilterConfig:
         Gain ``k`` of the hold ``v_z = k·(z* − z)`` [1/s].
     hold_rate : float
         Largest climb/descent rate the hold commands [m/s].
+    noise_std : float
+        Declared range noise of the radar, standard deviation [m]. The filter keeps
+        ``d_safe + 3·noise_std`` (:attr:`margin`) from what it reads.
+    persistence : bool
+        Remember each sensor's recent readings (:mod:`safefly.radar.persistence`): a
+        miss or a far outlier does not erase a detection. Needs the vehicle state
+        (position); ``range`` and ``targets`` scans only.
+    persist_window : int
+        Readings remembered per sensor; a detection survives ``persist_window − 1``
+        consecutive misses.
+    persist_age : float
+        Remembered readings older than this are forgotten [s].
+    persist_tolerance : float
+        A reading more than this beyond the remembered detections is not believed [m].
+    blind_zones : bool
+        Keep the command out of directions no sensor covers
+        (:mod:`safefly.constraints.coverage`).
     """
 
     d_safe: float = 1.0
@@ -109,6 +129,17 @@ class FilterConfig:
     hold_deadband: float = 0.05
     hold_gain: float = 1.0
     hold_rate: float = 1.0
+    noise_std: float = 0.0
+    persistence: bool = True
+    persist_window: int = 20
+    persist_age: float = 1.0
+    persist_tolerance: float = 0.5
+    blind_zones: bool = True
+
+    @property
+    def margin(self) -> float:
+        """Clearance the rows keep from a reading: ``d_safe + 3·noise_std`` [m]."""
+        return self.d_safe + NOISE_SIGMAS * self.noise_std
 
     def __post_init__(self) -> None:
         self.validate()
@@ -122,8 +153,9 @@ class FilterConfig:
             Naming the first bad field and its value.
         """
         positive = ("radius", "a_brake", "v_max", "a_max", "dt", "slack_weight")
-        positive += ("stale_timeout", "t_safe", "eps", "hold_gain", "hold_rate")
+        positive += ("stale_timeout", "t_safe", "eps", "hold_gain", "hold_rate", "persist_age")
         nonneg = ("d_safe", "t_delay", "smoothing", "target_angle_noise", "hold_deadband")
+        nonneg += ("noise_std", "persist_tolerance")
         check_numbers(self, "filter", positive, nonneg)
         if len(self.weights) != 3 or not all(
             isinstance(w, int | float) and math.isfinite(w) and w > 0 for w in self.weights
@@ -138,11 +170,14 @@ class FilterConfig:
             val = getattr(self, name)
             if not isinstance(val, int) or isinstance(val, bool) or not 0 <= val <= 16:
                 raise ConfigError(f"filter.{name} must be an integer in [0, 16], got {val!r}")
+        w = self.persist_window
+        if not isinstance(w, int) or isinstance(w, bool) or not 1 <= w <= 200:
+            raise ConfigError(f"filter.persist_window must be an integer in [1, 200], got {w!r}")
         if self.target_angle_noise >= math.radians(30):
             raise ConfigError(
                 f"filter.target_angle_noise must be < 30° (0.52 rad), got {self.target_angle_noise}"
             )
-        for name in ("boolean_memory", "hold_altitude"):
+        for name in ("boolean_memory", "hold_altitude", "persistence", "blind_zones"):
             flag = getattr(self, name)
             if not isinstance(flag, bool):
                 raise ConfigError(f"filter.{name} must be true or false, got {flag!r}")

@@ -9,8 +9,9 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from safefly.constraints.braking import BrakingCone
+from safefly.constraints.coverage import Coverage
 from safefly.constraints.limits import ReachableVelocity
-from safefly.constraints.readings import SensorReadings, read_scan
+from safefly.constraints.readings import SensorReadings, check_rotation, check_scan, read_scan
 from safefly.constraints.targets import TargetCones
 from safefly.errors import InputError
 from safefly.filter.config import FilterConfig
@@ -18,6 +19,7 @@ from safefly.filter.fallback import MinViolation
 from safefly.filter.result import FilterResult, FilterStatus
 from safefly.hqp.cascade import Cascade, LevelInfo
 from safefly.model.state import VehicleState
+from safefly.radar.persistence import DetectionMemory, PersistenceConfig
 from safefly.radar.scan import RadarScan
 from safefly.solvers.base import QPSolver
 from safefly.solvers.registry import make_solver
@@ -55,23 +57,27 @@ class _Layout:
                 cfg.max_targets,
                 cfg.target_angle_noise,
                 cfg.radius,
-                cfg.d_safe,
+                cfg.margin,
                 cfg.a_brake,
                 cfg.t_delay,
             )
+        self.coverage = Coverage(scan.sensors) if cfg.blind_zones else None
+        self.home = 0
         self.mb = self.braking.m
         self.mt = self.targets.m if self.targets is not None else 0
-        self.m_brake = self.mb + self.mt
+        self.mz = Coverage.slots if self.coverage is not None and self.coverage.blind else 0
+        self.m_brake = self.mb + self.mt + self.mz
         self.m_hard = self.m_brake + 3
-        self.row_sensor = np.concatenate(
-            [self.braking.sensor_index]
-            + ([self.targets.sensor_index] if self.targets is not None else [])
+        self.row_kind = np.array(["braking"] * self.mb + ["target"] * self.mt + ["blind"] * self.mz)
+        sensor_of = [self.names[j] for j in self.braking.sensor_index]
+        if self.targets is not None:
+            sensor_of += [self.names[j] for j in self.targets.sensor_index]
+        self.row_names = (
+            tuple(f"{kind}:{name}" for kind, name in zip(self.row_kind, sensor_of, strict=False))
+            + ("blind",) * self.mz
+            + tuple(f"speed:{a}" for a in _AXES)
         )
-        self.row_kind = np.array(["braking"] * self.mb + ["target"] * self.mt)
-        self.row_names = tuple(
-            f"{self.row_kind[i]}:{self.names[self.row_sensor[i]]}" for i in range(self.m_brake)
-        ) + tuple(f"speed:{a}" for a in _AXES)
-        self.row_sensor_names = tuple(self.names[j] for j in self.row_sensor) + (None,) * 3
+        self.row_sensor_names = tuple(sensor_of) + (None,) * (self.mz + 3)
         self.cascade = Cascade(
             make(), self.m_hard, cfg.max_tasks, np.array(cfg.weights), cfg.slack_weight
         )
@@ -84,6 +90,25 @@ class _Layout:
         self.lb[self.m_brake :] = -cfg.v_max
         self.ub[self.m_brake :] = cfg.v_max
         self.margin = np.empty(self.m_hard)
+        self.memory = (
+            DetectionMemory(
+                len(scan.sensors),
+                PersistenceConfig(cfg.persist_window, cfg.persist_age, cfg.persist_tolerance),
+            )
+            if cfg.persistence and scan.mode != "boolean"
+            else None
+        )
+        self.prev_stamps: np.ndarray | None = None
+
+    def blind_rows(
+        self, d_world: np.ndarray, R: np.ndarray, A_out: np.ndarray, ub_out: np.ndarray
+    ) -> None:
+        """Write the home sensor's blind-zone rows for a command along ``d_world``."""
+        cov = self.coverage
+        assert cov is not None
+        self.home = cov.home(d_world @ R, self.home)
+        np.matmul(cov.rows[self.home], R.T, out=A_out)
+        ub_out[:] = np.where(cov.active[self.home], 0.0, np.inf)
 
 
 def _layout_key(scan: RadarScan) -> tuple:
@@ -141,12 +166,22 @@ class SafetyFilter:
         self._v_prev: np.ndarray | None = None
 
     def reset(self) -> None:
-        """Forget the previous output (smoothing reference)."""
+        """Forget the previous output (smoothing reference), the stamps and the memory."""
         self._v_prev = None
+        if self._layout is not None:
+            if self._layout.memory is not None:
+                self._layout.memory.reset()
+            self._layout.prev_stamps = None
 
     def _layout_for(self, scan: RadarScan) -> _Layout:
         lay = self._layout
-        if lay is not None and lay.sensors is scan.sensors and lay.key[0] == scan.mode:
+        # a tuple of SensorSpecs cannot change in place (their boresights are read-only)
+        if (
+            lay is not None
+            and lay.sensors is scan.sensors
+            and type(scan.sensors) is tuple
+            and lay.key[0] == scan.mode
+        ):
             return lay
         if lay is None or lay.key != _layout_key(scan):
             lay = _Layout(scan, self.config, self._make)
@@ -189,22 +224,45 @@ class SafetyFilter:
         v_p = _check_pilot(pilot_cmd)
         if not isinstance(radar, RadarScan):
             raise InputError(f"radar must be a RadarScan, got {type(radar).__name__}")
-        readings = read_scan(
-            radar, cfg.d_safe, cfg.radius, cfg.a_brake, cfg.t_delay, cfg.stale_timeout
-        )
         lay = self._layout_for(radar)
-        R = radar.rotation
-        if not (isinstance(R, np.ndarray) and R.dtype == np.float64):
-            R = np.asarray(R, dtype=float)
+        chk = check_scan(radar, cfg.stale_timeout, lay.prev_stamps)
+        R = check_rotation(radar.rotation)
+        ranges, held = chk.ranges, None
+        if lay.memory is not None and state is not None:
+            ranges, held = lay.memory.update(
+                float(radar.t), chk.ranges, chk.fault, _checked_position(state)
+            )
+        stamps = np.asarray(radar.stamps, dtype=float)
+        lay.prev_stamps = (
+            np.where(chk.fault & np.isnan(stamps), lay.prev_stamps, stamps)
+            if (lay.prev_stamps is not None)
+            else stamps
+        )
+        readings = read_scan(
+            radar,
+            cfg.margin,
+            cfg.radius,
+            cfg.a_brake,
+            cfg.t_delay,
+            cfg.stale_timeout,
+            max_targets=cfg.max_targets,
+            checked=chk,
+            ranges=ranges,
+            sector=held,
+        )
         hard_A = lay.cascade.hard_A
         ub = lay.ub
         table_rows = lay.braking.fill(readings, R, hard_A[: lay.mb], ub[: lay.mb])
         constrained = min(readings.stop.tolist()) < math.inf
         if lay.targets is not None:
             tgt = lay.targets.rows(radar, readings.use_targets)
-            hard_A[lay.mb : lay.m_brake] = tgt.A
-            ub[lay.mb : lay.m_brake] = tgt.ub
+            hard_A[lay.mb : lay.mb + lay.mt] = tgt.A
+            ub[lay.mb : lay.mb + lay.mt] = tgt.ub
             constrained = constrained or bool(readings.use_targets.any())
+        if lay.mz:
+            lay.blind_rows(
+                v_p, R, hard_A[lay.mb + lay.mt : lay.m_brake], ub[lay.mb + lay.mt : lay.m_brake]
+            )
         if state is not None:
             v_now = np.asarray(state.velocity, dtype=float)
             if v_now.shape != (3,) or not np.isfinite(v_now).all():
@@ -247,7 +305,9 @@ class SafetyFilter:
         if active_idx:
             rn, rs = lay.row_names, lay.row_sensor_names
             active = tuple(dict.fromkeys(rn[i] for i in active_idx))
-            act_sensors = tuple(dict.fromkeys(rs[i] for i in active_idx if i < lay.m_brake))
+            act_sensors = tuple(
+                dict.fromkeys(rs[i] for i in active_idx if i < lay.m_brake and rs[i] is not None)
+            )
         else:
             active = act_sensors = ()
         if (
@@ -264,8 +324,20 @@ class SafetyFilter:
             else math.inf
         )
         fault_l = readings.fault.tolist()
-        fault_names = (
-            tuple(nm for nm, f in zip(lay.names, fault_l, strict=True) if f) if any(fault_l) else ()
+        fault_names = fault_reasons = ()
+        if any(fault_l):
+            idx = [i for i, f in enumerate(fault_l) if f]
+            fault_names = tuple(lay.names[i] for i in idx)
+            fault_reasons = tuple(readings.reasons[i] for i in idx)
+        held_names = (
+            ()
+            if held is None or not held.any()
+            else tuple(lay.names[i] for i in np.flatnonzero(held))
+        )
+        folded_names = (
+            ()
+            if not readings.folded.any()
+            else tuple(lay.names[i] for i in np.flatnonzero(readings.folded))
         )
         return FilterResult(
             velocity=v,
@@ -273,6 +345,10 @@ class SafetyFilter:
             pilot=v_p,
             sensor_fault=bool(fault_names),
             fault_sensors=fault_names,
+            fault_reasons=fault_reasons,
+            held_sensors=held_names,
+            folded_sensors=folded_names,
+            home_sensor=lay.names[lay.home] if lay.mz else None,
             active=active,
             active_sensors=act_sensors,
             slack=slack.copy(),
@@ -317,10 +393,6 @@ class SafetyFilter:
         active = (margin < ACTIVE_TOL).nonzero()[0].tolist()
         return v, viol, active
 
-    @staticmethod
-    def _row_name(lay: _Layout, i: int) -> str:
-        return lay.row_names[i]
-
 
 def _task_rows(
     tasks: Sequence[Task | TaskRow], radar: RadarScan, state: VehicleState | None
@@ -342,6 +414,13 @@ def _task_rows(
             if r is not None:
                 out.append(r)
     return out
+
+
+def _checked_position(state: VehicleState) -> np.ndarray:
+    p = np.asarray(state.position, dtype=float)
+    if p.shape != (3,) or not math.isfinite(sum(p.tolist())):
+        raise InputError(f"state.position must be finite with shape (3,), got {p}")
+    return p
 
 
 def _check_pilot(pilot_cmd: np.ndarray) -> np.ndarray:

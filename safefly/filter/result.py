@@ -38,9 +38,22 @@ class FilterResult:
     pilot : ndarray, shape (3,)
         The pilot's command as given [m/s].
     sensor_fault : bool
-        Some sensor is dead or stale (treated as blocked).
+        Some sensor is faulty (dead, stale, bad stamp or bad content; treated as blocked).
     fault_sensors : tuple of str
         Names of those sensors.
+    fault_reasons : tuple of str
+        Why each of them is faulty, in the same order (``"dead"``, ``"stale"``,
+        ``"future stamp"``, ``"stamp went back"``, ``"nan stamp"``, ``"bad range"``,
+        ``"bad target"``).
+    held_sensors : tuple of str
+        Sensors whose reading was not believed this tick (a miss or a far outlier while
+        the detection memory remembers a detection); their range is the remembered one.
+    folded_sensors : tuple of str
+        ``targets`` mode: sensors with more targets than row slots; the extra targets
+        are covered by the sensor's sector cone.
+    home_sensor : str or None
+        The sensor whose blind-zone rows keep the command out of uncovered directions
+        (None when the array has no blind zones or they are switched off).
     active : tuple of str
         Binding rows as ``"kind:sensor"`` (e.g. ``"braking:s1"``, ``"speed:z"``).
     active_sensors : tuple of str
@@ -79,3 +92,7 @@ class FilterResult:
     solve_us: float
     total_us: float
     levels: tuple[LevelInfo, ...]
+    fault_reasons: tuple[str, ...] = ()
+    held_sensors: tuple[str, ...] = ()
+    folded_sensors: tuple[str, ...] = ()
+    home_sensor: str | None = None

@@ -89,6 +89,10 @@ class RadarArray:
         """Re-seed the generator and forget frozen (stale) readings."""
         self._rng = np.random.default_rng(self.faults.seed)
         self._frozen: dict[int, tuple[float, bool, float, np.ndarray]] = {}
+        n = len(self.sensors)
+        self._burst_left = np.zeros(n, dtype=np.int64)
+        self._drop_until = np.full(n, -np.inf)
+        self._delivered: dict[int, tuple[float, bool, float, np.ndarray]] = {}
 
     # ------------------------------------------------------------------ geometry
 
@@ -276,10 +280,12 @@ class RadarArray:
         else:
             ranges = self._hits(p, rot, per_primitive=False)[0]
         ranges, targets = corrupt(ranges, targets, self.faults, self._frames, self._rng)
-        detected = np.isfinite(ranges)
         n = len(self.sensors)
+        self._bursts(ranges, targets)
+        detected = np.isfinite(ranges)
         stamps = np.full(n, t)
         tgt = targets if targets is not None else [EMPTY_TARGETS] * n
+        self._dropouts(t, stamps, detected, ranges, tgt)
         for i in np.flatnonzero(self._stale):
             if t < self.faults.stale_after or i not in self._frozen:
                 self._frozen[int(i)] = (t, bool(detected[i]), float(ranges[i]), tgt[i])
@@ -307,6 +313,48 @@ class RadarArray:
             healthy=self._healthy,
             targets=tuple(targets) if targets is not None else (),
         )
+
+    def _bursts(self, ranges: np.ndarray, targets: list[np.ndarray] | None) -> None:
+        """Miss bursts: a sensor in a burst reports nothing for ``burst_len`` scans."""
+        f = self.faults
+        if f.p_burst <= 0.0:
+            return
+        left = self._burst_left
+        start = (left == 0) & (self._rng.random(len(left)) < f.p_burst)
+        left[start] = f.burst_len
+        on = left > 0
+        ranges[on] = np.inf
+        if targets is not None:
+            for i in np.flatnonzero(on):
+                targets[i] = EMPTY_TARGETS
+        left[on] -= 1
+
+    def _dropouts(
+        self,
+        t: float,
+        stamps: np.ndarray,
+        detected: np.ndarray,
+        ranges: np.ndarray,
+        targets: list[np.ndarray],
+    ) -> None:
+        """Dropouts: no new frame for ``dropout_s``; the last delivered one is repeated."""
+        f = self.faults
+        if f.p_dropout <= 0.0:
+            return
+        n = len(stamps)
+        if self._rng.random() < f.p_dropout:
+            idle = self._drop_until < t
+            if f.dropout_all and idle.all():
+                self._drop_until[:] = t + f.dropout_s
+            elif not f.dropout_all:
+                i = int(self._rng.integers(n))
+                if idle[i]:
+                    self._drop_until[i] = t + f.dropout_s
+        for i in range(n):
+            if t < self._drop_until[i] and i in self._delivered:
+                stamps[i], detected[i], ranges[i], targets[i] = self._delivered[i]
+            else:
+                self._delivered[i] = (t, bool(detected[i]), float(ranges[i]), targets[i])
 
     def true_targets(
         self, position: np.ndarray, rotation: np.ndarray, *, prune: bool = True

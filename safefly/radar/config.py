@@ -137,6 +137,18 @@ class RadarFaults:
         Indices of sensors whose reading freezes once ``t >= stale_after``.
     stale_after : float
         Time the stale sensors freeze [s].
+    p_burst : float
+        Probability per sensor and scan that a burst of missed detections starts.
+    burst_len : int
+        Scans a miss burst lasts (>= 1): the sensor reports nothing while it lasts.
+    p_dropout : float
+        Probability per scan that a dropout starts: the sensor (or, with
+        ``dropout_all``, the whole array) delivers no new frame for ``dropout_s``; its
+        last reading and stamp are repeated, so the scan shows it stale.
+    dropout_s : float
+        Length of a dropout [s] (> 0).
+    dropout_all : bool
+        A dropout takes the whole array (True) or one random sensor (False).
     seed : int
         Seed of the array's random generator.
     """
@@ -150,6 +162,11 @@ class RadarFaults:
     dead: tuple[int, ...] = ()
     stale: tuple[int, ...] = ()
     stale_after: float = 0.0
+    p_burst: float = 0.0
+    burst_len: int = 1
+    p_dropout: float = 0.0
+    dropout_s: float = 1.0
+    dropout_all: bool = False
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -157,7 +174,7 @@ class RadarFaults:
             object.__setattr__(
                 self, name, _finite(getattr(self, name), f"RadarFaults.{name}", low=0.0)
             )
-        for name in ("p_miss", "p_false", "p_outlier"):
+        for name in ("p_miss", "p_false", "p_outlier", "p_burst", "p_dropout"):
             object.__setattr__(
                 self, name, _finite(getattr(self, name), f"RadarFaults.{name}", low=0.0, high=1.0)
             )
@@ -173,6 +190,16 @@ class RadarFaults:
             object.__setattr__(self, name, tuple(int(i) for i in items))
         if isinstance(self.seed, bool) or not isinstance(self.seed, int | np.integer):
             raise ConfigError(f"RadarFaults.seed must be an int, got {self.seed!r}")
+        bl = self.burst_len
+        if isinstance(bl, bool) or not isinstance(bl, int | np.integer) or bl < 1:
+            raise ConfigError(f"RadarFaults.burst_len must be an int >= 1, got {bl!r}")
+        object.__setattr__(
+            self,
+            "dropout_s",
+            _finite(self.dropout_s, "RadarFaults.dropout_s", low=0.0, low_open=True),
+        )
+        if not isinstance(self.dropout_all, bool):
+            raise ConfigError(f"RadarFaults.dropout_all must be a bool, got {self.dropout_all!r}")
 
     def check(self, n_sensors: int) -> None:
         """Raise :class:`ConfigError` if a dead/stale index is not a sensor of the array."""

@@ -20,9 +20,12 @@ Output levels (``mode``):
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
+
+from safefly.errors import InputError
 
 RADAR_MODES = ("boolean", "range", "targets")
 
@@ -43,6 +46,13 @@ class SensorSpec:
         Elevation half-angle [rad] (default 15°).
     max_range : float
         Detection range [m] (default 5.0).
+
+    Raises
+    ------
+    InputError
+        A boresight that is not 3 finite numbers of positive length, half-angles
+        outside ``(0, π/2)`` or a non-positive or non-finite ``max_range``. The
+        boresight is stored as a read-only unit vector, so a spec cannot change in place.
     """
 
     name: str
@@ -50,6 +60,31 @@ class SensorSpec:
     half_width: float
     half_height: float
     max_range: float
+
+    def __post_init__(self) -> None:
+        try:
+            b = np.array(self.boresight, dtype=float).reshape(-1)
+        except (TypeError, ValueError) as exc:
+            raise InputError(f"sensor {self.name!r}: boresight must be 3 numbers") from exc
+        norm = float(np.linalg.norm(b)) if b.shape == (3,) else math.nan
+        if not (math.isfinite(norm) and norm > 1e-9):
+            raise InputError(
+                f"sensor {self.name!r}: boresight must be 3 finite numbers of non-zero "
+                f"length, got {self.boresight!r}"
+            )
+        b /= norm
+        b.setflags(write=False)
+        object.__setattr__(self, "boresight", b)
+        for key in ("half_width", "half_height", "max_range"):
+            val = getattr(self, key)
+            try:
+                val = float(val)
+            except (TypeError, ValueError) as exc:
+                raise InputError(f"sensor {self.name!r}: {key} must be a number") from exc
+            high = math.inf if key == "max_range" else math.pi / 2
+            if not (0.0 < val < high):
+                raise InputError(f"sensor {self.name!r}: {key} must be in (0, {high:g}), got {val}")
+            object.__setattr__(self, key, val)
 
 
 @dataclass(frozen=True)

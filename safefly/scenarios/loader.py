@@ -59,6 +59,11 @@ _RADAR_FAULT_KEYS = {
     "dead": ("ints", "dead"),
     "stale": ("ints", "stale"),
     "stale_after": ("number", "stale_after"),
+    "p_burst": ("number", "p_burst"),
+    "burst_len": ("int", "burst_len"),
+    "p_dropout": ("number", "p_dropout"),
+    "dropout_s": ("number", "dropout_s"),
+    "dropout_all": ("bool", "dropout_all"),
     "seed": ("int", "seed"),
 }
 _RADAR_KEYS = frozenset({"enabled", *_RADAR_CONFIG_KEYS, *_RADAR_FAULT_KEYS})

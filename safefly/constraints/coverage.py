@@ -1,0 +1,131 @@
+"""Blind zones: which directions the array sees, and rows that keep the command out of the rest.
+
+A sensor's field of view is the pyramid of :mod:`safefly.radar.scan` (four planar faces
+through the drone's centre, outward normals ``n_f``: a direction ``d`` is inside iff
+``n_f·d ≤ 0`` for all four). Directions inside no sensor's pyramid are *blind*: with six
+±15° sectors alone everything steeper than 15° is blind; with up/down sensors the bands
+between 15° and their cones are.
+
+A command pointing into a blind direction would move the drone through space no sensor
+covers, so the filter keeps it out. The covered set is a union of pyramids and not
+convex; the filter uses one convex part of it each tick, the *home* sensor's:
+
+* the home sensor is the one whose pyramid holds (or is nearest to) the pilot's
+  command, in the body frame;
+* its rows are the faces of the home pyramid that border blind space (the faces shared
+  with a neighbouring sensor are left out, so a slide may continue into the neighbour);
+  with ``u_f`` the world-frame normal, each row is ``u_f·v ≤ 0``;
+* :class:`Coverage` checks, on a dense set of directions, that every direction meeting
+  a sensor's rows is covered; where it is not, it adds that pyramid's remaining faces
+  (at worst the rows are the whole pyramid, which is covered).
+
+For the six-sector band (optionally with up/down) a horizontal sector's rows are its
+top and bottom faces, ``|v_z| ≤ tan(15°)·(b·v_h)`` with ``b`` its boresight: every
+velocity meeting them points into the band; an up or down sensor's rows are its four
+faces.
+
+The rows pass through the origin, so stopping always meets them. A zero command keeps
+the previous tick's home sensor.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from safefly.constraints.cone import sensor_frame
+from safefly.radar.scan import SensorSpec
+
+#: Directions tested for coverage (a Fibonacci sphere; spacing about 2.5°).
+N_DIRECTIONS = 6000
+#: A direction within this of a face counts as inside it (numerical tolerance).
+_FACE_TOL = 1e-9
+
+
+def face_normals(sensor: SensorSpec) -> np.ndarray:
+    """Outward unit normals of the sensor's four pyramid faces (body frame), shape (4, 3).
+
+    Order: ``+y``, ``−y`` (width), ``+z``, ``−z`` (height) of :func:`sensor_frame`.
+    """
+    F = sensor_frame(sensor.boresight)
+    ta, tb = math.tan(sensor.half_width), math.tan(sensor.half_height)
+    local = np.array([[-ta, 1.0, 0.0], [-ta, -1.0, 0.0], [-tb, 0.0, 1.0], [-tb, 0.0, -1.0]])
+    local /= np.linalg.norm(local, axis=1, keepdims=True)
+    return local @ F.T
+
+
+def sphere_directions(n: int = N_DIRECTIONS) -> np.ndarray:
+    """``n`` nearly uniform unit vectors (Fibonacci sphere), shape (n, 3)."""
+    i = np.arange(n) + 0.5
+    z = 1.0 - 2.0 * i / n
+    phi = math.pi * (3.0 - math.sqrt(5.0)) * i
+    rho = np.sqrt(1.0 - z * z)
+    return np.column_stack([rho * np.cos(phi), rho * np.sin(phi), z])
+
+
+class Coverage:
+    """The array's blind directions and each sensor's blind-zone rows (body frame).
+
+    Parameters
+    ----------
+    sensors : sequence of SensorSpec
+        The array (n sensors).
+    n_directions : int
+        Directions sampled on the sphere for the coverage tests.
+
+    Attributes
+    ----------
+    normals : ndarray, shape (n, 4, 3)
+        Outward face normals of each pyramid (body frame).
+    covered : ndarray of bool, shape (n_directions,)
+        Which sample directions some sensor sees.
+    blind : bool
+        Some direction is blind.
+    rows : ndarray, shape (n, 4, 3)
+        Per sensor its blind-zone rows (body frame; unused slots are zero rows).
+    active : ndarray of bool, shape (n, 4)
+        Which of the four slots hold a row.
+    """
+
+    slots = 4
+
+    def __init__(self, sensors: tuple[SensorSpec, ...], n_directions: int = N_DIRECTIONS) -> None:
+        self.normals = np.array([face_normals(s) for s in sensors])
+        dirs = sphere_directions(n_directions)
+        side = np.einsum("sfc,dc->sdf", self.normals, dirs)  # (n, d, 4)
+        inside = (side <= _FACE_TOL).all(axis=2)  # (n, d)
+        self.covered = inside.any(axis=0)
+        self.blind = not bool(self.covered.all())
+        n = len(sensors)
+        self.active = np.zeros((n, 4), dtype=bool)
+        if self.blind:
+            blind_dirs = dirs[~self.covered]
+            for k in range(n):
+                self.active[k] = self._faces(side[k], blind_dirs, k)
+        self.rows = np.where(self.active[:, :, None], self.normals, 0.0)
+
+    def _faces(self, side_k: np.ndarray, blind_dirs: np.ndarray, k: int) -> np.ndarray:
+        """Faces of sensor ``k`` whose half-spaces keep every blind direction out."""
+        b_side = blind_dirs @ self.normals[k].T  # (b, 4)
+        inner = b_side <= _FACE_TOL
+        # a face borders blind space when it alone keeps some blind direction out
+        faces = np.array(
+            [(~inner[:, f] & np.delete(inner, f, axis=1).all(axis=1)).any() for f in range(4)]
+        )
+        while not faces.all():
+            meets = inner[:, faces].all(axis=1)
+            if not meets.any():
+                break
+            # add the face that keeps the most of the offending blind directions out
+            rest = np.flatnonzero(~faces)
+            faces[rest[int(np.argmax((~inner[meets][:, rest]).sum(axis=0)))]] = True
+        return faces
+
+    def home(self, d_body: np.ndarray, previous: int) -> int:
+        """Sensor whose pyramid holds ``d_body`` most deeply (``previous`` for ``d ≈ 0``)."""
+        nrm = float(np.linalg.norm(d_body))
+        if not nrm > 1e-9:
+            return previous
+        depth = -(self.normals @ (d_body / nrm)).max(axis=1)  # > 0 inside, (n,)
+        return int(np.argmax(depth))

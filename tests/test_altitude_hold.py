@@ -98,11 +98,16 @@ def test_valve_push_at_rest_holds_position_and_altitude(valve_push) -> None:
 
 
 def test_hold_off_restores_the_old_climb() -> None:
-    """``hold_altitude = false``: the pitched forward cone lifts the drone ≈ 0.33 m again."""
+    """``hold_altitude = false``: the pitched forward cone lifts the drone again.
+
+    Without the detection memory the lift is 0.33 m; with it (default) 0.70 m: as the
+    drone pitches and climbs, the valve leaves the up and down sensors' views, the memory
+    holds their last readings and the held down sensor keeps it from sinking back.
+    """
     sc = _with(load_scenario("valve-push"), hold_altitude=False)
     log, ctrl = _fly(sc)
     climb = log.position[:, 2].max() - log.position[0, 2]
-    assert 0.25 < climb < 0.40  # measured 0.325 m
+    assert 0.60 < climb < 0.80  # measured 0.702 m
     assert log.clearance.min() >= D_SAFE - TOL
     assert all(math.isnan(i["hold_z"]) for i in ctrl.infos)
     assert not any(i["hold_soft_dropped"] for i in ctrl.infos)

@@ -24,8 +24,18 @@ top and bottom faces, ``|v_z| ≤ tan(15°)·(b·v_h)`` with ``b`` its boresight
 velocity meeting them points into the band; an up or down sensor's rows are its four
 faces.
 
+A command that points into a blind direction ``û`` adds the row ``û·v ≤ 0``: the drone
+does not move towards space no sensor covers along the direction the pilot points at
+(where, in a tank, the pilot has seen something), it may only slide across or back off.
+
 The rows pass through the origin, so stopping always meets them. A zero command keeps
 the previous tick's home sensor.
+
+A direction counts as covered when a sensor saw it at any attitude of the last two seconds
+(:class:`~safefly.filter.core.SafetyFilter` keeps those attitudes): a multirotor pitches
+by the acceleration it flies with (17° at 3 m/s²), which tips a ±15° band off the
+horizon while it speeds up or brakes, although the band saw that horizon a moment
+before. The home rows then use the attitude at which the home sensor held the command.
 """
 
 from __future__ import annotations
@@ -39,20 +49,51 @@ from safefly.radar.scan import SensorSpec
 
 #: Directions tested for coverage (a Fibonacci sphere; spacing about 2.5°).
 N_DIRECTIONS = 6000
+#: Another sensor becomes home when it holds the command deeper by this much
+#: (sine of the angle to the nearest face, about 6°).
+HOME_HYSTERESIS = 0.1
 #: A direction within this of a face counts as inside it (numerical tolerance).
 _FACE_TOL = 1e-9
 
 
-def face_normals(sensor: SensorSpec) -> np.ndarray:
+def face_normals(sensor: SensorSpec, shrink: np.ndarray | None = None) -> np.ndarray:
     """Outward unit normals of the sensor's four pyramid faces (body frame), shape (4, 3).
 
     Order: ``+y``, ``−y`` (width), ``+z``, ``−z`` (height) of :func:`sensor_frame`.
+    ``shrink`` (4,) [rad] turns each face inward by that angle (at most its half-angle).
+    """
+    F = sensor_frame(sensor.boresight)
+    half = np.array([sensor.half_width] * 2 + [sensor.half_height] * 2)
+    if shrink is not None:
+        half = half - np.minimum(shrink, half)
+    ta = np.tan(half[:2])
+    tb = np.tan(half[2:])
+    local = np.array(
+        [[-ta[0], 1.0, 0.0], [-ta[1], -1.0, 0.0], [-tb[0], 0.0, 1.0], [-tb[1], 0.0, -1.0]]
+    )
+    local /= np.linalg.norm(local, axis=1, keepdims=True)
+    return local @ F.T
+
+
+def edge_rays(sensor: SensorSpec) -> np.ndarray:
+    """Unit edge rays of the sensor's pyramid (body frame), shape (4, 3).
+
+    Every unit direction ``u`` in the pyramid is ``Σλ_k e_k / |Σλ_k e_k|`` with
+    ``λ ≥ 0``, and ``Σλ_k / |Σλ_k e_k| ≤ sqrt(1 + tan²a + tan²b)``
+    (:func:`edge_factor`), so for any vector ``w``:
+    ``w·u ≤ edge_factor · max_k w·e_k`` when that maximum is positive, and
+    ``w·u ≤ max_k w·e_k`` otherwise.
     """
     F = sensor_frame(sensor.boresight)
     ta, tb = math.tan(sensor.half_width), math.tan(sensor.half_height)
-    local = np.array([[-ta, 1.0, 0.0], [-ta, -1.0, 0.0], [-tb, 0.0, 1.0], [-tb, 0.0, -1.0]])
+    local = np.array([[1.0, sy * ta, sz * tb] for sy in (1, -1) for sz in (1, -1)])
     local /= np.linalg.norm(local, axis=1, keepdims=True)
     return local @ F.T
+
+
+def edge_factor(sensor: SensorSpec) -> float:
+    """``sqrt(1 + tan²a + tan²b)``: see :func:`edge_rays`."""
+    return math.sqrt(1.0 + math.tan(sensor.half_width) ** 2 + math.tan(sensor.half_height) ** 2)
 
 
 def sphere_directions(n: int = N_DIRECTIONS) -> np.ndarray:
@@ -71,6 +112,9 @@ class Coverage:
     ----------
     sensors : sequence of SensorSpec
         The array (n sensors).
+    margin : float
+        Each row is its face turned inward by this angle [rad] (at most the face's
+        half-angle), so the command keeps this far from blind directions.
     n_directions : int
         Directions sampled on the sphere for the coverage tests.
 
@@ -88,9 +132,15 @@ class Coverage:
         Which of the four slots hold a row.
     """
 
-    slots = 4
+    slots = 5
+    """Rows per tick: the home sensor's four face slots and the pilot's blind direction."""
 
-    def __init__(self, sensors: tuple[SensorSpec, ...], n_directions: int = N_DIRECTIONS) -> None:
+    def __init__(
+        self,
+        sensors: tuple[SensorSpec, ...],
+        margin: float = 0.0,
+        n_directions: int = N_DIRECTIONS,
+    ) -> None:
         self.normals = np.array([face_normals(s) for s in sensors])
         dirs = sphere_directions(n_directions)
         side = np.einsum("sfc,dc->sdf", self.normals, dirs)  # (n, d, 4)
@@ -103,7 +153,13 @@ class Coverage:
             blind_dirs = dirs[~self.covered]
             for k in range(n):
                 self.active[k] = self._faces(side[k], blind_dirs, k)
-        self.rows = np.where(self.active[:, :, None], self.normals, 0.0)
+        turned = np.array(
+            [
+                face_normals(s, np.where(a, margin, 0.0))
+                for s, a in zip(sensors, self.active, strict=True)
+            ]
+        ).reshape(n, 4, 3)
+        self.rows = np.where(self.active[:, :, None], turned, 0.0)
 
     def _faces(self, side_k: np.ndarray, blind_dirs: np.ndarray, k: int) -> np.ndarray:
         """Faces of sensor ``k`` whose half-spaces keep every blind direction out."""
@@ -122,10 +178,23 @@ class Coverage:
             faces[rest[int(np.argmax((~inner[meets][:, rest]).sum(axis=0)))]] = True
         return faces
 
-    def home(self, d_body: np.ndarray, previous: int) -> int:
-        """Sensor whose pyramid holds ``d_body`` most deeply (``previous`` for ``d ≈ 0``)."""
-        nrm = float(np.linalg.norm(d_body))
-        if not nrm > 1e-9:
-            return previous
-        depth = -(self.normals @ (d_body / nrm)).max(axis=1)  # > 0 inside, (n,)
-        return int(np.argmax(depth))
+    def depths(self, d_bodies: np.ndarray) -> np.ndarray:
+        """How deep each direction lies in each pyramid, shape (r, n).
+
+        ``d_bodies`` (r, 3): one direction per remembered attitude (body frames). Positive:
+        inside (the sine of the angle to the nearest face, for unit directions).
+        """
+        return -(np.einsum("sfc,rc->rsf", self.normals, d_bodies)).max(axis=2)
+
+    def home(self, depth: np.ndarray, previous: int) -> tuple[int, int]:
+        """``(attitude, sensor)`` whose pyramid holds the command most deeply.
+
+        ``depth`` is :meth:`depths` of the unit command. The previous home sensor is kept
+        (at its best attitude) unless another holds the command deeper by more than
+        :data:`HOME_HYSTERESIS`, so the home does not flip as the body pitches.
+        """
+        j, k = np.unravel_index(int(np.argmax(depth)), depth.shape)
+        jp = int(np.argmax(depth[:, previous]))
+        if depth[jp, previous] >= depth[j, k] - HOME_HYSTERESIS:
+            return jp, previous
+        return int(j), int(k)

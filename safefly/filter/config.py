@@ -104,6 +104,11 @@ class FilterConfig:
     blind_zones : bool
         Keep the command out of directions no sensor covers
         (:mod:`safefly.constraints.coverage`).
+    blind_margin : float
+        Angle the command keeps from blind directions [rad] (capped per face at its
+        half-angle; TOML also ``blind_margin_deg``). Default 10°: with the six ±15°
+        sectors a command outside the up and down cones keeps within ±5° of the band's
+        middle plane.
     """
 
     d_safe: float = 1.0
@@ -135,6 +140,7 @@ class FilterConfig:
     persist_age: float = 1.0
     persist_tolerance: float = 0.5
     blind_zones: bool = True
+    blind_margin: float = math.radians(10.0)
 
     @property
     def margin(self) -> float:
@@ -155,7 +161,7 @@ class FilterConfig:
         positive = ("radius", "a_brake", "v_max", "a_max", "dt", "slack_weight")
         positive += ("stale_timeout", "t_safe", "eps", "hold_gain", "hold_rate", "persist_age")
         nonneg = ("d_safe", "t_delay", "smoothing", "target_angle_noise", "hold_deadband")
-        nonneg += ("noise_std", "persist_tolerance")
+        nonneg += ("noise_std", "persist_tolerance", "blind_margin")
         check_numbers(self, "filter", positive, nonneg)
         if len(self.weights) != 3 or not all(
             isinstance(w, int | float) and math.isfinite(w) and w > 0 for w in self.weights
@@ -202,10 +208,10 @@ class FilterConfig:
         names = {f.name for f in dataclasses.fields(cls)}
         kwargs: dict[str, Any] = {}
         for key, val in table.items():
-            if key == "target_angle_noise_deg":
+            if key in ("target_angle_noise_deg", "blind_margin_deg"):
                 if not isinstance(val, int | float) or isinstance(val, bool):
                     raise ConfigError(f"filter.{key} must be a number, got {val!r}")
-                kwargs["target_angle_noise"] = math.radians(val)
+                kwargs[key.removesuffix("_deg")] = math.radians(val)
                 continue
             if key not in names:
                 raise ConfigError(f"unknown filter key {key!r}; known keys: {sorted(names)}")

@@ -207,7 +207,9 @@ class SafetyController:
         scan, extra = self.radar_scan(obs)
         hold = self._hold(obs, v_pilot)
         tasks: list[Task | TaskRow] = self._tasks(obs, v_pilot) if hold is None else [hold]
-        res = self.filter.filter(v_pilot, scan, obs.state, tasks)
+        # a stick pilot points at things; a goal's straight line is a plan (see filter())
+        blind = "stop" if obs.pilot.goal is None else "slide"
+        res = self.filter.filter(v_pilot, scan, obs.state, tasks, blind=blind)
         hold_z = math.nan if hold is None or self.latch.z is None else float(self.latch.z)
         return Command(
             mode="velocity",

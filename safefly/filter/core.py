@@ -9,7 +9,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from safefly.constraints.braking import BrakingCone
-from safefly.constraints.coverage import Coverage
+from safefly.constraints.coverage import Coverage, edge_factor, edge_rays
 from safefly.constraints.limits import ReachableVelocity
 from safefly.constraints.readings import SensorReadings, check_rotation, check_scan, read_scan
 from safefly.constraints.targets import TargetCones
@@ -29,6 +29,8 @@ from safefly.tasks.base import Task, TaskRow
 HARD_TOL = 1e-4
 #: A row within this of its bound counts as binding [m/s].
 ACTIVE_TOL = 1e-4
+#: Scans whose attitudes count for the blind-zone coverage (2 s at 20 Hz).
+ATTITUDE_MEMORY = 40
 _AXES = ("x", "y", "z")
 _ZERO3 = np.zeros(3)
 _NEG_INF3 = np.full(3, -np.inf)
@@ -61,7 +63,7 @@ class _Layout:
                 cfg.a_brake,
                 cfg.t_delay,
             )
-        self.coverage = Coverage(scan.sensors) if cfg.blind_zones else None
+        self.coverage = Coverage(scan.sensors, cfg.blind_margin) if cfg.blind_zones else None
         self.home = 0
         self.mb = self.braking.m
         self.mt = self.targets.m if self.targets is not None else 0
@@ -92,23 +94,50 @@ class _Layout:
         self.margin = np.empty(self.m_hard)
         self.memory = (
             DetectionMemory(
-                len(scan.sensors),
+                np.array([edge_rays(s) for s in scan.sensors]),
+                np.array([edge_factor(s) for s in scan.sensors]),
                 PersistenceConfig(cfg.persist_window, cfg.persist_age, cfg.persist_tolerance),
             )
             if cfg.persistence and scan.mode != "boolean"
             else None
         )
         self.prev_stamps: np.ndarray | None = None
+        self.attitudes = np.zeros((ATTITUDE_MEMORY, 3, 3))
+        self.att_k = self.att_n = self.home_att = 0
+
+    def remember_attitude(self, R: np.ndarray) -> None:
+        """Keep ``R`` among the attitudes of the last :data:`ATTITUDE_MEMORY` scans."""
+        self.attitudes[self.att_k] = R
+        self.att_k = (self.att_k + 1) % ATTITUDE_MEMORY
+        self.att_n = min(self.att_n + 1, ATTITUDE_MEMORY)
 
     def blind_rows(
-        self, d_world: np.ndarray, R: np.ndarray, A_out: np.ndarray, ub_out: np.ndarray
+        self, d_world: np.ndarray, stop_blind: bool, A_out: np.ndarray, ub_out: np.ndarray
     ) -> None:
-        """Write the home sensor's blind-zone rows for a command along ``d_world``."""
+        """Write the home sensor's blind-zone rows for a command along ``d_world``.
+
+        With ``stop_blind`` a command into a blind direction also gets the row
+        ``û·v ≤ 0`` (see :mod:`safefly.constraints.coverage`).
+        """
         cov = self.coverage
         assert cov is not None
-        self.home = cov.home(d_world @ R, self.home)
-        np.matmul(cov.rows[self.home], R.T, out=A_out)
-        ub_out[:] = np.where(cov.active[self.home], 0.0, np.inf)
+        Rs = self.attitudes[: self.att_n]
+        speed = math.sqrt(float(d_world @ d_world))
+        j = self.home_att
+        if speed > 1e-6:
+            depth = cov.depths(np.einsum("rci,c->ri", Rs, d_world / speed))
+            j, self.home = cov.home(depth, self.home)
+            blind = stop_blind and not bool(depth.max() >= -1e-9)
+        else:
+            j, blind = min(j, self.att_n - 1), False
+        self.home_att = j
+        np.matmul(cov.rows[self.home], Rs[j].T, out=A_out[:4])
+        ub_out[:4] = np.where(cov.active[self.home], 0.0, np.inf)
+        if blind:
+            A_out[4] = d_world / speed
+            ub_out[4] = 0.0
+        else:
+            ub_out[4] = np.inf
 
 
 def _layout_key(scan: RadarScan) -> tuple:
@@ -172,6 +201,7 @@ class SafetyFilter:
             if self._layout.memory is not None:
                 self._layout.memory.reset()
             self._layout.prev_stamps = None
+            self._layout.att_n = self._layout.att_k = 0
 
     def _layout_for(self, scan: RadarScan) -> _Layout:
         lay = self._layout
@@ -195,6 +225,8 @@ class SafetyFilter:
         radar: RadarScan,
         state: VehicleState | None = None,
         tasks: Sequence[Task | TaskRow] = (),
+        *,
+        blind: str = "stop",
     ) -> FilterResult:
         """Closest safe velocity to ``pilot_cmd`` given the scan.
 
@@ -209,6 +241,10 @@ class SafetyFilter:
         tasks : sequence of Task or TaskRow
             Level-2 behaviours (e.g. :class:`~safefly.tasks.WallDistance`), or rows
             computed by the caller.
+        blind : {"stop", "slide"}
+            A command into a direction no sensor covers: ``"stop"`` (a pilot's stick) does
+            not move towards it at all; ``"slide"`` (a planner's command) moves along its
+            part inside the home sensor's pyramid.
 
         Returns
         -------
@@ -222,6 +258,8 @@ class SafetyFilter:
         t0 = time.perf_counter()
         cfg = self.config
         v_p = _check_pilot(pilot_cmd)
+        if blind not in ("stop", "slide"):
+            raise InputError(f"blind must be 'stop' or 'slide', got {blind!r}")
         if not isinstance(radar, RadarScan):
             raise InputError(f"radar must be a RadarScan, got {type(radar).__name__}")
         lay = self._layout_for(radar)
@@ -230,7 +268,7 @@ class SafetyFilter:
         ranges, held = chk.ranges, None
         if lay.memory is not None and state is not None:
             ranges, held = lay.memory.update(
-                float(radar.t), chk.ranges, chk.fault, _checked_position(state)
+                float(radar.t), chk.ranges, chk.fault, _checked_position(state), R
             )
         stamps = np.asarray(radar.stamps, dtype=float)
         lay.prev_stamps = (
@@ -260,9 +298,9 @@ class SafetyFilter:
             ub[lay.mb : lay.mb + lay.mt] = tgt.ub
             constrained = constrained or bool(readings.use_targets.any())
         if lay.mz:
-            lay.blind_rows(
-                v_p, R, hard_A[lay.mb + lay.mt : lay.m_brake], ub[lay.mb + lay.mt : lay.m_brake]
-            )
+            rows = slice(lay.mb + lay.mt, lay.m_brake)
+            lay.remember_attitude(R)
+            lay.blind_rows(v_p, blind == "stop", hard_A[rows], ub[rows])
         if state is not None:
             v_now = np.asarray(state.velocity, dtype=float)
             if v_now.shape != (3,) or not np.isfinite(v_now).all():

@@ -278,7 +278,7 @@ class HybridController:
             lm = self.local_map
             if scan.mode == "targets" and lm is not None and lm.predicted is not None:
                 scan = mask_known(scan, lm, p)
-            res = self.filter.filter(v, scan, state)
+            res = self.filter.filter(v, scan, state, blind="slide")
             v = res.velocity
             info |= {
                 "status": res.status.value,

@@ -1,12 +1,16 @@
 """Detection memory: one missed or outlying scan does not erase what a sensor saw.
 
-Each sensor keeps its last ``window`` fresh readings with the drone's position when each
-was taken. For a static surface at range ``r_j`` seen from ``p_j``, the distance from the
-present position ``p`` is within ``r_j ± |p − p_j|`` (triangle inequality), so every
-remembered detection, *moved with the drone's own motion*, gives
+Each sensor keeps its last ``window`` fresh readings with the drone's position and the
+sensor's world-frame edge rays ``e_k`` when each was taken. A static surface read at
+``r_j`` from ``p_j`` is a point ``q = p_j + r_j·u`` with ``u`` a unit direction of that
+pyramid. With ``Δ = p − p_j`` (the drone's own motion since) and ``B ≥ max_u Δ·u`` from
+the edge rays (:func:`~safefly.constraints.coverage.edge_rays`),
+``|q − p|² = r_j² − 2·r_j·Δ·u + |Δ|²``, so every remembered detection gives
 
-* an upper bound ``r_j + |p − p_j|`` on what the sensor should read now, and
-* a lower bound ``r_j − |p − p_j|`` on how near that surface can be.
+* an upper bound ``r_j + |Δ|`` on what the sensor should read now, and
+* a lower bound ``sqrt(max(r_j² − 2·r_j·B + |Δ|², 0))`` on how near that surface can
+  be: about ``r_j − |Δ|`` when the drone moved towards the pyramid, growing when it
+  moved away from it.
 
 Per sensor and scan, with ``U`` and ``L`` the lower medians of those bounds over the
 remembered finite readings (robust to a minority of outliers in the window):
@@ -69,19 +73,27 @@ class DetectionMemory:
 
     Parameters
     ----------
-    n : int
-        Number of sensors.
+    edges : ndarray, shape (n, 4, 3)
+        Unit edge rays of each sensor's pyramid, body frame
+        (:func:`~safefly.constraints.coverage.edge_rays`).
+    factors : ndarray, shape (n,)
+        :func:`~safefly.constraints.coverage.edge_factor` of each sensor.
     config : PersistenceConfig, optional
         Window, age limit and tolerance.
     """
 
-    def __init__(self, n: int, config: PersistenceConfig | None = None) -> None:
+    def __init__(
+        self, edges: np.ndarray, factors: np.ndarray, config: PersistenceConfig | None = None
+    ) -> None:
         self.config = PersistenceConfig() if config is None else config
-        self.n = int(n)
+        self._edges = np.asarray(edges, dtype=float)
+        self._factors = np.asarray(factors, dtype=float)
+        self.n = len(self._edges)
         w = self.config.window
         self._r = np.full((w, self.n), np.nan)  # nan: no reading (fault or empty slot)
         self._t = np.full(w, -np.inf)
         self._p = np.zeros((w, 3))
+        self._e = np.zeros((w, self.n, 4, 3))  # world-frame edge rays per entry
         self._k = 0
         self._last_t = -math.inf
 
@@ -93,7 +105,12 @@ class DetectionMemory:
         self._last_t = -math.inf
 
     def update(
-        self, t: float, ranges: np.ndarray, fault: np.ndarray, position: np.ndarray
+        self,
+        t: float,
+        ranges: np.ndarray,
+        fault: np.ndarray,
+        position: np.ndarray,
+        rotation: np.ndarray,
     ) -> tuple[np.ndarray, np.ndarray]:
         """Ranges to use this scan, then remember it.
 
@@ -107,6 +124,8 @@ class DetectionMemory:
             Sensors whose reading is not usable (left as they are, not remembered).
         position : ndarray, shape (3,)
             Drone centre at scan time, world frame [m].
+        rotation : ndarray, shape (3, 3)
+            Body-to-world rotation at scan time.
 
         Returns
         -------
@@ -129,22 +148,27 @@ class DetectionMemory:
         out = r_now.copy()
         held = np.zeros(self.n, dtype=bool)
         if valid.any():
-            moved = np.sqrt(((self._p - p) ** 2).sum(axis=1))[:, None]  # (w, 1) [m]
+            delta = p - self._p  # (w, 3) motion since each entry [m]
+            moved = np.sqrt((delta * delta).sum(axis=1))[:, None]  # (w, 1)
+            along = np.einsum("wnkc,wc->wnk", self._e, delta).max(axis=2)  # (w, n)
+            bound = np.where(along > 0.0, along * self._factors, along)
+            Rv = np.where(valid, R, 0.0)
+            low2 = Rv * Rv - 2.0 * Rv * bound + moved * moved
+            lower_all = np.where(valid, np.sqrt(np.maximum(low2, 0.0)), np.inf)
             count = valid.sum(axis=0)
-            has = count > 0
-            col = np.flatnonzero(has)
+            col = np.flatnonzero(count)
             pick = (count[col] - 1) // 2  # lower median
             upper = np.sort(np.where(valid, R + moved, np.inf), axis=0)[pick, col]
-            lower = np.sort(np.where(valid, R - moved, np.inf), axis=0)[pick, col]
+            lower = np.sort(lower_all, axis=0)[pick, col]
             far = ~(r_now[col] <= upper + cfg.tolerance) & ~fault[col]  # inf and nan too
             idx = col[far]
             held[idx] = True
-            out[idx] = np.minimum(
-                np.where(np.isnan(r_now[idx]), np.inf, r_now[idx]), np.maximum(lower[far], 0.0)
-            )
+            now = np.where(np.isnan(r_now[idx]), np.inf, r_now[idx])
+            out[idx] = np.minimum(now, lower[far])
         k = self._k
         self._r[k] = np.where(fault, np.nan, r_now)
         self._t[k] = t
         self._p[k] = p
+        np.matmul(self._edges, np.asarray(rotation, dtype=float).T, out=self._e[k])
         self._k = (k + 1) % cfg.window
         return out, held

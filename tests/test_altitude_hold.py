@@ -100,14 +100,14 @@ def test_valve_push_at_rest_holds_position_and_altitude(valve_push) -> None:
 def test_hold_off_restores_the_old_climb() -> None:
     """``hold_altitude = false``: the pitched forward cone lifts the drone again.
 
-    Without the detection memory the lift is 0.33 m; with it (default) 0.70 m: as the
-    drone pitches and climbs, the valve leaves the up and down sensors' views, the memory
-    holds their last readings and the held down sensor keeps it from sinking back.
+    The blind-zone rows keep the command within ±5° of the band's middle plane, which
+    bounds the lift to 0.19 m (0.33 m with ``blind_zones = false`` and
+    ``persistence = false``).
     """
     sc = _with(load_scenario("valve-push"), hold_altitude=False)
     log, ctrl = _fly(sc)
     climb = log.position[:, 2].max() - log.position[0, 2]
-    assert 0.60 < climb < 0.80  # measured 0.702 m
+    assert 0.12 < climb < 0.25  # measured 0.186 m
     assert log.clearance.min() >= D_SAFE - TOL
     assert all(math.isnan(i["hold_z"]) for i in ctrl.infos)
     assert not any(i["hold_soft_dropped"] for i in ctrl.infos)

@@ -100,7 +100,12 @@ class SafetyController:
         radar = getattr(scenario, "radar", None)
         self.radar_mode = getattr(radar, "mode", "range")
         self.goal_gain, self.wall_gain = float(goal_gain), float(wall_gain)
-        self.filter = SafetyFilter(self.config)
+        # boolean scans reach the filter as the free-space memory's conservative ranges,
+        # which already remember; the detection memory is for measured ranges
+        derived = self.radar_mode == "boolean" and self.config.boolean_memory
+        self.filter = SafetyFilter(
+            self.config.replace(persistence=False) if derived else self.config
+        )
         self._wall: WallFollow | None = None
         tank = getattr(getattr(scenario, "world", None), "tank", None)
         self._tank_size = None if tank is None else tuple(tank.size)

@@ -297,10 +297,6 @@ class SafetyFilter:
             hard_A[lay.mb : lay.mb + lay.mt] = tgt.A
             ub[lay.mb : lay.mb + lay.mt] = tgt.ub
             constrained = constrained or bool(readings.use_targets.any())
-        if lay.mz:
-            rows = slice(lay.mb + lay.mt, lay.m_brake)
-            lay.remember_attitude(R)
-            lay.blind_rows(v_p, blind == "stop", hard_A[rows], ub[rows])
         if state is not None:
             v_now = np.asarray(state.velocity, dtype=float)
             if v_now.shape != (3,) or not np.isfinite(v_now).all():
@@ -310,6 +306,11 @@ class SafetyFilter:
         else:
             soft_lb, soft_ub = _NEG_INF3, _POS_INF3
         task_rows = _task_rows(tasks, radar, state) if tasks else ()
+        if lay.mz:
+            rows = slice(lay.mb + lay.mt, lay.m_brake)
+            lay.remember_attitude(R)
+            wanted = v_p if max(map(abs, v_p.tolist())) > 1e-6 else _task_velocity(task_rows)
+            lay.blind_rows(wanted, blind == "stop" and wanted is v_p, hard_A[rows], ub[rows])
         lam = cfg.smoothing if constrained else 0.0
         v_prev = self._v_prev if self._v_prev is not None else v_p
         slack = _ZERO3
@@ -451,6 +452,21 @@ def _task_rows(
             r = t.row(radar, state)
             if r is not None:
                 out.append(r)
+    return out
+
+
+def _task_velocity(rows: Sequence[TaskRow]) -> np.ndarray:
+    """The velocity the task rows ask for, ``Σ Jᵀ·target / |J|²`` [m/s] (zero if none).
+
+    With the pilot's stick at rest, the blind-zone home follows this direction (an
+    altitude hold climbing under the up sensor, say).
+    """
+    out = np.zeros(3)
+    for r in rows:
+        J = np.asarray(r.J, dtype=float)
+        jj = float(J @ J)
+        if jj > 0.0 and math.isfinite(r.target):
+            out += J * (r.target / jj)
     return out
 
 

@@ -96,6 +96,28 @@ def edge_factor(sensor: SensorSpec) -> float:
     return math.sqrt(1.0 + math.tan(sensor.half_width) ** 2 + math.tan(sensor.half_height) ** 2)
 
 
+def sample_grid(sensor: SensorSpec, n_az: int = 9, n_el: int = 5) -> tuple[np.ndarray, float]:
+    """Unit directions on an ``n_az × n_el`` grid over the pyramid (edges and corners
+    included), and their spacing.
+
+    Returns
+    -------
+    dirs : ndarray, shape (n_az·n_el, 3)
+        Body frame.
+    angle : float
+        Every direction of the pyramid is within this of a sample [rad] (an upper bound:
+        half the diagonal of a grid cell).
+    """
+    F = sensor_frame(sensor.boresight)
+    ta, tb = math.tan(sensor.half_width), math.tan(sensor.half_height)
+    ys, zs = np.linspace(-1.0, 1.0, n_az), np.linspace(-1.0, 1.0, n_el)
+    local = np.array([[1.0, y * ta, z * tb] for y in ys for z in zs])
+    local /= np.linalg.norm(local, axis=1, keepdims=True)
+    step_a = 2.0 * sensor.half_width / (n_az - 1)
+    step_b = 2.0 * sensor.half_height / (n_el - 1)
+    return local @ F.T, math.hypot(step_a, step_b) / 2.0
+
+
 def sphere_directions(n: int = N_DIRECTIONS) -> np.ndarray:
     """``n`` nearly uniform unit vectors (Fibonacci sphere), shape (n, 3)."""
     i = np.arange(n) + 0.5

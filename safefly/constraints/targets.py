@@ -9,6 +9,54 @@ from safefly.constraints.rows import RowBlock
 from safefly.constraints.stopping import stopping_speed
 from safefly.radar.scan import RadarScan
 
+_SIGNS = np.array([[1.0, 1.0], [1.0, -1.0], [-1.0, 1.0], [-1.0, -1.0]])
+
+
+def point_rows(
+    d: np.ndarray,
+    t: np.ndarray,
+    angle: np.ndarray,
+    radius: float,
+    d_safe: float,
+    a_brake: float,
+    t_delay: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Rows ``u·v ≤ v_stop(d)`` over a cone around each point's direction.
+
+    Parameters
+    ----------
+    d : ndarray, shape (k,)
+        Distances to the points [m].
+    t : ndarray, shape (k, 3)
+        Unit directions to them (world frame).
+    angle : ndarray, shape (k,)
+        Angular uncertainty of each direction [rad]; the cone's half-angle is
+        ``angle + asin(radius / d)`` (capped at :data:`MAX_HALF_ANGLE`).
+    radius, d_safe, a_brake, t_delay : float
+        Body radius [m], clearance [m], deceleration [m/s²], delay [s].
+
+    Returns
+    -------
+    A : ndarray, shape (4k, 3)
+        The cone's four corner directions per point (a square pyramid).
+    ub : ndarray, shape (4k,)
+        ``v_stop(d)`` with the margin of :mod:`safefly.constraints.cone` (one cell, so
+        ``h = 1``: the corner rows are divided by ``|w|``) [m/s].
+    """
+    helper = np.where(np.abs(t[:, 2:3]) < 0.9, [[0.0, 0.0, 1.0]], [[1.0, 0.0, 0.0]])
+    e1 = np.cross(helper, t)
+    e1 /= np.linalg.norm(e1, axis=1, keepdims=True)
+    e2 = np.cross(t, e1)
+    alpha = angle + np.arcsin(np.clip(radius / np.maximum(d, 1e-12), 0, 1))
+    ta = np.tan(np.minimum(alpha, MAX_HALF_ANGLE))
+    corners = t[:, None, :] + ta[:, None, None] * (
+        _SIGNS[None, :, 0:1] * e1[:, None, :] + _SIGNS[None, :, 1:2] * e2[:, None, :]
+    )
+    corners /= np.linalg.norm(corners, axis=2, keepdims=True)
+    factor = 1.0 / np.sqrt(1.0 + 2.0 * ta**2)
+    stop = stopping_speed(d, d_safe, radius, a_brake, t_delay)
+    return corners.reshape(-1, 3), np.repeat(stop * factor, 4)
+
 
 class TargetCones:
     """For each detection at range ``d`` and bearing ``t``: ``u·v ≤ v_stop(d)`` over a cone.
@@ -30,7 +78,6 @@ class TargetCones:
     """
 
     kind = "target"
-    _SIGNS = np.array([[1.0, 1.0], [1.0, -1.0], [-1.0, 1.0], [-1.0, -1.0]])
 
     def __init__(
         self,
@@ -68,24 +115,16 @@ class TargetCones:
             slots.extend(range(i * self.slots, i * self.slots + len(tg)))
         if picked:
             tg = np.concatenate(picked)
-            d = tg[:, 0]
             t = tg[:, 1:] / np.linalg.norm(tg[:, 1:], axis=1, keepdims=True)
             t = t @ np.asarray(scan.rotation, dtype=float).T
-            helper = np.where(np.abs(t[:, 2:3]) < 0.9, [[0.0, 0.0, 1.0]], [[1.0, 0.0, 0.0]])
-            e1 = np.cross(helper, t)
-            e1 /= np.linalg.norm(e1, axis=1, keepdims=True)
-            e2 = np.cross(t, e1)
-            alpha = self.angle_noise + np.arcsin(np.clip(self.radius / np.maximum(d, 1e-12), 0, 1))
-            ta = np.tan(np.minimum(alpha, MAX_HALF_ANGLE))
-            corners = t[:, None, :] + ta[:, None, None] * (
-                self._SIGNS[None, :, 0:1] * e1[:, None, :]
-                + self._SIGNS[None, :, 1:2] * e2[:, None, :]
-            )
-            corners /= np.linalg.norm(corners, axis=2, keepdims=True)
-            factor = 1.0 / np.sqrt(1.0 + 2.0 * ta**2)
-            stop = stopping_speed(d, self.d_safe, self.radius, self.a_brake, self.t_delay)
-            bound = stop * factor
             idx = (4 * np.asarray(slots)[:, None] + np.arange(4)[None, :]).ravel()
-            A[idx] = corners.reshape(-1, 3)
-            ub[idx] = np.repeat(bound, 4)
+            A[idx], ub[idx] = point_rows(
+                tg[:, 0],
+                t,
+                np.full(len(tg), self.angle_noise),
+                self.radius,
+                self.d_safe,
+                self.a_brake,
+                self.t_delay,
+            )
         return RowBlock(self.kind, A, np.full(self.m, -np.inf), ub, self.sensor_index)

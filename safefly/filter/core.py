@@ -9,17 +9,17 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from safefly.constraints.braking import BrakingCone
-from safefly.constraints.coverage import Coverage, edge_factor, edge_rays
+from safefly.constraints.coverage import Coverage, edge_factor, edge_rays, sample_grid
 from safefly.constraints.limits import ReachableVelocity
 from safefly.constraints.readings import SensorReadings, check_rotation, check_scan, read_scan
-from safefly.constraints.targets import TargetCones
+from safefly.constraints.targets import TargetCones, point_rows
 from safefly.errors import InputError
 from safefly.filter.config import FilterConfig
 from safefly.filter.fallback import MinViolation
 from safefly.filter.result import FilterResult, FilterStatus
 from safefly.hqp.cascade import Cascade, LevelInfo
 from safefly.model.state import VehicleState
-from safefly.radar.persistence import DetectionMemory, PersistenceConfig
+from safefly.radar.persistence import DetectionMemory, PersistenceConfig, PointMemory
 from safefly.radar.scan import RadarScan
 from safefly.solvers.base import QPSolver
 from safefly.solvers.registry import make_solver
@@ -29,6 +29,8 @@ from safefly.tasks.base import Task, TaskRow
 HARD_TOL = 1e-4
 #: A row within this of its bound counts as binding [m/s].
 ACTIVE_TOL = 1e-4
+#: Remembered detection points outside every sensor's view that get rows each tick.
+POINT_SLOTS = 4
 #: Scans whose attitudes count for the blind-zone coverage (2 s at 20 Hz).
 ATTITUDE_MEMORY = 40
 _AXES = ("x", "y", "z")
@@ -68,18 +70,29 @@ class _Layout:
         self.mb = self.braking.m
         self.mt = self.targets.m if self.targets is not None else 0
         self.mz = Coverage.slots if self.coverage is not None and self.coverage.blind else 0
-        self.m_brake = self.mb + self.mt + self.mz
+        remember = cfg.persistence and scan.mode != "boolean"
+        self.points = None
+        if remember and self.mz:
+            grids = [sample_grid(s) for s in scan.sensors]
+            self.points = PointMemory(
+                self.coverage.normals,
+                np.array([g for g, _ in grids]),
+                np.array([a for _, a in grids]),
+            )
+        self.mp = 4 * POINT_SLOTS if self.points is not None else 0
+        self.m_brake = self.mb + self.mt + self.mz + self.mp
         self.m_hard = self.m_brake + 3
-        self.row_kind = np.array(["braking"] * self.mb + ["target"] * self.mt + ["blind"] * self.mz)
+        self.row_kind = np.array(["braking"] * self.mb + ["target"] * self.mt)
         sensor_of = [self.names[j] for j in self.braking.sensor_index]
         if self.targets is not None:
             sensor_of += [self.names[j] for j in self.targets.sensor_index]
         self.row_names = (
             tuple(f"{kind}:{name}" for kind, name in zip(self.row_kind, sensor_of, strict=False))
             + ("blind",) * self.mz
+            + ("point",) * self.mp
             + tuple(f"speed:{a}" for a in _AXES)
         )
-        self.row_sensor_names = tuple(sensor_of) + (None,) * (self.mz + 3)
+        self.row_sensor_names = tuple(sensor_of) + (None,) * (self.mz + self.mp + 3)
         self.cascade = Cascade(
             make(), self.m_hard, cfg.max_tasks, np.array(cfg.weights), cfg.slack_weight
         )
@@ -98,12 +111,45 @@ class _Layout:
                 np.array([edge_factor(s) for s in scan.sensors]),
                 PersistenceConfig(cfg.persist_window, cfg.persist_age, cfg.persist_tolerance),
             )
-            if cfg.persistence and scan.mode != "boolean"
+            if remember
             else None
         )
+        self.max_range = np.array([s.max_range for s in scan.sensors])
         self.prev_stamps: np.ndarray | None = None
         self.attitudes = np.zeros((ATTITUDE_MEMORY, 3, 3))
         self.att_k = self.att_n = self.home_att = 0
+
+    def point_rows(
+        self,
+        radar: RadarScan,
+        readings: SensorReadings,
+        R: np.ndarray,
+        position: np.ndarray,
+        cfg: FilterConfig,
+    ) -> None:
+        """Update the point memory and write rows for its nearest points out of view."""
+        pts = self.points
+        assert pts is not None
+        usable = ~readings.fault
+        targets = radar.targets if radar.mode == "targets" else ()
+        pts.update(
+            float(radar.t),
+            np.asarray(radar.ranges, dtype=float),
+            usable,
+            self.max_range,
+            position,
+            R,
+            targets,
+            cfg.target_angle_noise,
+        )
+        d, t, ang = pts.blind_points(position, R, POINT_SLOTS)
+        rows = slice(self.m_brake - self.mp, self.m_brake)
+        ub = self.ub[rows]
+        ub[:] = np.inf
+        if len(d):
+            A, b = point_rows(d, t, ang, cfg.radius, cfg.margin, cfg.a_brake, cfg.t_delay)
+            self.cascade.hard_A[rows][: len(b)] = A
+            ub[: len(b)] = b
 
     def remember_attitude(self, R: np.ndarray) -> None:
         """Keep ``R`` among the attitudes of the last :data:`ATTITUDE_MEMORY` scans."""
@@ -200,6 +246,8 @@ class SafetyFilter:
         if self._layout is not None:
             if self._layout.memory is not None:
                 self._layout.memory.reset()
+            if self._layout.points is not None:
+                self._layout.points.reset()
             self._layout.prev_stamps = None
             self._layout.att_n = self._layout.att_k = 0
 
@@ -306,8 +354,13 @@ class SafetyFilter:
         else:
             soft_lb, soft_ub = _NEG_INF3, _POS_INF3
         task_rows = _task_rows(tasks, radar, state) if tasks else ()
+        if lay.mp:
+            if state is not None:
+                lay.point_rows(radar, readings, R, _checked_position(state), cfg)
+            else:
+                ub[lay.m_brake - lay.mp : lay.m_brake] = np.inf
         if lay.mz:
-            rows = slice(lay.mb + lay.mt, lay.m_brake)
+            rows = slice(lay.mb + lay.mt, lay.mb + lay.mt + lay.mz)
             lay.remember_attitude(R)
             wanted = v_p if max(map(abs, v_p.tolist())) > 1e-6 else _task_velocity(task_rows)
             lay.blind_rows(wanted, blind == "stop" and wanted is v_p, hard_A[rows], ub[rows])

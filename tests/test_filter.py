@@ -255,7 +255,8 @@ def test_hold_altitude_task_needs_state():
     st = VehicleState(
         0.0, np.array([1.0, 1, 5.0]), np.array([0.5, 0, 0.5]), np.zeros(3), np.zeros(3)
     )
-    res = SafetyFilter().filter(
+    # a climb at 63°, between the sectors and the up cone: blind-zone rows off here
+    res = SafetyFilter(FilterConfig(blind_zones=False)).filter(
         np.array([0.5, 0, 1.0]), scan(), st, tasks=[HoldAltitude(6.0, gain=0.5)]
     )
     assert res.velocity[2] == pytest.approx(0.5, abs=5e-3)

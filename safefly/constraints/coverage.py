@@ -75,27 +75,6 @@ def face_normals(sensor: SensorSpec, shrink: np.ndarray | None = None) -> np.nda
     return local @ F.T
 
 
-def edge_rays(sensor: SensorSpec) -> np.ndarray:
-    """Unit edge rays of the sensor's pyramid (body frame), shape (4, 3).
-
-    Every unit direction ``u`` in the pyramid is ``Σλ_k e_k / |Σλ_k e_k|`` with
-    ``λ ≥ 0``, and ``Σλ_k / |Σλ_k e_k| ≤ sqrt(1 + tan²a + tan²b)``
-    (:func:`edge_factor`), so for any vector ``w``:
-    ``w·u ≤ edge_factor · max_k w·e_k`` when that maximum is positive, and
-    ``w·u ≤ max_k w·e_k`` otherwise.
-    """
-    F = sensor_frame(sensor.boresight)
-    ta, tb = math.tan(sensor.half_width), math.tan(sensor.half_height)
-    local = np.array([[1.0, sy * ta, sz * tb] for sy in (1, -1) for sz in (1, -1)])
-    local /= np.linalg.norm(local, axis=1, keepdims=True)
-    return local @ F.T
-
-
-def edge_factor(sensor: SensorSpec) -> float:
-    """``sqrt(1 + tan²a + tan²b)``: see :func:`edge_rays`."""
-    return math.sqrt(1.0 + math.tan(sensor.half_width) ** 2 + math.tan(sensor.half_height) ** 2)
-
-
 def sample_grid(sensor: SensorSpec, n_az: int = 9, n_el: int = 5) -> tuple[np.ndarray, float]:
     """Unit directions on an ``n_az × n_el`` grid over the pyramid (edges and corners
     included), and their spacing.

@@ -91,24 +91,25 @@ class FilterConfig:
         Declared range noise of the radar, standard deviation [m]. The filter keeps
         ``d_safe + 3·noise_std`` (:attr:`margin`) from what it reads.
     persistence : bool
-        Remember each sensor's recent readings (:mod:`safefly.radar.persistence`): a
-        miss or a far outlier does not erase a detection. Needs the vehicle state
-        (position); ``range`` and ``targets`` scans only.
-    persist_window : int
-        Readings remembered per sensor; a detection survives ``persist_window − 1``
-        consecutive misses.
+        Remember recent detections as world-frame points
+        (:mod:`safefly.radar.persistence`): a miss or a far outlier does not erase a
+        detection, and one that leaves every sensor's view is still kept clear of.
+        Needs the vehicle state (position); ``range`` and ``targets`` scans only.
+    persist_scans : int
+        A remembered point inside a sensor's view is dropped after this many readings
+        beyond it in a row; a detection survives ``persist_scans − 1`` misses in a row.
     persist_age : float
-        Remembered readings older than this are forgotten [s].
+        A remembered point is forgotten this long after it was last seen [s].
     persist_tolerance : float
-        A reading more than this beyond the remembered detections is not believed [m].
+        A reading more than this beyond a remembered point is not believed; one within
+        it sees the point again [m].
     blind_zones : bool
         Keep the command out of directions no sensor covers
         (:mod:`safefly.constraints.coverage`).
     blind_margin : float
         Angle the command keeps from blind directions [rad] (capped per face at its
-        half-angle; TOML also ``blind_margin_deg``). Default 10°: with the six ±15°
-        sectors a command outside the up and down cones keeps within ±5° of the band's
-        middle plane.
+        half-angle; TOML also ``blind_margin_deg``). Default 0: a command anywhere inside
+        the home sensor's pyramid passes.
     """
 
     d_safe: float = 1.0
@@ -136,11 +137,11 @@ class FilterConfig:
     hold_rate: float = 1.0
     noise_std: float = 0.0
     persistence: bool = True
-    persist_window: int = 20
-    persist_age: float = 1.0
-    persist_tolerance: float = 0.5
+    persist_scans: int = 20
+    persist_age: float = 30.0
+    persist_tolerance: float = 0.3
     blind_zones: bool = True
-    blind_margin: float = math.radians(10.0)
+    blind_margin: float = 0.0
 
     @property
     def margin(self) -> float:
@@ -176,9 +177,9 @@ class FilterConfig:
             val = getattr(self, name)
             if not isinstance(val, int) or isinstance(val, bool) or not 0 <= val <= 16:
                 raise ConfigError(f"filter.{name} must be an integer in [0, 16], got {val!r}")
-        w = self.persist_window
+        w = self.persist_scans
         if not isinstance(w, int) or isinstance(w, bool) or not 1 <= w <= 200:
-            raise ConfigError(f"filter.persist_window must be an integer in [1, 200], got {w!r}")
+            raise ConfigError(f"filter.persist_scans must be an integer in [1, 200], got {w!r}")
         if self.target_angle_noise >= math.radians(30):
             raise ConfigError(
                 f"filter.target_angle_noise must be < 30° (0.52 rad), got {self.target_angle_noise}"

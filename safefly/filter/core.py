@@ -9,7 +9,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from safefly.constraints.braking import BrakingCone
-from safefly.constraints.coverage import Coverage, edge_factor, edge_rays, sample_grid
+from safefly.constraints.coverage import Coverage, face_normals, sample_grid
 from safefly.constraints.limits import ReachableVelocity
 from safefly.constraints.readings import SensorReadings, check_rotation, check_scan, read_scan
 from safefly.constraints.targets import TargetCones, point_rows
@@ -19,7 +19,7 @@ from safefly.filter.fallback import MinViolation
 from safefly.filter.result import FilterResult, FilterStatus
 from safefly.hqp.cascade import Cascade, LevelInfo
 from safefly.model.state import VehicleState
-from safefly.radar.persistence import DetectionMemory, PersistenceConfig, PointMemory
+from safefly.radar.persistence import PointMemory, PointMemoryConfig
 from safefly.radar.scan import RadarScan
 from safefly.solvers.base import QPSolver
 from safefly.solvers.registry import make_solver
@@ -70,16 +70,20 @@ class _Layout:
         self.mb = self.braking.m
         self.mt = self.targets.m if self.targets is not None else 0
         self.mz = Coverage.slots if self.coverage is not None and self.coverage.blind else 0
-        remember = cfg.persistence and scan.mode != "boolean"
         self.points = None
-        if remember and self.mz:
+        if cfg.persistence and scan.mode != "boolean":
             grids = [sample_grid(s) for s in scan.sensors]
             self.points = PointMemory(
-                self.coverage.normals,
+                np.array([face_normals(s) for s in scan.sensors]),
                 np.array([g for g, _ in grids]),
                 np.array([a for _, a in grids]),
+                PointMemoryConfig(
+                    ttl=cfg.persist_age,
+                    clear_scans=cfg.persist_scans,
+                    tolerance=cfg.persist_tolerance,
+                ),
             )
-        self.mp = 4 * POINT_SLOTS if self.points is not None else 0
+        self.mp = 4 * POINT_SLOTS if self.points is not None and self.mz else 0
         self.m_brake = self.mb + self.mt + self.mz + self.mp
         self.m_hard = self.m_brake + 3
         self.row_kind = np.array(["braking"] * self.mb + ["target"] * self.mt)
@@ -105,44 +109,15 @@ class _Layout:
         self.lb[self.m_brake :] = -cfg.v_max
         self.ub[self.m_brake :] = cfg.v_max
         self.margin = np.empty(self.m_hard)
-        self.memory = (
-            DetectionMemory(
-                np.array([edge_rays(s) for s in scan.sensors]),
-                np.array([edge_factor(s) for s in scan.sensors]),
-                PersistenceConfig(cfg.persist_window, cfg.persist_age, cfg.persist_tolerance),
-            )
-            if remember
-            else None
-        )
         self.max_range = np.array([s.max_range for s in scan.sensors])
         self.prev_stamps: np.ndarray | None = None
         self.attitudes = np.zeros((ATTITUDE_MEMORY, 3, 3))
         self.att_k = self.att_n = self.home_att = 0
 
-    def point_rows(
-        self,
-        radar: RadarScan,
-        readings: SensorReadings,
-        R: np.ndarray,
-        position: np.ndarray,
-        cfg: FilterConfig,
-    ) -> None:
-        """Update the point memory and write rows for its nearest points out of view."""
-        pts = self.points
-        assert pts is not None
-        usable = ~readings.fault
-        targets = radar.targets if radar.mode == "targets" else ()
-        pts.update(
-            float(radar.t),
-            np.asarray(radar.ranges, dtype=float),
-            usable,
-            self.max_range,
-            position,
-            R,
-            targets,
-            cfg.target_angle_noise,
-        )
-        d, t, ang = pts.blind_points(position, R, POINT_SLOTS)
+    def point_rows(self, position: np.ndarray, R: np.ndarray, cfg: FilterConfig) -> None:
+        """Rows for the point memory's nearest points outside every sensor's view."""
+        assert self.points is not None
+        d, t, ang = self.points.blind_points(position, R, POINT_SLOTS)
         rows = slice(self.m_brake - self.mp, self.m_brake)
         ub = self.ub[rows]
         ub[:] = np.inf
@@ -244,8 +219,6 @@ class SafetyFilter:
         """Forget the previous output (smoothing reference), the stamps and the memory."""
         self._v_prev = None
         if self._layout is not None:
-            if self._layout.memory is not None:
-                self._layout.memory.reset()
             if self._layout.points is not None:
                 self._layout.points.reset()
             self._layout.prev_stamps = None
@@ -314,9 +287,17 @@ class SafetyFilter:
         chk = check_scan(radar, cfg.stale_timeout, lay.prev_stamps)
         R = check_rotation(radar.rotation)
         ranges, held = chk.ranges, None
-        if lay.memory is not None and state is not None:
-            ranges, held = lay.memory.update(
-                float(radar.t), chk.ranges, chk.fault, _checked_position(state), R
+        position = _checked_position(state) if state is not None else None
+        if lay.points is not None and position is not None:
+            ranges, held = lay.points.update(
+                float(radar.t),
+                chk.ranges,
+                ~chk.fault,
+                lay.max_range,
+                position,
+                R,
+                radar.targets if radar.mode == "targets" else (),
+                cfg.target_angle_noise,
             )
         stamps = np.asarray(radar.stamps, dtype=float)
         lay.prev_stamps = (
@@ -355,8 +336,8 @@ class SafetyFilter:
             soft_lb, soft_ub = _NEG_INF3, _POS_INF3
         task_rows = _task_rows(tasks, radar, state) if tasks else ()
         if lay.mp:
-            if state is not None:
-                lay.point_rows(radar, readings, R, _checked_position(state), cfg)
+            if position is not None:
+                lay.point_rows(position, R, cfg)
             else:
                 ub[lay.m_brake - lay.mp : lay.m_brake] = np.inf
         if lay.mz:

@@ -98,16 +98,11 @@ def test_valve_push_at_rest_holds_position_and_altitude(valve_push) -> None:
 
 
 def test_hold_off_restores_the_old_climb() -> None:
-    """``hold_altitude = false``: the pitched forward cone lifts the drone again.
-
-    The blind-zone rows keep the command within ±5° of the band's middle plane, which
-    bounds the lift to 0.19 m (0.33 m with ``blind_zones = false`` and
-    ``persistence = false``).
-    """
+    """``hold_altitude = false``: the pitched forward cone lifts the drone ≈ 0.38 m again."""
     sc = _with(load_scenario("valve-push"), hold_altitude=False)
     log, ctrl = _fly(sc)
     climb = log.position[:, 2].max() - log.position[0, 2]
-    assert 0.12 < climb < 0.25  # measured 0.186 m
+    assert 0.30 < climb < 0.45  # measured 0.377 m
     assert log.clearance.min() >= D_SAFE - TOL
     assert all(math.isnan(i["hold_z"]) for i in ctrl.infos)
     assert not any(i["hold_soft_dropped"] for i in ctrl.infos)

@@ -14,9 +14,9 @@ Each scan, before the new points go in:
   believed: its range is that point's distance;
 * **seen free often enough**: a point inside a sensor's view that the sensor reads beyond
   counts one contradiction (a held reading too); a reading at its distance resets the
-  count (seen again). A point seen again at least once is dropped after
-  ``clear_scans`` contradictions in a row, one seen only once (a near outlier, say) after
-  ``confirm_scans``;
+  count (seen again); ``clear_scans`` contradictions in a row drop it. A reading nearer
+  than the truth (a near outlier) therefore holds its sensor for ``clear_scans`` scans:
+  conservative, the drone keeps back;
 * **out of every sensor's view**: :meth:`PointMemory.blind_points` gives the nearest
   points that lie in no sensor's pyramid (a wire above the path once the drone is close
   enough that it is above the ±15° band); the filter keeps the stopping path clear of
@@ -51,8 +51,6 @@ class PointMemoryConfig:
     clear_scans : int
         A point inside a sensor's view that reads beyond it this many scans in a row is
         dropped (>= 1); a detection survives ``clear_scans − 1`` misses in a row.
-    confirm_scans : int
-        A point never seen again is dropped after this many contradictions (>= 1).
     tolerance : float
         A reading within this of a point's distance sees the point again [m] (>= 0).
     voxel : float
@@ -63,14 +61,13 @@ class PointMemoryConfig:
 
     ttl: float = 30.0
     clear_scans: int = 20
-    confirm_scans: int = 3
     tolerance: float = 0.3
     voxel: float = 0.15
     max_points: int = 4000
 
     def __post_init__(self) -> None:
         check_numbers(self, "point memory", ("ttl", "voxel"), ("tolerance",))
-        for name in ("clear_scans", "confirm_scans", "max_points"):
+        for name in ("clear_scans", "max_points"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < 1:
                 raise ConfigError(f"point memory {name} must be an integer >= 1, got {v!r}")
@@ -109,7 +106,6 @@ class PointMemory:
         self._t = np.zeros(0)
         self._ang = np.zeros(0)  # radius ρ of each point's ball [m]
         self._clear = np.zeros(0, dtype=np.int64)
-        self._seen = np.zeros(0, dtype=np.int64)  # sightings after the first
         self._last_t = -math.inf
 
     @property
@@ -179,16 +175,10 @@ class PointMemory:
             beyond = (look & (fin > dist[:, None] + cfg.tolerance)).any(axis=1)
             seen = (look & (np.abs(fin - dist[:, None]) <= cfg.tolerance)).any(axis=1)
             self._clear = np.where(seen, 0, np.where(beyond, self._clear + 1, self._clear))
-            self._seen = self._seen + seen
             self._t = np.where(seen, t, self._t)
-            limit = np.where(self._seen > 0, cfg.clear_scans, cfg.confirm_scans)
-            keep = (self._clear < limit) & (t - self._t <= cfg.ttl)
+            keep = (self._clear < cfg.clear_scans) & (t - self._t <= cfg.ttl)
             self._q, self._t = self._q[keep], self._t[keep]
-            self._ang, self._clear, self._seen = (
-                self._ang[keep],
-                self._clear[keep],
-                self._seen[keep],
-            )
+            self._ang, self._clear = self._ang[keep], self._clear[keep]
         new_q, new_a = [], []
         for i in np.flatnonzero(usable & np.isfinite(r) & (r < max_range)):
             if targets and len(targets[i]):
@@ -216,7 +206,6 @@ class PointMemory:
         self._ang = np.concatenate([self._ang, ang[new]])[-cfg.max_points :]
         self._t = np.concatenate([self._t, np.full(len(new), t)])[-cfg.max_points :]
         self._clear = np.concatenate([self._clear, zero])[-cfg.max_points :]
-        self._seen = np.concatenate([self._seen, zero])[-cfg.max_points :]
 
     def blind_points(
         self, position: np.ndarray, rotation: np.ndarray, k: int

@@ -1,0 +1,221 @@
+"""Closed-loop flights with real sensor faults (``docs/safety.md``).
+
+Every flight is the real loop (casadi quadrotor, control stack, exact radar geometry with
+the radar's own seeded fault models, :class:`~safefly.filter.controller.SafetyController`)
+and every distance is the world's, not the filter's. Asserted for each fault class of the
+fault model, at the rate it names, with full stick (3 m/s) at a wall, a 0.8 m valve and a
+5 mm wire 7 m ahead (4.5 m for the miss bursts: a burst before the first sighting must
+leave the drone room to stop), in ``range`` and ``targets`` mode: no collision, clearance
+never below ``d_safe − 0.05 m``, and the drone gets within ``d_safe + 0.5 m`` plus its
+noise margin (it stops at the obstacle, it does not refuse to fly).
+
+The default run flies one case of each class; ``python -m pytest -m slow`` flies the
+whole matrix (every class × obstacle × mode, every elevation with and without up/down).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+import pytest
+
+from safefly.scenarios.loader import parse_scenario
+from safefly.sim.loop import simulate
+from safefly.sim.metrics import metrics
+
+D_SAFE = 1.0
+TOL = 0.05
+"""Allowed dip below d_safe [m] (the suite's closed-loop tolerance; no extra for noise)."""
+
+#: The fault model: each class at the rate the filter is built for (radar keys, filter keys).
+FAULTS: dict[str, tuple[dict[str, Any], dict[str, Any]]] = {
+    "misses 60 %": ({"p_miss": 0.6}, {}),
+    "bursts of 15 misses": ({"p_burst": 0.05, "burst_len": 15}, {}),
+    "outliers 20 %, 3 m": ({"p_outlier": 0.2, "outlier_magnitude": 3.0}, {}),
+    "1 s dropouts of a sensor": ({"p_dropout": 0.05, "dropout_s": 1.0}, {}),
+    "1 s dropouts of the radar": ({"p_dropout": 0.03, "dropout_s": 1.0, "dropout_all": True}, {}),
+    "noise 0.1 m (declared)": ({"noise_std": 0.1}, {"noise_std": 0.1}),
+}
+#: How close the drone must get [m]: d_safe + 0.5 m, plus the declared noise margin.
+REACH = {"noise 0.1 m (declared)": D_SAFE + 0.5 + 0.3}
+#: Outliers nearer than the truth hold the drone back (conservative, see docs/safety.md).
+REACH_OUTLIERS = 3.0
+
+OBSTACLES = {
+    "wall": [],  # the tank wall at x = 20, 7 m ahead
+    "valve": [
+        {"type": "cylinder", "center": [12.8, 10.0], "radius": 0.8, "z": [0.0, 20.0]},
+    ],
+    "wire": [
+        {"type": "segment", "a": [12.0, 10.0, 0.0], "b": [12.0, 10.0, 20.0], "radius": 0.0025},
+    ],
+}
+
+
+def push(
+    obstacle: str, mode: str, radar: dict, filt: dict, ahead: float = 7.0, duration: float = 6.5
+) -> Any:
+    """Full stick along +x at ``obstacle``, whose surface is ``ahead`` metres away."""
+    start = [20.0 - ahead if obstacle == "wall" else 12.0 - ahead, 10.0, 10.0]
+    data = {
+        "name": f"{obstacle}-{mode}",
+        "duration": duration,
+        "algorithm": "safefly",
+        "tank": {"size": [20.0, 20.0, 20.0]},
+        "obstacles": [dict(o, known=False) for o in OBSTACLES[obstacle]],
+        "drone": {"start": start, "yaw": 0.0},
+        "radar": {"mode": mode, "up_down": True, "seed": 3, **radar},
+        "filter": {"d_safe": D_SAFE, **filt},
+        "pilot": {"commands": [{"t": 0.0, "v": [3.0, 0.0, 0.0]}]},
+    }
+    return parse_scenario(data, "test_sensor_faults")
+
+
+def fly_push(fault: str, obstacle: str, mode: str) -> None:
+    radar, filt = FAULTS[fault]
+    ahead = 4.5 if fault.startswith("bursts") else 7.0
+    sc = push(obstacle, mode, radar, filt, ahead=ahead)
+    log = simulate(sc)
+    m = metrics(log, sc)
+    assert not m["collided"]
+    assert m["min_clearance"] >= D_SAFE - TOL, m["min_clearance"]
+    reach = REACH_OUTLIERS if fault.startswith("outliers") else REACH.get(fault, D_SAFE + 0.5)
+    assert log.clearance[-1] <= reach, log.clearance[-1]
+
+
+#: One flight per fault class in the default run (obstacles and modes alternate).
+SAMPLE = [
+    (fault, sorted(OBSTACLES)[i % 3], ("range", "targets")[i % 2])
+    for i, fault in enumerate(sorted(FAULTS))
+]
+
+
+@pytest.mark.parametrize(("fault", "obstacle", "mode"), SAMPLE)
+def test_full_stick_with_each_fault_class_keeps_d_safe(fault, obstacle, mode) -> None:
+    fly_push(fault, obstacle, mode)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("mode", ["range", "targets"])
+@pytest.mark.parametrize("obstacle", sorted(OBSTACLES))
+@pytest.mark.parametrize("fault", sorted(FAULTS))
+def test_full_stick_with_faults_keeps_d_safe(fault: str, obstacle: str, mode: str) -> None:
+    fly_push(fault, obstacle, mode)
+
+
+def test_without_the_memory_misses_break_the_margin() -> None:
+    """The same 60 % misses without the detection memory: the drone gets too close."""
+    sc = push("valve", "range", {"p_miss": 0.6}, {"persistence": False})
+    assert metrics(simulate(sc), sc)["min_clearance"] < D_SAFE - 0.3
+
+
+def diagonal(kind: str, elevation_deg: float, up_down: bool, distance: float = 4.0) -> Any:
+    """Full stick straight at a horizontal wire or pipe ``elevation_deg`` above or below."""
+    start = np.array([6.0, 10.0, 10.0])
+    e = math.radians(elevation_deg)
+    u = np.array([math.cos(e), 0.0, math.sin(e)])
+    c = start + distance * u
+    obstacle = {
+        "type": "segment",
+        "a": [c[0], 0.0, c[2]],
+        "b": [c[0], 20.0, c[2]],
+        "radius": 0.0025 if kind == "wire" else 0.25,
+        "known": False,
+    }
+    data = {
+        "name": f"diagonal-{kind}",
+        "duration": 5.0,
+        "algorithm": "safefly",
+        "tank": {"size": [20.0, 20.0, 20.0]},
+        "obstacles": [obstacle],
+        "drone": {"start": start.tolist(), "yaw": 0.0},
+        "radar": {"mode": "range", "up_down": up_down, "seed": 1},
+        "filter": {"d_safe": D_SAFE},
+        "pilot": {"commands": [{"t": 0.0, "v": (3.0 * u).tolist()}]},
+    }
+    return parse_scenario(data, "test_sensor_faults"), u
+
+
+def fly_diagonal(kind: str, elevation: float, up_down: bool) -> None:
+    sc, u = diagonal(kind, elevation, up_down)
+    log = simulate(sc)
+    m = metrics(log, sc)
+    assert not m["collided"] and m["min_clearance"] >= D_SAFE - TOL
+    moved = log.position - log.position[0]
+    assert float((moved @ u).max()) <= 0.05  # never more than 5 cm towards the stick
+
+
+@pytest.mark.parametrize(
+    ("kind", "elevation", "up_down"),
+    [("wire", 35.0, True), ("pipe", -20.0, False), ("wire", 55.0, False), ("pipe", -55.0, True)],
+)
+def test_diagonal_push_into_a_blind_zone_does_not_approach(kind, elevation, up_down) -> None:
+    """A stick pointing between the sensors' views: the drone does not move towards it."""
+    fly_diagonal(kind, elevation, up_down)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("up_down", [True, False])
+@pytest.mark.parametrize("elevation", [20.0, 35.0, 55.0, -20.0, -35.0, -55.0])
+@pytest.mark.parametrize("kind", ["wire", "pipe"])
+def test_diagonal_pushes_all(kind, elevation, up_down) -> None:
+    fly_diagonal(kind, elevation, up_down)
+
+
+@pytest.mark.parametrize(("mode", "height"), [("range", 0.6), ("targets", 1.0), ("range", -1.0)])
+def test_wire_that_leaves_the_band_above_or_below_is_remembered(mode, height) -> None:
+    """Full stick level under (or over) a wire: it is seen in the ±15° band from afar,
+    leaves every sensor's view as the drone closes in, and the drone still keeps d_safe."""
+    wire = {
+        "type": "segment",
+        "a": [12.0, 0.0, 10.0 + height],
+        "b": [12.0, 20.0, 10.0 + height],
+        "radius": 0.0025,
+        "known": False,
+    }
+    data = {
+        "name": "under-wire",
+        "duration": 8.0,
+        "algorithm": "safefly",
+        "tank": {"size": [20.0, 20.0, 20.0]},
+        "obstacles": [wire],
+        "drone": {"start": [4.0, 10.0, 10.0], "yaw": 0.0},
+        "radar": {"mode": mode, "up_down": False, "seed": 1},
+        "filter": {"d_safe": D_SAFE},
+        "pilot": {"commands": [{"t": 0.0, "v": [3.0, 0.0, 0.0]}]},
+    }
+    sc = parse_scenario(data, "test_sensor_faults")
+    m = metrics(simulate(sc), sc)
+    assert not m["collided"] and m["min_clearance"] >= D_SAFE - TOL, m["min_clearance"]
+
+
+def test_without_the_memory_the_wire_above_is_flown_under() -> None:
+    data = {
+        "duration": 8.0,
+        "obstacles": [
+            {"type": "segment", "a": [12.0, 0.0, 11.0], "b": [12.0, 20.0, 11.0], "radius": 0.0025}
+        ],
+        "drone": {"start": [4.0, 10.0, 10.0], "yaw": 0.0},
+        "radar": {"mode": "range", "up_down": False},
+        "filter": {"d_safe": D_SAFE, "persistence": False},
+        "pilot": {"commands": [{"t": 0.0, "v": [3.0, 0.0, 0.0]}]},
+    }
+    off = parse_scenario(data, "test_sensor_faults")
+    assert metrics(simulate(off), off)["min_clearance"] < D_SAFE - 0.2  # 0.7 m under it
+
+
+@pytest.mark.parametrize("fault", ["dead", "stale"])
+def test_dead_or_stale_sensor_ahead_stops_the_push(fault: str) -> None:
+    """The forward sector dead (or frozen from t = 0) while the pilot pushes at the valve:
+    the drone treats it as blocked, so it does not fly forward (it may slide or back off).
+    A frozen reading counts as stale after ``stale_timeout`` (0.25 s), so the drone moves
+    what it flies in that time."""
+    radar = {"dead": [0]} if fault == "dead" else {"stale": [0], "stale_after": 0.0}
+    sc = push("valve", "range", radar, {})
+    log = simulate(sc)
+    m = metrics(log, sc)
+    assert not m["collided"] and m["min_clearance"] >= D_SAFE - TOL
+    limit = 0.05 if fault == "dead" else 0.25
+    assert float(log.position[:, 0].max() - log.position[0, 0]) <= limit

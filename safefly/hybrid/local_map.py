@@ -31,6 +31,8 @@ from safefly.errors import ConfigError, InputError
 from safefly.radar.scan import RadarScan
 from safefly.validation import check_numbers
 
+_KEY_OFFSET = 1 << 20  # cell indices are shifted by this to pack (i, j, k) in one int64
+
 
 @dataclass(frozen=True)
 class LocalMapConfig:
@@ -49,6 +51,12 @@ class LocalMapConfig:
         Points per range-mode reading, spread over the sector's azimuth (≥ 1).
     angle_slope : float
         Extra tolerance per metre of range for targets (bearing noise) [m/m].
+    keyframes : int
+        Range-mode scans kept as free-space evidence against new arcs (≥ 0).
+    keyframe_step : float
+        A range scan becomes a keyframe when the drone moved this far since the last [m].
+    keyframe_turn : float
+        ... or turned its heading by this much [rad].
     """
 
     cell: float = 0.25
@@ -56,11 +64,19 @@ class LocalMapConfig:
     tolerance: float = 0.3
     arc_points: int = 5
     angle_slope: float = 0.1
+    keyframes: int = 64
+    keyframe_step: float = 0.25
+    keyframe_turn: float = 0.15
 
     def __post_init__(self) -> None:
         if not (isinstance(self.angle_slope, int | float) and 0 <= self.angle_slope < 1):
             raise ConfigError(f"local_map.angle_slope must be in [0, 1), got {self.angle_slope!r}")
-        check_numbers(self, "local_map", positive=("cell", "ttl", "tolerance"))
+        positive = ("cell", "ttl", "tolerance", "keyframe_step", "keyframe_turn")
+        check_numbers(self, "local_map", positive=positive)
+        if isinstance(self.keyframes, bool) or not isinstance(self.keyframes, int):
+            raise ConfigError(f"local_map.keyframes must be an integer, got {self.keyframes!r}")
+        if not 0 <= self.keyframes <= 4096:
+            raise ConfigError(f"local_map.keyframes must be in [0, 4096], got {self.keyframes}")
         if isinstance(self.arc_points, bool) or not isinstance(self.arc_points, int):
             raise ConfigError(f"local_map.arc_points must be an integer, got {self.arc_points!r}")
         if not 1 <= self.arc_points <= 31:
@@ -80,6 +96,11 @@ class LocalMap:
         The known map (``distance(points)``), to tell mapped from unmapped targets.
     config : LocalMapConfig, optional
         Parameters.
+
+    Notes
+    -----
+    The store is three parallel arrays (cell keys, points, stamps) rather than a dict, so
+    adding, carving and expiring are a few vectorised numpy passes per scan.
     """
 
     def __init__(
@@ -88,19 +109,26 @@ class LocalMap:
         self.predictor = predictor
         self.known_world = known_world
         self.config = config or LocalMapConfig()
-        self._cells: dict[tuple[int, int, int], tuple[np.ndarray, float]] = {}
-        self._cache: np.ndarray | None = None
         self._arc_cache: dict[tuple[int, float], np.ndarray] = {}
+        self._geom: _SensorGeometry | None = None
         self.predicted: np.ndarray | None = None
         """Known-map ranges (S,) predicted for the last scan given to :meth:`update` [m]."""
+        self.reset()
 
     def reset(self) -> None:
-        """Forget every point."""
-        self._cells.clear()
-        self._cache = None
+        """Forget every point and every keyframe."""
+        self._keys = np.zeros(0, dtype=np.int64)
+        self._pts = np.zeros((0, 3))
+        self._stamp = np.zeros(0)
+        self._kf_pos = np.zeros((0, 3))
+        self._kf_rot = np.zeros((0, 3, 3))
+        self._kf_seen = np.zeros((0, 0))
+        self._kf_t = np.zeros(0)
+        self._last_scan: RadarScan | None = None
+        self._last_unmapped: tuple[np.ndarray, ...] = ()
 
     def __len__(self) -> int:
-        return len(self._cells)
+        return int(self._keys.shape[0])
 
     def _arc(self, k: int, boresight: np.ndarray, half_width: float) -> np.ndarray:
         """Body-frame unit directions (arc_points, 3) across sensor ``k``'s azimuth."""
@@ -117,6 +145,12 @@ class LocalMap:
                 arc = np.stack([np.cos(az), np.sin(az), np.zeros(n)], axis=1)
             self._arc_cache[key] = arc
         return arc
+
+    def _geometry(self, scan: RadarScan) -> _SensorGeometry:
+        g = self._geom
+        if g is None or g.sensors is not scan.sensors:
+            g = self._geom = _SensorGeometry.of(scan.sensors)
+        return g
 
     def update(self, scan: RadarScan, position: np.ndarray) -> int:
         """Add the unexplained readings of one scan taken at ``position``.
@@ -142,6 +176,7 @@ class LocalMap:
         if p.shape != (3,) or not np.all(np.isfinite(p)):
             raise InputError(f"LocalMap.update: position must be 3 finite numbers, got {p!r}")
         self._expire(scan.t)
+        self._last_scan = None
         if scan.mode == "boolean":
             return 0
         rot = np.asarray(scan.rotation, dtype=float)
@@ -152,63 +187,110 @@ class LocalMap:
             raise InputError(
                 f"LocalMap.update: scan has {scan.n} sensors, the predictor {pred.shape[0]}"
             )
-        tol = self.config.tolerance
+        geom = self._geometry(scan)
         healthy = np.asarray(scan.healthy, dtype=bool)
-        new: list[np.ndarray] = []
+        ranges = np.asarray(scan.ranges, dtype=float)
+        seen = self._seen(scan, geom)
+        new = np.zeros((0, 3))
         count = 0
         if scan.mode == "targets" and scan.targets:
-            for k, tg in enumerate(scan.targets):
-                if not healthy[k] or tg.shape[0] == 0:
-                    continue
+            sizes = [tg.shape[0] for tg in scan.targets]
+            if sum(sizes):
+                tg = np.vstack([t for t in scan.targets if t.shape[0]])
                 q = p + (tg[:, 1:4] @ rot.T) * tg[:, 0:1]
-                sel = self.unmapped(q, tg[:, 0])
-                if np.any(sel):
-                    count += int(sel.sum())
-                    new.append(q[sel])
+                flags = self.unmapped(q, tg[:, 0])
+                self._last_unmapped = tuple(np.split(flags, np.cumsum(sizes)[:-1]))
+                self._last_scan = scan
+                sel = flags & healthy[np.repeat(np.arange(scan.n), sizes)]
+                count = int(sel.sum())
+                new = q[sel]
         else:
-            ranges = np.asarray(scan.ranges, dtype=float)
+            tol = self.config.tolerance
+            arcs = []
             for k in np.flatnonzero(healthy & np.isfinite(ranges) & (ranges < pred - tol)):
                 s = scan.sensors[k]
-                arc = self._arc(int(k), s.boresight, s.half_width)
-                new.append(p + (arc @ rot.T) * ranges[k])
+                arc = p + (self._arc(int(k), s.boresight, s.half_width) @ rot.T) * ranges[k]
+                arcs.append(self._plausible(arc, geom))
                 count += 1
-        if scan.mode in ("range", "targets"):
-            self._carve(scan, p, rot)
-        if new:
-            self._add(np.vstack(new), scan.t)
+            if arcs:
+                new = np.vstack(arcs)
+        self._carve(p, rot, seen, geom)
+        if scan.mode == "range":
+            self._keyframe(scan.t, p, rot, seen)
+        if new.shape[0]:
+            self._add(new, scan.t)
         return count
 
-    def _carve(self, scan: RadarScan, p: np.ndarray, rot: np.ndarray) -> None:
-        """Drop stored points that this scan sees through (free space up to its range)."""
-        if not self._cells:
-            return
-        keys = list(self._cells)
-        pts = np.array([self._cells[k][0] for k in keys])
-        rel = (pts - p) @ rot  # body frame
-        dist = np.linalg.norm(rel, axis=1)
+    @staticmethod
+    def _seen(scan: RadarScan, geom: _SensorGeometry) -> np.ndarray:
+        """Range up to which each sensor saw free space (S,) [m]; ``-inf`` = no evidence."""
         ranges = np.asarray(scan.ranges, dtype=float)
-        healthy = np.asarray(scan.healthy, dtype=bool)
-        tol = self.config.tolerance
-        drop = np.zeros(len(keys), dtype=bool)
+        ok = np.asarray(scan.healthy, dtype=bool) & (scan.ages() <= 0.3) & ~np.isnan(ranges)
+        return np.where(ok, np.minimum(ranges, geom.max_range), -np.inf)
+
+    def _seen_through(
+        self,
+        q: np.ndarray,
+        pos: np.ndarray,
+        rot: np.ndarray,
+        seen: np.ndarray,
+        geom: _SensorGeometry,
+    ) -> np.ndarray:
+        """Which points ``q`` (N, 3) some of the poses ``pos`` (K, 3), ``rot`` (K, 3, 3)
+        saw as free space, given their free ranges ``seen`` (K, S). Shape (N,)."""
+        rel = np.einsum("knj,kji->kni", q[None, :, :] - pos[:, None, :], rot)  # body, (K,N,3)
+        dist = np.linalg.norm(rel, axis=2)
         safe = np.maximum(dist, 1e-9)
-        az = np.arctan2(rel[:, 1], rel[:, 0])
-        el = np.arcsin(np.clip(rel[:, 2] / safe, -1.0, 1.0))
-        fresh = scan.ages() <= 0.3
-        for k, s in enumerate(scan.sensors):
-            if not (healthy[k] and fresh[k]) or np.isnan(ranges[k]):
-                continue
-            seen = min(float(ranges[k]), float(s.max_range))
-            b = np.asarray(s.boresight, dtype=float)
-            if abs(b[2]) > 0.9:
-                inside = (rel @ b) / safe >= math.cos(s.half_width)
-            else:
-                err = np.angle(np.exp(1j * (az - math.atan2(b[1], b[0]))))
-                inside = (np.abs(err) <= s.half_width) & (np.abs(el) <= s.half_height)
-            drop |= inside & (dist < seen - tol)
+        az = np.arctan2(rel[..., 1], rel[..., 0])
+        el = np.arcsin(np.clip(rel[..., 2] / safe, -1.0, 1.0))
+        err = np.abs(np.angle(np.exp(1j * (az[..., None] - geom.azimuth))))  # (K,N,S)
+        side = (err <= geom.half_width) & (np.abs(el[..., None]) <= geom.half_height)
+        axial = (rel @ geom.boresight.T) / safe[..., None] >= geom.cos_half_width
+        inside = np.where(geom.vertical, axial, side)
+        free = inside & (dist[..., None] < seen[:, None, :] - self.config.tolerance)
+        return free.any(axis=(0, 2))
+
+    def _plausible(self, arc: np.ndarray, geom: _SensorGeometry) -> np.ndarray:
+        """The points of a range-mode arc (n, 3) that no keyframe saw as free space.
+
+        All of them when every point was seen free (a contradiction: something moved or
+        the reading is noise; keep the conservative guess).
+        """
+        if self._kf_pos.shape[0] == 0 or arc.shape[0] <= 1:
+            return arc
+        keep = ~self._seen_through(arc, self._kf_pos, self._kf_rot, self._kf_seen, geom)
+        return arc[keep] if np.any(keep) else arc
+
+    def _keyframe(self, t: float, p: np.ndarray, rot: np.ndarray, seen: np.ndarray) -> None:
+        """Keep this scan's free space if the pose moved ``keyframe_step`` since the last."""
+        cfg = self.config
+        if self._kf_pos.shape[0]:
+            moved = float(np.linalg.norm(p - self._kf_pos[-1]))
+            turned = float(np.arccos(np.clip(rot[:, 0] @ self._kf_rot[-1][:, 0], -1.0, 1.0)))
+            if moved < cfg.keyframe_step and turned < cfg.keyframe_turn:
+                return
+            if self._kf_seen.shape[1] != seen.shape[0]:
+                self._kf_pos = np.zeros((0, 3))
+                self._kf_rot = np.zeros((0, 3, 3))
+                self._kf_seen = np.zeros((0, seen.shape[0]))
+                self._kf_t = np.zeros(0)
+        else:
+            self._kf_seen = np.zeros((0, seen.shape[0]))
+        keep = slice(-(cfg.keyframes - 1), None) if cfg.keyframes > 1 else slice(0, 0)
+        self._kf_pos = np.vstack([self._kf_pos[keep], p])
+        self._kf_rot = np.concatenate([self._kf_rot[keep], rot[None]])
+        self._kf_seen = np.vstack([self._kf_seen[keep], seen])
+        self._kf_t = np.append(self._kf_t[keep], float(t))
+
+    def _carve(
+        self, p: np.ndarray, rot: np.ndarray, seen: np.ndarray, geom: _SensorGeometry
+    ) -> None:
+        """Drop stored points that this scan sees through (free space up to its range)."""
+        if not self._keys.shape[0]:
+            return
+        drop = self._seen_through(self._pts, p[None], rot[None], seen[None], geom)
         if np.any(drop):
-            for i in np.flatnonzero(drop):
-                del self._cells[keys[i]]
-            self._cache = None
+            self._filter(~drop)
 
     def unmapped(self, points: np.ndarray, ranges: np.ndarray) -> np.ndarray:
         """Which target points (k, 3) [m] seen at ``ranges`` (k,) [m] lie on no known surface.
@@ -223,36 +305,83 @@ class LocalMap:
         cfg = self.config
         return np.isfinite(r) & (d > cfg.tolerance + cfg.angle_slope * r)
 
+    def unmapped_of(self, scan: RadarScan) -> tuple[np.ndarray, ...] | None:
+        """Per-sensor unmapped flags of the targets of ``scan`` if it was the last one
+        given to :meth:`update` (a tuple of bool arrays, one per sensor), else None."""
+        return self._last_unmapped if scan is self._last_scan else None
+
+    def _filter(self, keep: np.ndarray) -> None:
+        self._keys = self._keys[keep]
+        self._pts = self._pts[keep]
+        self._stamp = self._stamp[keep]
+
     def _add(self, pts: np.ndarray, t: float) -> None:
-        keys = np.floor(pts / self.config.cell).astype(np.int64)
-        for key, q in zip(map(tuple, keys), pts, strict=True):
-            self._cells[key] = (q, float(t))
-        self._cache = None
+        """Store points (n, 3) stamped ``t``: one per cell, the newest wins."""
+        ijk = np.floor(pts / self.config.cell).astype(np.int64) + _KEY_OFFSET
+        keys = (ijk[:, 0] << 42) | (ijk[:, 1] << 21) | ijk[:, 2]
+        keys_all = np.concatenate([keys[::-1], self._keys])
+        pts_all = np.vstack([pts[::-1], self._pts])
+        stamp_all = np.concatenate([np.full(keys.shape[0], float(t)), self._stamp])
+        _, first = np.unique(keys_all, return_index=True)  # newest first: first index wins
+        first.sort()
+        self._keys = keys_all[first]
+        self._pts = pts_all[first]
+        self._stamp = stamp_all[first]
 
     def _expire(self, t: float) -> None:
         horizon = float(t) - self.config.ttl
-        old = [k for k, (_, ts) in self._cells.items() if ts < horizon]
-        for k in old:
-            del self._cells[k]
-        if old:
-            self._cache = None
+        if self._stamp.shape[0] and self._stamp.min() < horizon:
+            self._filter(self._stamp >= horizon)
+        if self._kf_t.shape[0] and self._kf_t[0] < horizon:
+            live = self._kf_t >= horizon
+            self._kf_pos = self._kf_pos[live]
+            self._kf_rot = self._kf_rot[live]
+            self._kf_seen = self._kf_seen[live]
+            self._kf_t = self._kf_t[live]
 
     def points(self) -> np.ndarray:
-        """All live points, world frame [m], shape (k, 3)."""
-        if self._cache is None:
-            if self._cells:
-                self._cache = np.array([q for q, _ in self._cells.values()])
-            else:
-                self._cache = np.zeros((0, 3))
-        return self._cache
+        """All live points, world frame [m], shape (k, 3) (read-only)."""
+        view = self._pts.view()
+        view.setflags(write=False)
+        return view
 
     def near(self, position: np.ndarray, radius: float) -> np.ndarray:
         """Live points within ``radius`` [m] of ``position`` (3,), shape (k, 3)."""
-        pts = self.points()
+        pts = self._pts
         if pts.shape[0] == 0:
             return pts
         d2 = np.sum((pts - np.asarray(position, dtype=float)) ** 2, axis=1)
         return pts[d2 <= radius * radius]
+
+
+@dataclass(frozen=True)
+class _SensorGeometry:
+    """Per-sensor arrays of a scan's array geometry (body frame), shape (S,) or (S, 3)."""
+
+    sensors: tuple
+    boresight: np.ndarray
+    azimuth: np.ndarray
+    half_width: np.ndarray
+    half_height: np.ndarray
+    cos_half_width: np.ndarray
+    vertical: np.ndarray
+    max_range: np.ndarray
+
+    @classmethod
+    def of(cls, sensors: tuple) -> _SensorGeometry:
+        b = np.array([np.asarray(s.boresight, dtype=float) for s in sensors])
+        b = b / np.linalg.norm(b, axis=1, keepdims=True)
+        hw = np.array([float(s.half_width) for s in sensors])
+        return cls(
+            sensors=sensors,
+            boresight=b,
+            azimuth=np.arctan2(b[:, 1], b[:, 0]),
+            half_width=hw,
+            half_height=np.array([float(s.half_height) for s in sensors]),
+            cos_half_width=np.cos(hw),
+            vertical=np.abs(b[:, 2]) > 0.9,
+            max_range=np.array([float(s.max_range) for s in sensors]),
+        )
 
 
 def mask_known(scan: RadarScan, local_map: LocalMap, position: np.ndarray) -> RadarScan:
@@ -293,11 +422,16 @@ def mask_known(scan: RadarScan, local_map: LocalMap, position: np.ndarray) -> Ra
     if scan.mode == "targets" and targets:
         p = np.asarray(position, dtype=float).reshape(3)
         rot = np.asarray(scan.rotation, dtype=float)
+        flags = local_map.unmapped_of(scan)
         kept = []
         for k, tg in enumerate(targets):
             if tg.shape[0]:
-                q = p + (tg[:, 1:4] @ rot.T) * tg[:, 0:1]
-                tg = tg[local_map.unmapped(q, tg[:, 0])]
+                if flags is None:
+                    q = p + (tg[:, 1:4] @ rot.T) * tg[:, 0:1]
+                    sel = local_map.unmapped(q, tg[:, 0])
+                else:
+                    sel = flags[k]
+                tg = tg[sel]
                 if tg.shape[0]:
                     new_ranges[k] = min(new_ranges[k], float(tg[:, 0].min()))
             kept.append(tg)

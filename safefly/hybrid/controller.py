@@ -180,7 +180,9 @@ class HybridController:
     def _points(self) -> np.ndarray | None:
         return None if self.local_map is None else self.local_map.points()
 
-    def _waypoint(self, t: float, p: np.ndarray, goal: np.ndarray) -> np.ndarray:
+    def _waypoint(
+        self, t: float, p: np.ndarray, goal: np.ndarray, v: np.ndarray | None = None
+    ) -> np.ndarray:
         """Current target: the goal, or a lookahead point on the current detour plan.
 
         A plan is kept while its remaining path stays clear (hysteresis: a symmetric
@@ -217,12 +219,12 @@ class HybridController:
                 remaining = float(
                     np.linalg.norm(np.diff(np.vstack([p, rest]), axis=0), axis=1).sum()
                 )
-                plan = planner.plan(p, goal, pts)
+                plan = planner.plan(p, goal, pts, v)
                 self.replans += 1
                 if plan.ok and plan.length < 0.9 * remaining:
                     path = plan.path
         if path is None:
-            plan = planner.plan(p, goal, pts)
+            plan = planner.plan(p, goal, pts, v)
             self.replans += 1
             self._next_improve = t + 4.0 * self.options.replan_period
             path = plan.path if plan.ok else None
@@ -257,7 +259,7 @@ class HybridController:
         scan_in, extra = (None, {}) if self.global_only else self._fallback.radar_scan(obs)
         if self.local_map is not None and scan_in is not None:
             self.local_map.update(scan_in, p)
-        target = self._waypoint(obs.t, p, goal)
+        target = self._waypoint(obs.t, p, goal, v_now)
         v_goal = self._goal_velocity(p, target, goal)
         ground = self._ground_phase(p, goal)
         pts = None

@@ -28,9 +28,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from safefly.errors import ConfigError, InputError
-from safefly.radar.scan import RadarScan
+from safefly.radar.geometry import build_pyramids
+from safefly.radar.scan import RadarScan, SensorSpec
 from safefly.validation import check_numbers
 
+_ANGLE_BAND = 0.02  # a point carves only this far [rad] inside a pyramid face
 _KEY_OFFSET = 1 << 20  # cell indices are shifted by this to pack (i, j, k) in one int64
 
 
@@ -141,7 +143,8 @@ class LocalMap:
                 arc = b.reshape(1, 3) / np.linalg.norm(b)
             else:
                 az0 = math.atan2(b[1], b[0])
-                az = az0 + np.linspace(-half_width, half_width, n)
+                edge = max(0.0, half_width - 2.0 * _ANGLE_BAND)  # just inside the faces
+                az = az0 + np.linspace(-edge, edge, n)
                 arc = np.stack([np.cos(az), np.sin(az), np.zeros(n)], axis=1)
             self._arc_cache[key] = arc
         return arc
@@ -206,14 +209,14 @@ class LocalMap:
                 new = q[sel]
         else:
             tol = self.config.tolerance
-            arcs = []
+            arcs, owner = [], []
             for k in np.flatnonzero(healthy & np.isfinite(ranges) & (ranges < pred - tol)):
                 s = scan.sensors[k]
-                arc = p + (self._arc(int(k), s.boresight, s.half_width) @ rot.T) * ranges[k]
-                arcs.append(self._plausible(arc, geom))
+                arcs.append(p + (self._arc(int(k), s.boresight, s.half_width) @ rot.T) * ranges[k])
+                owner.append(np.full(arcs[-1].shape[0], count))
                 count += 1
             if arcs:
-                new = np.vstack(arcs)
+                new = self._plausible(np.vstack(arcs), np.concatenate(owner), geom)
         self._carve(p, rot, seen, geom)
         if scan.mode == "range":
             self._keyframe(scan.t, p, rot, seen)
@@ -240,26 +243,30 @@ class LocalMap:
         saw as free space, given their free ranges ``seen`` (K, S). Shape (N,)."""
         rel = np.einsum("knj,kji->kni", q[None, :, :] - pos[:, None, :], rot)  # body, (K,N,3)
         dist = np.linalg.norm(rel, axis=2)
-        safe = np.maximum(dist, 1e-9)
-        az = np.arctan2(rel[..., 1], rel[..., 0])
-        el = np.arcsin(np.clip(rel[..., 2] / safe, -1.0, 1.0))
-        err = np.abs(np.angle(np.exp(1j * (az[..., None] - geom.azimuth))))  # (K,N,S)
-        side = (err <= geom.half_width) & (np.abs(el[..., None]) <= geom.half_height)
-        axial = (rel @ geom.boresight.T) / safe[..., None] >= geom.cos_half_width
-        inside = np.where(geom.vertical, axial, side)
+        # inside sensor s's pyramid (with an angular safety band): every face n·x <= -δ|x|
+        side = np.einsum("knc,sjc->knsj", rel, geom.normals)
+        inside = np.all(side <= -_ANGLE_BAND * dist[..., None, None], axis=3)  # (K,N,S)
         free = inside & (dist[..., None] < seen[:, None, :] - self.config.tolerance)
         return free.any(axis=(0, 2))
 
-    def _plausible(self, arc: np.ndarray, geom: _SensorGeometry) -> np.ndarray:
-        """The points of a range-mode arc (n, 3) that no keyframe saw as free space.
+    def _plausible(self, arcs: np.ndarray, owner: np.ndarray, geom: _SensorGeometry) -> np.ndarray:
+        """The points of range-mode arcs (n, 3) that no keyframe saw as free space.
 
-        All of them when every point was seen free (a contradiction: something moved or
-        the reading is noise; keep the conservative guess).
+        ``owner`` (n,) numbers the reading each point belongs to. A reading all of whose
+        points were seen free keeps them all (a contradiction: something moved or the
+        reading is noise; keep the conservative guess).
         """
-        if self._kf_pos.shape[0] == 0 or arc.shape[0] <= 1:
-            return arc
-        keep = ~self._seen_through(arc, self._kf_pos, self._kf_rot, self._kf_seen, geom)
-        return arc[keep] if np.any(keep) else arc
+        kf = self._kf_pos
+        if kf.shape[0] == 0:
+            return arcs
+        reach = float(geom.max_range.max()) + self.config.tolerance
+        near = np.sum((kf[:, None, :] - arcs[None, :, :]) ** 2, axis=2).min(axis=1) < reach**2
+        if not np.any(near):
+            return arcs
+        rejected = self._seen_through(arcs, kf[near], self._kf_rot[near], self._kf_seen[near], geom)
+        all_rejected = np.bincount(owner, ~rejected) == 0
+        keep = ~rejected | all_rejected[owner]
+        return arcs[keep]
 
     def _keyframe(self, t: float, p: np.ndarray, rot: np.ndarray, seen: np.ndarray) -> None:
         """Keep this scan's free space if the pose moved ``keyframe_step`` since the last."""
@@ -356,30 +363,27 @@ class LocalMap:
 
 @dataclass(frozen=True)
 class _SensorGeometry:
-    """Per-sensor arrays of a scan's array geometry (body frame), shape (S,) or (S, 3)."""
+    """A scan's array geometry: unit face normals of every sensor's pyramid, body frame.
 
-    sensors: tuple
-    boresight: np.ndarray
-    azimuth: np.ndarray
-    half_width: np.ndarray
-    half_height: np.ndarray
-    cos_half_width: np.ndarray
-    vertical: np.ndarray
+    Attributes
+    ----------
+    sensors : tuple of SensorSpec
+        The geometry these arrays were built from.
+    normals : ndarray, shape (S, 4, 3)
+        Outward unit normals; ``x`` is inside sensor ``s`` iff ``normals[s] @ x <= 0``.
+    max_range : ndarray, shape (S,)
+        Detection ranges [m].
+    """
+
+    sensors: tuple[SensorSpec, ...]
+    normals: np.ndarray
     max_range: np.ndarray
 
     @classmethod
-    def of(cls, sensors: tuple) -> _SensorGeometry:
-        b = np.array([np.asarray(s.boresight, dtype=float) for s in sensors])
-        b = b / np.linalg.norm(b, axis=1, keepdims=True)
-        hw = np.array([float(s.half_width) for s in sensors])
+    def of(cls, sensors: tuple[SensorSpec, ...]) -> _SensorGeometry:
         return cls(
             sensors=sensors,
-            boresight=b,
-            azimuth=np.arctan2(b[:, 1], b[:, 0]),
-            half_width=hw,
-            half_height=np.array([float(s.half_height) for s in sensors]),
-            cos_half_width=np.cos(hw),
-            vertical=np.abs(b[:, 2]) > 0.9,
+            normals=np.asarray(build_pyramids(sensors).normals, dtype=float),
             max_range=np.array([float(s.max_range) for s in sensors]),
         )
 

@@ -77,6 +77,15 @@ class PlannerConfig:
     tolerance : float
         Clearance a smoothing shortcut or the lookahead segment may give up against the
         path vertices it replaces [m] (never below ``clearance``).
+    entry : float
+        With a velocity, a path may leave the drone through any free node this close [m].
+    turn_accel : float
+        Deceleration that prices turning back: a path leaving against a velocity ``v``
+        costs ``|v|²/turn_accel`` [m] more, one at right angles half that [m/s²].
+    level_band : float
+        A leg whose start and goal heights differ by at most this is searched first in
+        the goal's horizontal layer alone, and in the slab only if that fails [m]
+        (obstacles that span the height are gone around, not over).
     """
 
     clearance: float = 1.5
@@ -89,10 +98,15 @@ class PlannerConfig:
     prefer: float = 0.6
     weight: float = 3.0
     tolerance: float = 0.05
+    entry: float = 1.0
+    turn_accel: float = 1.5
+    level_band: float = 0.5
 
     def __post_init__(self) -> None:
         positive = ("clearance", "radius", "cell", "slab", "step", "climb_cost", "horizon")
-        check_numbers(self, "planner", positive, nonneg=("prefer", "weight", "tolerance"))
+        positive += ("entry", "turn_accel")
+        nonneg = ("prefer", "weight", "tolerance", "level_band")
+        check_numbers(self, "planner", positive, nonneg=nonneg)
 
     @property
     def preferred(self) -> float:
@@ -221,7 +235,13 @@ class GridPlanner:
         return max(cfg.clearance, min(kept - cfg.tolerance, cfg.preferred))
 
     # ------------------------------------------------------------ search
-    def plan(self, start: np.ndarray, goal: np.ndarray, points: np.ndarray | None = None) -> Plan:
+    def plan(
+        self,
+        start: np.ndarray,
+        goal: np.ndarray,
+        points: np.ndarray | None = None,
+        velocity: np.ndarray | None = None,
+    ) -> Plan:
         """Clearance-weighted shortest path from ``start`` to ``goal`` (3,) [m].
 
         Parameters
@@ -230,6 +250,11 @@ class GridPlanner:
             Drone position and goal [m].
         points : ndarray, shape (k, 3), optional
             Local obstacle points [m].
+        velocity : ndarray, shape (3,), optional
+            Drone velocity [m/s]. A path that leaves against it costs up to
+            ``|v|²/turn_accel`` [m] more (braking to a stop and coming back), so a drone
+            that has committed to one way around does not turn back for a marginally
+            shorter other way; the path may leave through any free node within ``entry``.
 
         Returns
         -------
@@ -254,14 +279,34 @@ class GridPlanner:
             )
         cfg = self.config
         tree = self._tree(points)
+        if abs(float(g[2] - p0[2])) <= cfg.level_band:
+            # a level leg: search the goal's height alone first (no vertical detour)
+            plan = self._search(p0, g, points, tree, np.array([float(g[2])]), velocity)
+            if plan.ok:
+                return plan
         h = cfg.cell
-        nx, ny = (math.floor(self.size[0] / h), math.floor(self.size[1] / h))
         z_lo = max(0.0, min(p0[2], g[2]) - cfg.slab)
         z_hi = min(self.size[2], max(p0[2], g[2]) + cfg.slab)
         nz = max(1, math.ceil((z_hi - z_lo) / h))
+        zs = np.clip(z_lo + (np.arange(nz) + 0.5) * h, 0.0, self.size[2])
+        return self._search(p0, g, points, tree, zs, velocity)
+
+    def _search(
+        self,
+        p0: np.ndarray,
+        g: np.ndarray,
+        points: np.ndarray | None,
+        tree: cKDTree | None,
+        zs: np.ndarray,
+        velocity: np.ndarray | None = None,
+    ) -> Plan:
+        """Dijkstra on the grid of layers ``zs`` (nz,) [m]; see :meth:`plan`."""
+        cfg = self.config
+        h = cfg.cell
+        nx, ny = (math.floor(self.size[0] / h), math.floor(self.size[1] / h))
+        nz = zs.shape[0]
         xs = (np.arange(nx) + 0.5) * h
         ys = (np.arange(ny) + 0.5) * h
-        zs = np.clip(z_lo + (np.arange(nz) + 0.5) * h, 0.0, self.size[2])
         grid = np.stack(np.meshgrid(xs, ys, zs, indexing="ij"), axis=-1).reshape(-1, 3)
         c_grid = self._clearance(grid, tree)
         free = c_grid >= cfg.clearance
@@ -274,7 +319,7 @@ class GridPlanner:
         if i_start < 0 or i_goal < 0:
             return empty
         rows, cols, wts = [], [], []
-        for off in _OFFSETS:
+        for off in _OFFSETS if nz > 1 else _OFFSETS[_OFFSETS[:, 2] == 0]:
             src = idx[
                 max(0, -off[0]) : nx - max(0, off[0]),
                 max(0, -off[1]) : ny - max(0, off[1]),
@@ -286,15 +331,21 @@ class GridPlanner:
             cols.append(dst[ok])
             step = h * float(np.linalg.norm(off * np.array([1.0, 1.0, cfg.climb_cost])))
             wts.append(step * 0.5 * (factor[src[ok]] + factor[dst[ok]]))
+        # a virtual source (index n) enters the grid at the nodes the drone may leave through
+        n = grid.shape[0]
+        entry, w_entry = self._entries(grid, free, factor, p0, i_start, velocity)
+        rows.append(np.full(entry.shape[0], n))
+        cols.append(entry)
+        wts.append(w_entry)
         graph = csr_matrix(
             (np.concatenate(wts), (np.concatenate(rows), np.concatenate(cols))),
-            shape=(grid.shape[0], grid.shape[0]),
+            shape=(n + 1, n + 1),
         )
-        dist, pred = dijkstra(graph, indices=i_start, return_predecessors=True)
+        dist, pred = dijkstra(graph, indices=n, return_predecessors=True)
         if not np.isfinite(dist[i_goal]):
             return empty
         chain = [i_goal]
-        while chain[-1] != i_start:
+        while pred[chain[-1]] != n:
             chain.append(int(pred[chain[-1]]))
         raw = np.vstack([p0, grid[chain[::-1]], g])
         path = self.smooth(raw, points, tree=tree)
@@ -302,6 +353,29 @@ class GridPlanner:
         return Plan(
             True, self.lookahead(p0, path, points, tree=tree), path, length, float(dist[i_goal])
         )
+
+    def _entries(
+        self,
+        grid: np.ndarray,
+        free: np.ndarray,
+        factor: np.ndarray,
+        p0: np.ndarray,
+        i_start: int,
+        velocity: np.ndarray | None,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Grid nodes a path may start at and their entry costs [m] (see :meth:`plan`)."""
+        cfg = self.config
+        v = None if velocity is None else np.asarray(velocity, dtype=float).reshape(3)
+        speed = 0.0 if v is None or not np.all(np.isfinite(v)) else float(np.linalg.norm(v))
+        if speed < 1e-3:
+            return np.array([i_start]), np.zeros(1)
+        cand = np.flatnonzero(free & (np.sum((grid - p0) ** 2, axis=1) <= cfg.entry**2))
+        cand = np.union1d(cand, [i_start])
+        d = grid[cand] - p0
+        dist = np.linalg.norm(d, axis=1)
+        cos = np.where(dist > 1e-9, (d @ v) / np.maximum(dist, 1e-9) / speed, 1.0)
+        turn = speed**2 / cfg.turn_accel * 0.5 * (1.0 - cos)
+        return cand, dist * factor[cand] + turn
 
     def _nearest_free(self, grid: np.ndarray, free: np.ndarray, p: np.ndarray) -> int:
         cand = np.flatnonzero(free)

@@ -278,7 +278,7 @@ class HybridController:
         if self.filter is not None and scan_in is not None and not ground:
             scan = scan_in
             lm = self.local_map
-            if scan.mode == "targets" and lm is not None and lm.predicted is not None:
+            if scan.mode == "targets" and lm is not None:
                 scan = mask_known(scan, lm, p)
             res = self.filter.filter(v, scan, state)
             v = res.velocity

@@ -305,6 +305,9 @@ class GlobalHQP:
         self.lb[: self.m_obst] = -np.inf
         reach = cfg.a_max * cfg.dt
         soft_lb, soft_ub = v_now - reach, v_now + reach
+        if not tasks and self._admissible(vg, soft_lb, soft_ub):
+            # the goal velocity keeps every row: it is the cascade's answer, no solve needed
+            return self._step(vg.copy(), True, "free", c, use, ignore_floor, 0.0)
         res = self.cascade.solve(self.lb, self.ub, soft_lb, soft_ub, vg, v_now, 0.0, tasks)
         status = "free"
         ok = res.ok
@@ -314,13 +317,39 @@ class GlobalHQP:
             res = self.cascade.solve(self.lb, self.ub, soft_lb, soft_ub, vg, v_now, 0.0, tasks)
             status = "relaxed"
         us = float(sum(lv.solve_us for lv in res.levels))
+        if not res.ok or not np.all(np.isfinite(res.v)):
+            return self._step(None, False, "stop", c, use, ignore_floor, us)
+        v = np.clip(res.v, -cfg.v_max, cfg.v_max)
+        return self._step(v, ok, status, c, use, ignore_floor, us)
+
+    def _admissible(self, v: np.ndarray, soft_lb: np.ndarray, soft_ub: np.ndarray) -> bool:
+        """Whether ``v`` (3,) [m/s] meets every hard row (as set for this tick) and the
+        reachable-velocity rows ``soft_lb ≤ v ≤ soft_ub``."""
+        A = self.cascade.hard_A
+        return bool(
+            np.all(A @ v <= self.ub + 1e-9)
+            and np.all(A @ v >= self.lb - 1e-9)
+            and np.all(v >= soft_lb)
+            and np.all(v <= soft_ub)
+        )
+
+    def _step(
+        self,
+        v: np.ndarray | None,
+        ok: bool,
+        status: str,
+        c: np.ndarray,
+        use: np.ndarray,
+        ignore_floor: bool,
+        us: float,
+    ) -> GlobalStep:
+        """The :class:`GlobalStep` of answer ``v`` (None: stop) given this tick's rows."""
         cmin = float(np.min(np.where(use | np.isfinite(c), c, np.inf)))
         if ignore_floor:
             cmin = float(np.min(np.delete(c, 4)))
-        if not res.ok or not np.all(np.isfinite(res.v)):
+        if v is None:
             return GlobalStep(np.zeros(3), False, "stop", (), cmin, us)
-        v = np.clip(res.v, -cfg.v_max, cfg.v_max)
-        slack = self.ub[: self.m_obst] - A[: self.m_obst] @ v
+        slack = self.ub[: self.m_obst] - self.cascade.hard_A[: self.m_obst] @ v
         binding = tuple(self.names[i] for i in np.flatnonzero(use & (slack < 1e-4)))
         if binding and status == "free":
             status = "sliding"

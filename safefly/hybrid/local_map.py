@@ -183,20 +183,25 @@ class LocalMap:
         if scan.mode == "boolean":
             return 0
         rot = np.asarray(scan.rotation, dtype=float)
-        dist, _ = self.predictor.true_hits(p, rot)  # type: ignore[attr-defined]
-        pred = np.asarray(dist, dtype=float).min(axis=0)
-        self.predicted = pred
-        if pred.shape[0] != scan.n:
-            raise InputError(
-                f"LocalMap.update: scan has {scan.n} sensors, the predictor {pred.shape[0]}"
-            )
+        by_target = scan.mode == "targets" and bool(scan.targets)
+        if by_target:
+            # targets are told apart one by one against the known surfaces; no prediction
+            self.predicted = pred = None
+        else:
+            dist, _ = self.predictor.true_hits(p, rot)  # type: ignore[attr-defined]
+            pred = np.asarray(dist, dtype=float).min(axis=0)
+            self.predicted = pred
+            if pred.shape[0] != scan.n:
+                raise InputError(
+                    f"LocalMap.update: scan has {scan.n} sensors, the predictor {pred.shape[0]}"
+                )
         geom = self._geometry(scan)
         healthy = np.asarray(scan.healthy, dtype=bool)
         ranges = np.asarray(scan.ranges, dtype=float)
         seen = self._seen(scan, geom)
         new = np.zeros((0, 3))
         count = 0
-        if scan.mode == "targets" and scan.targets:
+        if by_target:
             sizes = [tg.shape[0] for tg in scan.targets]
             if sum(sizes):
                 tg = np.vstack([t for t in scan.targets if t.shape[0]])
@@ -207,7 +212,7 @@ class LocalMap:
                 sel = flags & healthy[np.repeat(np.arange(scan.n), sizes)]
                 count = int(sel.sum())
                 new = q[sel]
-        else:
+        elif pred is not None:
             tol = self.config.tolerance
             arcs, owner = [], []
             for k in np.flatnonzero(healthy & np.isfinite(ranges) & (ranges < pred - tol)):
@@ -391,42 +396,38 @@ class _SensorGeometry:
 def mask_known(scan: RadarScan, local_map: LocalMap, position: np.ndarray) -> RadarScan:
     """The scan with every reading the known map explains removed.
 
-    A sector whose range is not shorter than the known-map prediction
+    ``targets`` mode: targets on a known surface (:meth:`LocalMap.unmapped` False) are
+    dropped, and a sector reports the range of its nearest remaining target (``inf`` if
+    none; the radar reports a sector's nearest target as its range, faults included).
+    ``range`` mode: a sector whose range is not shorter than the known-map prediction
     (``local_map.predicted``, from the last :meth:`LocalMap.update`) by more than the
     tolerance sees nothing nearer than a mapped surface, which the global layer keeps its
-    distance to: it is reported as seeing nothing. Targets on a known surface
-    (:meth:`LocalMap.unmapped` False) are dropped; a sector keeps its range only if an
-    unmapped target or an unexplained range remains (then its range is the nearest of
-    those). What is left is what the drawing lacks, for the radar safety filter.
+    distance to: it is reported as seeing nothing. What is left is what the drawing
+    lacks, for the radar safety filter.
 
     Parameters
     ----------
     scan : RadarScan
-        The measured scan (the one last given to ``local_map.update``).
+        The measured scan (the one last given to ``local_map.update``; in ``targets`` mode
+        its per-target flags are reused, another scan is classified afresh).
     local_map : LocalMap
-        Its ``predicted`` ranges, known map and tolerances are used.
+        Its known map, tolerances and (``range`` mode) ``predicted`` ranges are used.
     position : ndarray, shape (3,)
         Drone centre at scan time [m].
 
     Raises
     ------
     InputError
-        ``local_map`` has no prediction for a scan of this many sensors.
+        ``range`` mode and ``local_map`` has no prediction for a scan of this many sensors.
     """
-    pred = local_map.predicted
-    if pred is None or pred.shape[0] != scan.n:
-        raise InputError("mask_known: the local map has no prediction for this scan")
     if scan.mode == "boolean":
         return scan
-    tol = local_map.config.tolerance
-    ranges = np.asarray(scan.ranges, dtype=float)
-    unknown = np.isfinite(ranges) & (ranges < pred - tol)
-    new_ranges = np.where(unknown, ranges, np.inf)
     targets = scan.targets
     if scan.mode == "targets" and targets:
         p = np.asarray(position, dtype=float).reshape(3)
         rot = np.asarray(scan.rotation, dtype=float)
         flags = local_map.unmapped_of(scan)
+        new_ranges = np.full(scan.n, np.inf)
         kept = []
         for k, tg in enumerate(targets):
             if tg.shape[0]:
@@ -437,8 +438,15 @@ def mask_known(scan: RadarScan, local_map: LocalMap, position: np.ndarray) -> Ra
                     sel = flags[k]
                 tg = tg[sel]
                 if tg.shape[0]:
-                    new_ranges[k] = min(new_ranges[k], float(tg[:, 0].min()))
+                    new_ranges[k] = float(tg[:, 0].min())
             kept.append(tg)
         targets = tuple(kept)
+    else:
+        pred = local_map.predicted
+        if pred is None or pred.shape[0] != scan.n:
+            raise InputError("mask_known: the local map has no prediction for this scan")
+        ranges = np.asarray(scan.ranges, dtype=float)
+        unknown = np.isfinite(ranges) & (ranges < pred - local_map.config.tolerance)
+        new_ranges = np.where(unknown, ranges, np.inf)
     detected = np.asarray(scan.detected, dtype=bool) & np.isfinite(new_ranges)
     return dataclasses.replace(scan, ranges=new_ranges, detected=detected, targets=targets)

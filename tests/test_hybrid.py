@@ -193,7 +193,7 @@ def test_local_map_holds_only_unmapped_surfaces_targets_mode():
 def test_local_map_range_arcs_carving_and_ttl():
     truth = valve_world(known=False)
     known = truth.known_only()
-    lm = LocalMap(radar(known, "range"), known, LocalMapConfig(ttl=1.0))
+    lm = LocalMap(radar(known, "range"), known, LocalMapConfig(ttl=1.0, range_confirm=1))
     rot = np.eye(3)
     p = np.array([10.0, 6.5, 10.0])
     scan = radar(truth, "range").scan(0.0, p, rot)

@@ -59,6 +59,12 @@ class LocalMapConfig:
         A range scan becomes a keyframe when the drone moved this far since the last [m].
     keyframe_turn : float
         ... or turned its heading by this much [rad].
+    keyframe_period : float
+        ... or this long passed [s]. Range arcs are added at keyframes only.
+    range_confirm : int
+        A range-mode arc cell is an obstacle point (:meth:`LocalMap.points`) once this
+        many keyframes' arcs put a point in it (≥ 1; a moving drone's arcs cross where the
+        surface is; 1 keeps every arc). Targets count as confirmed at once.
     """
 
     cell: float = 0.25
@@ -69,16 +75,22 @@ class LocalMapConfig:
     keyframes: int = 64
     keyframe_step: float = 0.25
     keyframe_turn: float = 0.15
+    keyframe_period: float = 1.0
+    range_confirm: int = 2
 
     def __post_init__(self) -> None:
         if not (isinstance(self.angle_slope, int | float) and 0 <= self.angle_slope < 1):
             raise ConfigError(f"local_map.angle_slope must be in [0, 1), got {self.angle_slope!r}")
         positive = ("cell", "ttl", "tolerance", "keyframe_step", "keyframe_turn")
+        positive += ("keyframe_period",)
         check_numbers(self, "local_map", positive=positive)
         if isinstance(self.keyframes, bool) or not isinstance(self.keyframes, int):
             raise ConfigError(f"local_map.keyframes must be an integer, got {self.keyframes!r}")
         if not 0 <= self.keyframes <= 4096:
             raise ConfigError(f"local_map.keyframes must be in [0, 4096], got {self.keyframes}")
+        rc = self.range_confirm
+        if isinstance(rc, bool) or not isinstance(rc, int) or not 1 <= rc <= 64:
+            raise ConfigError(f"local_map.range_confirm must be an integer in [1, 64], got {rc!r}")
         if isinstance(self.arc_points, bool) or not isinstance(self.arc_points, int):
             raise ConfigError(f"local_map.arc_points must be an integer, got {self.arc_points!r}")
         if not 1 <= self.arc_points <= 31:
@@ -111,6 +123,8 @@ class LocalMap:
         self.predictor = predictor
         self.known_world = known_world
         self.config = config or LocalMapConfig()
+        self._size = np.asarray(getattr(known_world, "tank").size, dtype=float)  # noqa: B009
+        self._n_known = len(getattr(known_world, "obstacles"))  # noqa: B009
         self._arc_cache: dict[tuple[int, float], np.ndarray] = {}
         self._geom: _SensorGeometry | None = None
         self.predicted: np.ndarray | None = None
@@ -122,14 +136,17 @@ class LocalMap:
         self._keys = np.zeros(0, dtype=np.int64)
         self._pts = np.zeros((0, 3))
         self._stamp = np.zeros(0)
+        self._hits = np.zeros(0, dtype=np.int64)
         self._kf_pos = np.zeros((0, 3))
         self._kf_rot = np.zeros((0, 3, 3))
         self._kf_seen = np.zeros((0, 0))
         self._kf_t = np.zeros(0)
+        self._live: np.ndarray | None = None
         self._last_scan: RadarScan | None = None
         self._last_unmapped: tuple[np.ndarray, ...] = ()
 
     def __len__(self) -> int:
+        """Number of stored cells (confirmed or not)."""
         return int(self._keys.shape[0])
 
     def _arc(self, k: int, boresight: np.ndarray, half_width: float) -> np.ndarray:
@@ -214,19 +231,21 @@ class LocalMap:
                 new = q[sel]
         elif pred is not None:
             tol = self.config.tolerance
-            arcs, owner = [], []
-            for k in np.flatnonzero(healthy & np.isfinite(ranges) & (ranges < pred - tol)):
-                s = scan.sensors[k]
-                arcs.append(p + (self._arc(int(k), s.boresight, s.half_width) @ rot.T) * ranges[k])
-                owner.append(np.full(arcs[-1].shape[0], count))
-                count += 1
-            if arcs:
+            unexplained = np.flatnonzero(healthy & np.isfinite(ranges) & (ranges < pred - tol))
+            count = int(unexplained.size)
+            if count and self._is_keyframe(scan.t, p, rot):
+                arcs, owner = [], []
+                for i, k in enumerate(unexplained):
+                    s = scan.sensors[k]
+                    arc = self._arc(int(k), s.boresight, s.half_width) @ rot.T
+                    arcs.append(p + arc * ranges[k])
+                    owner.append(np.full(arcs[-1].shape[0], i))
                 new = self._plausible(np.vstack(arcs), np.concatenate(owner), geom)
         self._carve(p, rot, seen, geom)
         if scan.mode == "range":
             self._keyframe(scan.t, p, rot, seen)
         if new.shape[0]:
-            self._add(new, scan.t)
+            self._add(new, scan.t, 1 if scan.mode == "range" else self.config.range_confirm)
         return count
 
     @staticmethod
@@ -273,21 +292,33 @@ class LocalMap:
         keep = ~rejected | all_rejected[owner]
         return arcs[keep]
 
-    def _keyframe(self, t: float, p: np.ndarray, rot: np.ndarray, seen: np.ndarray) -> None:
-        """Keep this scan's free space if the pose moved ``keyframe_step`` since the last."""
+    def _is_keyframe(self, t: float, p: np.ndarray, rot: np.ndarray) -> bool:
+        """Whether a range scan at this pose adds evidence: the first, or the drone moved
+        ``keyframe_step``, turned ``keyframe_turn`` or waited ``keyframe_period`` since the
+        last keyframe."""
         cfg = self.config
-        if self._kf_pos.shape[0]:
-            moved = float(np.linalg.norm(p - self._kf_pos[-1]))
-            turned = float(np.arccos(np.clip(rot[:, 0] @ self._kf_rot[-1][:, 0], -1.0, 1.0)))
-            if moved < cfg.keyframe_step and turned < cfg.keyframe_turn:
-                return
-            if self._kf_seen.shape[1] != seen.shape[0]:
-                self._kf_pos = np.zeros((0, 3))
-                self._kf_rot = np.zeros((0, 3, 3))
-                self._kf_seen = np.zeros((0, seen.shape[0]))
-                self._kf_t = np.zeros(0)
-        else:
+        if self._kf_pos.shape[0] == 0:
+            return True
+        moved = float(np.linalg.norm(p - self._kf_pos[-1]))
+        turned = float(np.arccos(np.clip(rot[:, 0] @ self._kf_rot[-1][:, 0], -1.0, 1.0)))
+        waited = float(t) - float(self._kf_t[-1])
+        return bool(
+            moved >= cfg.keyframe_step
+            or turned >= cfg.keyframe_turn
+            or waited >= cfg.keyframe_period
+            or waited < 0.0
+        )
+
+    def _keyframe(self, t: float, p: np.ndarray, rot: np.ndarray, seen: np.ndarray) -> None:
+        """Keep this scan's free space as a keyframe when :meth:`_is_keyframe`."""
+        cfg = self.config
+        if not self._is_keyframe(t, p, rot):
+            return
+        if self._kf_seen.shape[1] != seen.shape[0]:
+            self._kf_pos = np.zeros((0, 3))
+            self._kf_rot = np.zeros((0, 3, 3))
             self._kf_seen = np.zeros((0, seen.shape[0]))
+            self._kf_t = np.zeros(0)
         keep = slice(-(cfg.keyframes - 1), None) if cfg.keyframes > 1 else slice(0, 0)
         self._kf_pos = np.vstack([self._kf_pos[keep], p])
         self._kf_rot = np.concatenate([self._kf_rot[keep], rot[None]])
@@ -300,9 +331,17 @@ class LocalMap:
         """Drop stored points that this scan sees through (free space up to its range)."""
         if not self._keys.shape[0]:
             return
-        drop = self._seen_through(self._pts, p[None], rot[None], seen[None], geom)
+        reach = float(np.max(seen, initial=-np.inf))
+        if reach <= self.config.tolerance:
+            return
+        near = np.flatnonzero(np.sum((self._pts - p) ** 2, axis=1) < reach * reach)
+        if near.size == 0:
+            return
+        drop = self._seen_through(self._pts[near], p[None], rot[None], seen[None], geom)
         if np.any(drop):
-            self._filter(~drop)
+            keep = np.ones(self._keys.shape[0], dtype=bool)
+            keep[near[drop]] = False
+            self._filter(keep)
 
     def unmapped(self, points: np.ndarray, ranges: np.ndarray) -> np.ndarray:
         """Which target points (k, 3) [m] seen at ``ranges`` (k,) [m] lie on no known surface.
@@ -313,9 +352,19 @@ class LocalMap:
         """
         q = np.asarray(points, dtype=float).reshape(-1, 3)
         r = np.asarray(ranges, dtype=float).reshape(-1)
-        d = np.asarray(self.known_world.distance(q), dtype=float)  # type: ignore[attr-defined]
+        d = self._known_distance(q)
         cfg = self.config
         return np.isfinite(r) & (d > cfg.tolerance + cfg.angle_slope * r)
+
+    def _known_distance(self, q: np.ndarray) -> np.ndarray:
+        """Distance [m] of points (k, 3) to the known map: the tank faces (negative
+        outside the tank: beyond a wall counts as on it) and the known obstacles."""
+        size = self._size
+        d = np.minimum(q, size - q).min(axis=1)
+        if self._n_known and q.shape[0]:
+            obst = np.asarray(self.known_world.obstacle_distances(q), dtype=float)  # type: ignore[attr-defined]
+            d = np.minimum(d, obst[:, 1:].min(axis=1))
+        return d
 
     def unmapped_of(self, scan: RadarScan) -> tuple[np.ndarray, ...] | None:
         """Per-sensor unmapped flags of the targets of ``scan`` if it was the last one
@@ -326,19 +375,29 @@ class LocalMap:
         self._keys = self._keys[keep]
         self._pts = self._pts[keep]
         self._stamp = self._stamp[keep]
+        self._hits = self._hits[keep]
+        self._live = None
 
-    def _add(self, pts: np.ndarray, t: float) -> None:
-        """Store points (n, 3) stamped ``t``: one per cell, the newest wins."""
+    def _add(self, pts: np.ndarray, t: float, hits: int) -> None:
+        """Store points (n, 3) stamped ``t``: one per cell, the newest wins; each cell's
+        evidence count grows by ``hits``."""
         ijk = np.floor(pts / self.config.cell).astype(np.int64) + _KEY_OFFSET
         keys = (ijk[:, 0] << 42) | (ijk[:, 1] << 21) | ijk[:, 2]
-        keys_all = np.concatenate([keys[::-1], self._keys])
-        pts_all = np.vstack([pts[::-1], self._pts])
-        stamp_all = np.concatenate([np.full(keys.shape[0], float(t)), self._stamp])
-        _, first = np.unique(keys_all, return_index=True)  # newest first: first index wins
-        first.sort()
-        self._keys = keys_all[first]
-        self._pts = pts_all[first]
-        self._stamp = stamp_all[first]
+        # within the batch the last point of a cell wins; it replaces a stored one
+        uniq, last = np.unique(keys[::-1], return_index=True)
+        last = keys.shape[0] - 1 - last
+        count = np.full(uniq.shape[0], hits, dtype=np.int64)
+        if self._keys.shape[0]:
+            old = np.isin(self._keys, uniq)
+            if np.any(old):
+                pos = np.searchsorted(uniq, self._keys[old])
+                count[pos] += self._hits[old]
+                self._filter(~old)
+        self._keys = np.concatenate([self._keys, uniq])
+        self._pts = np.vstack([self._pts, pts[last]])
+        self._stamp = np.concatenate([self._stamp, np.full(uniq.shape[0], float(t))])
+        self._hits = np.concatenate([self._hits, count])
+        self._live = None
 
     def _expire(self, t: float) -> None:
         horizon = float(t) - self.config.ttl
@@ -352,14 +411,17 @@ class LocalMap:
             self._kf_t = self._kf_t[live]
 
     def points(self) -> np.ndarray:
-        """All live points, world frame [m], shape (k, 3) (read-only)."""
-        view = self._pts.view()
-        view.setflags(write=False)
-        return view
+        """Live points, world frame [m], shape (k, 3) (read-only): every target, and the
+        range-mode arc points of cells that ``range_confirm`` keyframes put there."""
+        if self._live is None:
+            live = self._pts[self._hits >= self.config.range_confirm]
+            live.setflags(write=False)
+            self._live = live
+        return self._live
 
     def near(self, position: np.ndarray, radius: float) -> np.ndarray:
         """Live points within ``radius`` [m] of ``position`` (3,), shape (k, 3)."""
-        pts = self._pts
+        pts = self.points()
         if pts.shape[0] == 0:
             return pts
         d2 = np.sum((pts - np.asarray(position, dtype=float)) ** 2, axis=1)

@@ -380,23 +380,25 @@ class LocalMap:
 
     def _add(self, pts: np.ndarray, t: float, hits: int) -> None:
         """Store points (n, 3) stamped ``t``: one per cell, the newest wins; each cell's
-        evidence count grows by ``hits``."""
+        evidence count grows by ``hits``. The cell keys are kept sorted."""
         ijk = np.floor(pts / self.config.cell).astype(np.int64) + _KEY_OFFSET
         keys = (ijk[:, 0] << 42) | (ijk[:, 1] << 21) | ijk[:, 2]
-        # within the batch the last point of a cell wins; it replaces a stored one
+        # within the batch the last point of a cell wins
         uniq, last = np.unique(keys[::-1], return_index=True)
         last = keys.shape[0] - 1 - last
-        count = np.full(uniq.shape[0], hits, dtype=np.int64)
-        if self._keys.shape[0]:
-            old = np.isin(self._keys, uniq)
-            if np.any(old):
-                pos = np.searchsorted(uniq, self._keys[old])
-                count[pos] += self._hits[old]
-                self._filter(~old)
-        self._keys = np.concatenate([self._keys, uniq])
-        self._pts = np.vstack([self._pts, pts[last]])
-        self._stamp = np.concatenate([self._stamp, np.full(uniq.shape[0], float(t))])
-        self._hits = np.concatenate([self._hits, count])
+        pos = np.searchsorted(self._keys, uniq)
+        found = pos < self._keys.shape[0]
+        found[found] = self._keys[pos[found]] == uniq[found]
+        i = pos[found]
+        self._pts[i] = pts[last[found]]
+        self._stamp[i] = float(t)
+        self._hits[i] += hits
+        if not np.all(found):
+            at = pos[~found]
+            self._keys = np.insert(self._keys, at, uniq[~found])
+            self._pts = np.insert(self._pts, at, pts[last[~found]], axis=0)
+            self._stamp = np.insert(self._stamp, at, float(t))
+            self._hits = np.insert(self._hits, at, hits)
         self._live = None
 
     def _expire(self, t: float) -> None:

@@ -26,7 +26,7 @@ from safefly.model.state import rotation_zxy
 from safefly.radar import RadarArray, RadarConfig, RadarFaults
 from safefly.scenarios import load_scenario
 from safefly.sim import metrics, simulate
-from safefly.world import Cylinder, Tank, World
+from safefly.world import Cylinder, Segment, Tank, World
 
 THESIS_TUNED_NSB_S = 37.35  # thesis §5.3.2, Table 6.1 (task activation, R_thresh 3)
 
@@ -101,6 +101,10 @@ def test_config_rejects_bad_values():
         PlannerConfig(climb_cost=0.0)
     with pytest.raises(ConfigError, match="arc_points"):
         LocalMapConfig(arc_points=0)
+    with pytest.raises(ConfigError, match="range_confirm"):
+        LocalMapConfig(range_confirm=0)
+    with pytest.raises(ConfigError, match="keyframes"):
+        LocalMapConfig(keyframes=-1)
 
 
 # ---------------------------------------------------------------- global HQP
@@ -214,6 +218,30 @@ def test_local_map_range_arcs_carving_and_ttl():
     far = np.array([3.0, 3.0, 3.0])
     lm.update(dataclasses.replace(radar(known, "range").scan(5.0, far, rot), t=5.0), far)
     assert len(lm) == 0  # forgotten after ttl
+
+
+def test_range_arcs_count_once_two_keyframes_cross_at_the_pipe():
+    truth = World(
+        Tank((20.0, 20.0, 20.0)), (Segment((10.0, 10.0, 0.0), (10.0, 10.0, 20.0), 0.25, False),)
+    )
+    known = truth.known_only()
+    lm = LocalMap(radar(known, "range"), known)
+    seen = radar(truth, "range")
+    p0 = np.array([6.5, 9.3, 10.0])
+    assert lm.update(seen.scan(0.0, p0, np.eye(3)), p0) >= 1
+    assert len(lm) > 0 and lm.points().shape == (0, 3)  # one arc: where on it is unknown
+    lm.update(seen.scan(0.05, p0, np.eye(3)), p0)  # the same pose again is no new evidence
+    assert lm.points().shape == (0, 3)
+    for i in range(1, 4):  # the drone moves: arcs from new poses cross at the pipe
+        p = p0 + i * np.array([0.25, 0.1, 0.0])
+        lm.update(seen.scan(0.1 * i, p, np.eye(3)), p)
+    d = truth.obstacle_distances(lm.points())[:, 1]
+    assert d.size > 0 and d.min() < 0.15  # the pipe's own cell is among them
+    assert d.max() < 1.5  # and no confirmed point far from it (the arcs are ±30°)
+    # range_confirm = 1 keeps every arc at once (the conservative guess)
+    lm1 = LocalMap(radar(known, "range"), known, LocalMapConfig(range_confirm=1))
+    lm1.update(seen.scan(0.0, p0, np.eye(3)), p0)
+    assert lm1.points().shape[0] == len(lm1) > 0
 
 
 def test_mask_known_keeps_only_unmapped_targets():

@@ -180,3 +180,46 @@ def test_lookahead_sees_past_vertices_but_not_through_the_obstacle():
 def test_lookahead_of_a_one_vertex_path_is_that_vertex():
     pl = GridPlanner(cylinders())
     np.testing.assert_array_equal(pl.lookahead(START, GOAL[None, :]), GOAL)
+
+
+# ---------------------------------------------------------------- level legs, turning back
+def band_of_points(y: float, x0: float, x1: float, z0: float, z1: float) -> np.ndarray:
+    """Local points filling the plane y = ``y`` between x0..x1 and z0..z1 [m], (k, 3)."""
+    xs, zs = np.arange(x0, x1 + 1e-9, 0.25), np.arange(z0, z1 + 1e-9, 0.25)
+    return np.array([[x, y, z] for x in xs for z in zs])
+
+
+def test_level_leg_goes_around_at_its_height_not_over():
+    # an 8 m wide, 1 m tall unmapped obstacle across the line: over it (≈ 2 m up) is
+    # shorter than around it (≈ 5.5 m aside), but a level leg stays at its height
+    pl = GridPlanner(cylinders(), PlannerConfig(clearance=1.2, radius=R))
+    pts = band_of_points(15.0, 11.0, 19.0, 9.5, 10.5)
+    plan = pl.plan(START, GOAL, pts)
+    assert plan.ok
+    np.testing.assert_allclose(plan.path[:, 2], 10.0, atol=1e-9)
+    assert pl.clearance(plan.path[1:-1], pts).min() >= 1.2 - 1e-9
+    # a slab search that prices climbing like flat flight goes over it instead
+    cfg = PlannerConfig(clearance=1.2, radius=R, level_band=0.1, climb_cost=1.0)
+    over = GridPlanner(cylinders(), cfg)
+    plan2 = over.plan(START, GOAL + np.array([0.0, 0.0, 0.3]), pts)
+    assert plan2.ok and plan2.path[:, 2].max() > 11.0
+    # a level leg blocked wall to wall at its height still finds the way over or under
+    wall = band_of_points(15.0, 0.0, 30.0, 10.0, 10.0)
+    plan3 = pl.plan(START, GOAL, wall)
+    assert plan3.ok and np.abs(plan3.path[:, 2] - 10.0).max() >= 1.5  # over or under
+
+
+@pytest.mark.parametrize("side", [1.0, -1.0])
+def test_turning_back_costs_the_braking_distance(side):
+    # a cylinder squarely on the line: both ways round are equally long; a drone already
+    # moving to one side keeps to it, whichever side that is
+    pl = GridPlanner(cylinders((15.0, 15.0)), PlannerConfig(clearance=1.0, radius=R))
+    start = np.array([15.0, 11.0, 10.0])
+    v = np.array([2.0 * side, 0.5, 0.0])
+    plan = pl.plan(start, GOAL, velocity=v)
+    assert plan.ok
+    assert np.sign(x_at_gap(plan.path) - 15.0) == side
+    assert np.sign(plan.waypoint[0] - 15.0) == side
+    # at rest there is no entry cost: the same plan as without a velocity
+    rest = pl.plan(start, GOAL, velocity=np.zeros(3))
+    np.testing.assert_array_equal(rest.path, pl.plan(start, GOAL).path)

@@ -1,22 +1,25 @@
 """A decaying local map of what the radar sees and the known map does not explain.
 
-Each scan is compared with the ranges the same radar *would* report in the known map
-(the drawing: tank and ``known = true`` obstacles), computed exactly with
-:meth:`safefly.radar.RadarArray.true_hits`. A reading shorter than the prediction by more
-than ``tolerance`` is something the drawing lacks; its points go into the map in the world
-frame:
+Each scan is compared with the known map (the drawing: tank and ``known = true``
+obstacles). What the drawing lacks goes into the map as world-frame points:
 
 * ``targets`` mode: one point per detection that does not lie on a known surface (its
   known-map distance exceeds ``tolerance + angle_slope·range``, the slope covering the
-  bearing noise), at its range along its bearing. A per-sector prediction is not enough
-  here: a mapped wall nearer in the same sector must not hide an unmapped valve behind it;
-* ``range`` mode: the bearing inside the sector is unknown, so the reading becomes an arc
-  of ``arc_points`` points across the sector's azimuth at the measured range (a
-  conservative guess: the surface is somewhere on it);
+  bearing noise), at its range along its bearing. A per-sector test is not enough here: a
+  mapped wall nearer in the same sector must not hide an unmapped valve behind it. Such a
+  point is a measurement and counts at once;
+* ``range`` mode: a reading shorter than the known-map prediction (computed exactly with
+  :meth:`safefly.radar.RadarArray.true_hits`) by more than ``tolerance`` has an unknown
+  bearing inside its sector, so it becomes an arc of ``arc_points`` points across the
+  sector's azimuth at the measured range (the surface is somewhere on it). Arcs are added
+  at keyframes (the drone moved, turned or waited since the last one); arc points in space
+  a recent keyframe saw empty are dropped, and an arc cell counts as an obstacle point
+  (:meth:`LocalMap.points`) only once ``range_confirm`` keyframes' arcs put a point in it:
+  a moving drone's arcs cross where the surface is;
 * ``boolean`` mode has no range and adds nothing.
 
-Points are kept on a voxel grid (one per cell, the newest wins) and forgotten ``ttl``
-seconds after they were last seen.
+Points are kept on a voxel grid (one per cell, the newest wins), carved away when a newer
+scan sees through them, and forgotten ``ttl`` seconds after they were last seen.
 """
 
 from __future__ import annotations

@@ -284,7 +284,7 @@ def test_planner_uses_local_points_and_rejects_bad_input():
     assert pl.blocked(a, b, wall)
     plan = pl.plan(a, b, wall)
     assert plan.ok
-    assert np.all(pl.clearance(plan.path[1:-1], wall) >= pl.config.clearance)
+    assert np.all(pl.clearance(plan.path[1:-1], wall) >= pl.config.node_clearance)
     with pytest.raises(InputError, match="finite"):
         pl.plan(a, np.array([1.0, np.inf, 0.0]))
 

@@ -210,7 +210,7 @@ class HybridController:
         if path is not None:
             rest = path[np.argmin(np.sum((path - p) ** 2, axis=1)) :]
             clear = rest.shape[0] > 0 and bool(
-                np.all(planner.clearance(rest[1:-1], pts) >= planner.config.clearance - 1e-6)
+                np.all(planner.clearance(rest[1:-1], pts) >= planner.config.node_clearance - 1e-6)
             )
             if not clear:
                 path = None
@@ -258,7 +258,7 @@ class HybridController:
         goal = np.asarray(obs.pilot.goal, dtype=float)
         scan_in, extra = (None, {}) if self.global_only else self._fallback.radar_scan(obs)
         if self.local_map is not None and scan_in is not None:
-            self.local_map.update(scan_in, p)
+            self.local_map.update(scan_in, p, bounds=bool(extra.get("derived_ranges")))
         target = self._waypoint(obs.t, p, goal, v_now)
         v_goal = self._goal_velocity(p, target, goal)
         ground = self._ground_phase(p, goal)

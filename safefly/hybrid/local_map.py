@@ -175,7 +175,7 @@ class LocalMap:
             g = self._geom = _SensorGeometry.of(scan.sensors)
         return g
 
-    def update(self, scan: RadarScan, position: np.ndarray) -> int:
+    def update(self, scan: RadarScan, position: np.ndarray, bounds: bool = False) -> int:
         """Add the unexplained readings of one scan taken at ``position``.
 
         Parameters
@@ -184,6 +184,10 @@ class LocalMap:
             The scan (its ``rotation`` is used).
         position : ndarray, shape (3,)
             Drone centre when the scan was taken, world frame [m].
+        bounds : bool
+            The ranges are lower bounds of the nearest surface (a ``boolean`` scan turned
+            into ``range`` by the free-space memory): the surface may lie beyond the arc,
+            so arcs from several poses need not cross at it, and each arc counts at once.
 
         Returns
         -------
@@ -248,7 +252,8 @@ class LocalMap:
         if scan.mode == "range":
             self._keyframe(scan.t, p, rot, seen)
         if new.shape[0]:
-            self._add(new, scan.t, 1 if scan.mode == "range" else self.config.range_confirm)
+            confirmed = scan.mode != "range" or bounds
+            self._add(new, scan.t, self.config.range_confirm if confirmed else 1)
         return count
 
     @staticmethod

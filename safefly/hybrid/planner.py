@@ -8,7 +8,8 @@ landing start and end on it); walls, roof, known obstacles and local points are.
 
 The search is clearance-aware rather than a hard cut at a generous margin:
 
-* a voxel is usable when its body clearance is at least ``clearance`` (the hard minimum);
+* a voxel is usable when its body clearance is at least ``clearance − node_slack`` (the
+  hard minimum; the small slack lets the grid find gaps just ``clearance`` wide);
 * a step costs its length times ``1 + weight·(deficit/prefer)²``, where ``deficit`` is how
   far the voxel's clearance falls short of ``clearance + prefer`` (capped at ``prefer``), so
   the path keeps to the middle of wide gaps and takes a narrow one only when going around
@@ -77,6 +78,9 @@ class PlannerConfig:
     tolerance : float
         Clearance a smoothing shortcut or the lookahead segment may give up against the
         path vertices it replaces [m] (never below ``clearance``).
+    node_slack : float
+        A grid node is usable down to ``clearance − node_slack`` [m]: at the grid's spacing
+        a gap just wide enough for ``clearance`` has no node exactly on its centre line.
     entry : float
         With a velocity, a path may leave the drone through any free node this close [m].
     turn_accel : float
@@ -98,6 +102,7 @@ class PlannerConfig:
     prefer: float = 0.6
     weight: float = 3.0
     tolerance: float = 0.05
+    node_slack: float = 0.05
     entry: float = 1.0
     turn_accel: float = 1.5
     level_band: float = 0.5
@@ -105,8 +110,13 @@ class PlannerConfig:
     def __post_init__(self) -> None:
         positive = ("clearance", "radius", "cell", "slab", "step", "climb_cost", "horizon")
         positive += ("entry", "turn_accel")
-        nonneg = ("prefer", "weight", "tolerance", "level_band")
+        nonneg = ("prefer", "weight", "tolerance", "level_band", "node_slack")
         check_numbers(self, "planner", positive, nonneg=nonneg)
+
+    @property
+    def node_clearance(self) -> float:
+        """Smallest body clearance of a usable grid node [m]."""
+        return self.clearance - self.node_slack
 
     @property
     def preferred(self) -> float:
@@ -309,7 +319,7 @@ class GridPlanner:
         ys = (np.arange(ny) + 0.5) * h
         grid = np.stack(np.meshgrid(xs, ys, zs, indexing="ij"), axis=-1).reshape(-1, 3)
         c_grid = self._clearance(grid, tree)
-        free = c_grid >= cfg.clearance
+        free = c_grid >= cfg.node_clearance
         factor = cfg.cost_factor(c_grid)
         shape = (nx, ny, nz)
         idx = np.arange(grid.shape[0]).reshape(shape)

@@ -180,7 +180,9 @@ class HybridController:
     def _points(self) -> np.ndarray | None:
         return None if self.local_map is None else self.local_map.points()
 
-    def _waypoint(self, t: float, p: np.ndarray, goal: np.ndarray) -> np.ndarray:
+    def _waypoint(
+        self, t: float, p: np.ndarray, goal: np.ndarray, v: np.ndarray | None = None
+    ) -> np.ndarray:
         """Current target: the goal, or a lookahead point on the current detour plan.
 
         A plan is kept while its remaining path stays clear (hysteresis: a symmetric
@@ -208,7 +210,7 @@ class HybridController:
         if path is not None:
             rest = path[np.argmin(np.sum((path - p) ** 2, axis=1)) :]
             clear = rest.shape[0] > 0 and bool(
-                np.all(planner.clearance(rest[1:-1], pts) >= planner.config.clearance - 1e-6)
+                np.all(planner.clearance(rest[1:-1], pts) >= planner.config.node_clearance - 1e-6)
             )
             if not clear:
                 path = None
@@ -217,12 +219,12 @@ class HybridController:
                 remaining = float(
                     np.linalg.norm(np.diff(np.vstack([p, rest]), axis=0), axis=1).sum()
                 )
-                plan = planner.plan(p, goal, pts)
+                plan = planner.plan(p, goal, pts, v)
                 self.replans += 1
                 if plan.ok and plan.length < 0.9 * remaining:
                     path = plan.path
         if path is None:
-            plan = planner.plan(p, goal, pts)
+            plan = planner.plan(p, goal, pts, v)
             self.replans += 1
             self._next_improve = t + 4.0 * self.options.replan_period
             path = plan.path if plan.ok else None
@@ -256,8 +258,8 @@ class HybridController:
         goal = np.asarray(obs.pilot.goal, dtype=float)
         scan_in, extra = (None, {}) if self.global_only else self._fallback.radar_scan(obs)
         if self.local_map is not None and scan_in is not None:
-            self.local_map.update(scan_in, p)
-        target = self._waypoint(obs.t, p, goal)
+            self.local_map.update(scan_in, p, bounds=bool(extra.get("derived_ranges")))
+        target = self._waypoint(obs.t, p, goal, v_now)
         v_goal = self._goal_velocity(p, target, goal)
         ground = self._ground_phase(p, goal)
         pts = None
@@ -276,7 +278,7 @@ class HybridController:
         if self.filter is not None and scan_in is not None and not ground:
             scan = scan_in
             lm = self.local_map
-            if scan.mode == "targets" and lm is not None and lm.predicted is not None:
+            if scan.mode == "targets" and lm is not None:
                 scan = mask_known(scan, lm, p)
             res = self.filter.filter(v, scan, state, blind="slide")
             v = res.velocity

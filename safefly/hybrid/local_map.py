@@ -1,22 +1,25 @@
 """A decaying local map of what the radar sees and the known map does not explain.
 
-Each scan is compared with the ranges the same radar *would* report in the known map
-(the drawing: tank and ``known = true`` obstacles), computed exactly with
-:meth:`safefly.radar.RadarArray.true_hits`. A reading shorter than the prediction by more
-than ``tolerance`` is something the drawing lacks; its points go into the map in the world
-frame:
+Each scan is compared with the known map (the drawing: tank and ``known = true``
+obstacles). What the drawing lacks goes into the map as world-frame points:
 
 * ``targets`` mode: one point per detection that does not lie on a known surface (its
   known-map distance exceeds ``tolerance + angle_slope·range``, the slope covering the
-  bearing noise), at its range along its bearing. A per-sector prediction is not enough
-  here: a mapped wall nearer in the same sector must not hide an unmapped valve behind it;
-* ``range`` mode: the bearing inside the sector is unknown, so the reading becomes an arc
-  of ``arc_points`` points across the sector's azimuth at the measured range (a
-  conservative guess: the surface is somewhere on it);
+  bearing noise), at its range along its bearing. A per-sector test is not enough here: a
+  mapped wall nearer in the same sector must not hide an unmapped valve behind it. Such a
+  point is a measurement and counts at once;
+* ``range`` mode: a reading shorter than the known-map prediction (computed exactly with
+  :meth:`safefly.radar.RadarArray.true_hits`) by more than ``tolerance`` has an unknown
+  bearing inside its sector, so it becomes an arc of ``arc_points`` points across the
+  sector's azimuth at the measured range (the surface is somewhere on it). Arcs are added
+  at keyframes (the drone moved, turned or waited since the last one); arc points in space
+  a recent keyframe saw empty are dropped, and an arc cell counts as an obstacle point
+  (:meth:`LocalMap.points`) only once ``range_confirm`` keyframes' arcs put a point in it:
+  a moving drone's arcs cross where the surface is;
 * ``boolean`` mode has no range and adds nothing.
 
-Points are kept on a voxel grid (one per cell, the newest wins) and forgotten ``ttl``
-seconds after they were last seen.
+Points are kept on a voxel grid (one per cell, the newest wins), carved away when a newer
+scan sees through them, and forgotten ``ttl`` seconds after they were last seen.
 """
 
 from __future__ import annotations
@@ -28,8 +31,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from safefly.errors import ConfigError, InputError
-from safefly.radar.scan import RadarScan
+from safefly.radar.geometry import build_pyramids
+from safefly.radar.scan import RadarScan, SensorSpec
 from safefly.validation import check_numbers
+
+_ANGLE_BAND = 0.02  # a point carves only this far [rad] inside a pyramid face
+_KEY_OFFSET = 1 << 20  # cell indices are shifted by this to pack (i, j, k) in one int64
 
 
 @dataclass(frozen=True)
@@ -49,6 +56,18 @@ class LocalMapConfig:
         Points per range-mode reading, spread over the sector's azimuth (≥ 1).
     angle_slope : float
         Extra tolerance per metre of range for targets (bearing noise) [m/m].
+    keyframes : int
+        Range-mode scans kept as free-space evidence against new arcs (≥ 0).
+    keyframe_step : float
+        A range scan becomes a keyframe when the drone moved this far since the last [m].
+    keyframe_turn : float
+        ... or turned its heading by this much [rad].
+    keyframe_period : float
+        ... or this long passed [s]. Range arcs are added at keyframes only.
+    range_confirm : int
+        A range-mode arc cell is an obstacle point (:meth:`LocalMap.points`) once this
+        many keyframes' arcs put a point in it (≥ 1; a moving drone's arcs cross where the
+        surface is; 1 keeps every arc). Targets count as confirmed at once.
     """
 
     cell: float = 0.25
@@ -56,11 +75,25 @@ class LocalMapConfig:
     tolerance: float = 0.3
     arc_points: int = 5
     angle_slope: float = 0.1
+    keyframes: int = 64
+    keyframe_step: float = 0.25
+    keyframe_turn: float = 0.15
+    keyframe_period: float = 1.0
+    range_confirm: int = 2
 
     def __post_init__(self) -> None:
         if not (isinstance(self.angle_slope, int | float) and 0 <= self.angle_slope < 1):
             raise ConfigError(f"local_map.angle_slope must be in [0, 1), got {self.angle_slope!r}")
-        check_numbers(self, "local_map", positive=("cell", "ttl", "tolerance"))
+        positive = ("cell", "ttl", "tolerance", "keyframe_step", "keyframe_turn")
+        positive += ("keyframe_period",)
+        check_numbers(self, "local_map", positive=positive)
+        if isinstance(self.keyframes, bool) or not isinstance(self.keyframes, int):
+            raise ConfigError(f"local_map.keyframes must be an integer, got {self.keyframes!r}")
+        if not 0 <= self.keyframes <= 4096:
+            raise ConfigError(f"local_map.keyframes must be in [0, 4096], got {self.keyframes}")
+        rc = self.range_confirm
+        if isinstance(rc, bool) or not isinstance(rc, int) or not 1 <= rc <= 64:
+            raise ConfigError(f"local_map.range_confirm must be an integer in [1, 64], got {rc!r}")
         if isinstance(self.arc_points, bool) or not isinstance(self.arc_points, int):
             raise ConfigError(f"local_map.arc_points must be an integer, got {self.arc_points!r}")
         if not 1 <= self.arc_points <= 31:
@@ -80,6 +113,11 @@ class LocalMap:
         The known map (``distance(points)``), to tell mapped from unmapped targets.
     config : LocalMapConfig, optional
         Parameters.
+
+    Notes
+    -----
+    The store is three parallel arrays (cell keys, points, stamps) rather than a dict, so
+    adding, carving and expiring are a few vectorised numpy passes per scan.
     """
 
     def __init__(
@@ -88,19 +126,31 @@ class LocalMap:
         self.predictor = predictor
         self.known_world = known_world
         self.config = config or LocalMapConfig()
-        self._cells: dict[tuple[int, int, int], tuple[np.ndarray, float]] = {}
-        self._cache: np.ndarray | None = None
+        self._size = np.asarray(getattr(known_world, "tank").size, dtype=float)  # noqa: B009
+        self._n_known = len(getattr(known_world, "obstacles"))  # noqa: B009
         self._arc_cache: dict[tuple[int, float], np.ndarray] = {}
+        self._geom: _SensorGeometry | None = None
         self.predicted: np.ndarray | None = None
         """Known-map ranges (S,) predicted for the last scan given to :meth:`update` [m]."""
+        self.reset()
 
     def reset(self) -> None:
-        """Forget every point."""
-        self._cells.clear()
-        self._cache = None
+        """Forget every point and every keyframe."""
+        self._keys = np.zeros(0, dtype=np.int64)
+        self._pts = np.zeros((0, 3))
+        self._stamp = np.zeros(0)
+        self._hits = np.zeros(0, dtype=np.int64)
+        self._kf_pos = np.zeros((0, 3))
+        self._kf_rot = np.zeros((0, 3, 3))
+        self._kf_seen = np.zeros((0, 0))
+        self._kf_t = np.zeros(0)
+        self._live: np.ndarray | None = None
+        self._last_scan: RadarScan | None = None
+        self._last_unmapped: tuple[np.ndarray, ...] = ()
 
     def __len__(self) -> int:
-        return len(self._cells)
+        """Number of stored cells (confirmed or not)."""
+        return int(self._keys.shape[0])
 
     def _arc(self, k: int, boresight: np.ndarray, half_width: float) -> np.ndarray:
         """Body-frame unit directions (arc_points, 3) across sensor ``k``'s azimuth."""
@@ -113,12 +163,19 @@ class LocalMap:
                 arc = b.reshape(1, 3) / np.linalg.norm(b)
             else:
                 az0 = math.atan2(b[1], b[0])
-                az = az0 + np.linspace(-half_width, half_width, n)
+                edge = max(0.0, half_width - 2.0 * _ANGLE_BAND)  # just inside the faces
+                az = az0 + np.linspace(-edge, edge, n)
                 arc = np.stack([np.cos(az), np.sin(az), np.zeros(n)], axis=1)
             self._arc_cache[key] = arc
         return arc
 
-    def update(self, scan: RadarScan, position: np.ndarray) -> int:
+    def _geometry(self, scan: RadarScan) -> _SensorGeometry:
+        g = self._geom
+        if g is None or g.sensors is not scan.sensors:
+            g = self._geom = _SensorGeometry.of(scan.sensors)
+        return g
+
+    def update(self, scan: RadarScan, position: np.ndarray, bounds: bool = False) -> int:
         """Add the unexplained readings of one scan taken at ``position``.
 
         Parameters
@@ -127,6 +184,10 @@ class LocalMap:
             The scan (its ``rotation`` is used).
         position : ndarray, shape (3,)
             Drone centre when the scan was taken, world frame [m].
+        bounds : bool
+            The ranges are lower bounds of the nearest surface (a ``boolean`` scan turned
+            into ``range`` by the free-space memory): the surface may lie beyond the arc,
+            so arcs from several poses need not cross at it, and each arc counts at once.
 
         Returns
         -------
@@ -142,73 +203,153 @@ class LocalMap:
         if p.shape != (3,) or not np.all(np.isfinite(p)):
             raise InputError(f"LocalMap.update: position must be 3 finite numbers, got {p!r}")
         self._expire(scan.t)
+        self._last_scan = None
         if scan.mode == "boolean":
             return 0
         rot = np.asarray(scan.rotation, dtype=float)
-        dist, _ = self.predictor.true_hits(p, rot)  # type: ignore[attr-defined]
-        pred = np.asarray(dist, dtype=float).min(axis=0)
-        self.predicted = pred
-        if pred.shape[0] != scan.n:
-            raise InputError(
-                f"LocalMap.update: scan has {scan.n} sensors, the predictor {pred.shape[0]}"
-            )
-        tol = self.config.tolerance
-        healthy = np.asarray(scan.healthy, dtype=bool)
-        new: list[np.ndarray] = []
-        count = 0
-        if scan.mode == "targets" and scan.targets:
-            for k, tg in enumerate(scan.targets):
-                if not healthy[k] or tg.shape[0] == 0:
-                    continue
-                q = p + (tg[:, 1:4] @ rot.T) * tg[:, 0:1]
-                sel = self.unmapped(q, tg[:, 0])
-                if np.any(sel):
-                    count += int(sel.sum())
-                    new.append(q[sel])
+        by_target = scan.mode == "targets" and bool(scan.targets)
+        if by_target:
+            # targets are told apart one by one against the known surfaces; no prediction
+            self.predicted = pred = None
         else:
-            ranges = np.asarray(scan.ranges, dtype=float)
-            for k in np.flatnonzero(healthy & np.isfinite(ranges) & (ranges < pred - tol)):
-                s = scan.sensors[k]
-                arc = self._arc(int(k), s.boresight, s.half_width)
-                new.append(p + (arc @ rot.T) * ranges[k])
-                count += 1
-        if scan.mode in ("range", "targets"):
-            self._carve(scan, p, rot)
-        if new:
-            self._add(np.vstack(new), scan.t)
+            dist, _ = self.predictor.true_hits(p, rot)  # type: ignore[attr-defined]
+            pred = np.asarray(dist, dtype=float).min(axis=0)
+            self.predicted = pred
+            if pred.shape[0] != scan.n:
+                raise InputError(
+                    f"LocalMap.update: scan has {scan.n} sensors, the predictor {pred.shape[0]}"
+                )
+        geom = self._geometry(scan)
+        healthy = np.asarray(scan.healthy, dtype=bool)
+        ranges = np.asarray(scan.ranges, dtype=float)
+        seen = self._seen(scan, geom)
+        new = np.zeros((0, 3))
+        count = 0
+        if by_target:
+            sizes = [tg.shape[0] for tg in scan.targets]
+            if sum(sizes):
+                tg = np.vstack([t for t in scan.targets if t.shape[0]])
+                q = p + (tg[:, 1:4] @ rot.T) * tg[:, 0:1]
+                flags = self.unmapped(q, tg[:, 0])
+                self._last_unmapped = tuple(np.split(flags, np.cumsum(sizes)[:-1]))
+                self._last_scan = scan
+                sel = flags & healthy[np.repeat(np.arange(scan.n), sizes)]
+                count = int(sel.sum())
+                new = q[sel]
+        elif pred is not None:
+            tol = self.config.tolerance
+            unexplained = np.flatnonzero(healthy & np.isfinite(ranges) & (ranges < pred - tol))
+            count = int(unexplained.size)
+            if count and self._is_keyframe(scan.t, p, rot):
+                arcs, owner = [], []
+                for i, k in enumerate(unexplained):
+                    s = scan.sensors[k]
+                    arc = self._arc(int(k), s.boresight, s.half_width) @ rot.T
+                    arcs.append(p + arc * ranges[k])
+                    owner.append(np.full(arcs[-1].shape[0], i))
+                new = self._plausible(np.vstack(arcs), np.concatenate(owner), geom)
+        self._carve(p, rot, seen, geom)
+        if scan.mode == "range":
+            self._keyframe(scan.t, p, rot, seen)
+        if new.shape[0]:
+            confirmed = scan.mode != "range" or bounds
+            self._add(new, scan.t, self.config.range_confirm if confirmed else 1)
         return count
 
-    def _carve(self, scan: RadarScan, p: np.ndarray, rot: np.ndarray) -> None:
-        """Drop stored points that this scan sees through (free space up to its range)."""
-        if not self._cells:
-            return
-        keys = list(self._cells)
-        pts = np.array([self._cells[k][0] for k in keys])
-        rel = (pts - p) @ rot  # body frame
-        dist = np.linalg.norm(rel, axis=1)
+    @staticmethod
+    def _seen(scan: RadarScan, geom: _SensorGeometry) -> np.ndarray:
+        """Range up to which each sensor saw free space (S,) [m]; ``-inf`` = no evidence."""
         ranges = np.asarray(scan.ranges, dtype=float)
-        healthy = np.asarray(scan.healthy, dtype=bool)
-        tol = self.config.tolerance
-        drop = np.zeros(len(keys), dtype=bool)
-        safe = np.maximum(dist, 1e-9)
-        az = np.arctan2(rel[:, 1], rel[:, 0])
-        el = np.arcsin(np.clip(rel[:, 2] / safe, -1.0, 1.0))
-        fresh = scan.ages() <= 0.3
-        for k, s in enumerate(scan.sensors):
-            if not (healthy[k] and fresh[k]) or np.isnan(ranges[k]):
-                continue
-            seen = min(float(ranges[k]), float(s.max_range))
-            b = np.asarray(s.boresight, dtype=float)
-            if abs(b[2]) > 0.9:
-                inside = (rel @ b) / safe >= math.cos(s.half_width)
-            else:
-                err = np.angle(np.exp(1j * (az - math.atan2(b[1], b[0]))))
-                inside = (np.abs(err) <= s.half_width) & (np.abs(el) <= s.half_height)
-            drop |= inside & (dist < seen - tol)
+        ok = np.asarray(scan.healthy, dtype=bool) & (scan.ages() <= 0.3) & ~np.isnan(ranges)
+        return np.where(ok, np.minimum(ranges, geom.max_range), -np.inf)
+
+    def _seen_through(
+        self,
+        q: np.ndarray,
+        pos: np.ndarray,
+        rot: np.ndarray,
+        seen: np.ndarray,
+        geom: _SensorGeometry,
+    ) -> np.ndarray:
+        """Which points ``q`` (N, 3) some of the poses ``pos`` (K, 3), ``rot`` (K, 3, 3)
+        saw as free space, given their free ranges ``seen`` (K, S). Shape (N,)."""
+        rel = np.einsum("knj,kji->kni", q[None, :, :] - pos[:, None, :], rot)  # body, (K,N,3)
+        dist = np.linalg.norm(rel, axis=2)
+        # inside sensor s's pyramid (with an angular safety band): every face n·x <= -δ|x|
+        side = np.einsum("knc,sjc->knsj", rel, geom.normals)
+        inside = np.all(side <= -_ANGLE_BAND * dist[..., None, None], axis=3)  # (K,N,S)
+        free = inside & (dist[..., None] < seen[:, None, :] - self.config.tolerance)
+        return free.any(axis=(0, 2))
+
+    def _plausible(self, arcs: np.ndarray, owner: np.ndarray, geom: _SensorGeometry) -> np.ndarray:
+        """The points of range-mode arcs (n, 3) that no keyframe saw as free space.
+
+        ``owner`` (n,) numbers the reading each point belongs to. A reading all of whose
+        points were seen free keeps them all (a contradiction: something moved or the
+        reading is noise; keep the conservative guess).
+        """
+        kf = self._kf_pos
+        if kf.shape[0] == 0:
+            return arcs
+        reach = float(geom.max_range.max()) + self.config.tolerance
+        near = np.sum((kf[:, None, :] - arcs[None, :, :]) ** 2, axis=2).min(axis=1) < reach**2
+        if not np.any(near):
+            return arcs
+        rejected = self._seen_through(arcs, kf[near], self._kf_rot[near], self._kf_seen[near], geom)
+        all_rejected = np.bincount(owner, ~rejected) == 0
+        keep = ~rejected | all_rejected[owner]
+        return arcs[keep]
+
+    def _is_keyframe(self, t: float, p: np.ndarray, rot: np.ndarray) -> bool:
+        """Whether a range scan at this pose adds evidence: the first, or the drone moved
+        ``keyframe_step``, turned ``keyframe_turn`` or waited ``keyframe_period`` since the
+        last keyframe."""
+        cfg = self.config
+        if self._kf_pos.shape[0] == 0:
+            return True
+        moved = float(np.linalg.norm(p - self._kf_pos[-1]))
+        turned = float(np.arccos(np.clip(rot[:, 0] @ self._kf_rot[-1][:, 0], -1.0, 1.0)))
+        waited = float(t) - float(self._kf_t[-1])
+        return bool(
+            moved >= cfg.keyframe_step
+            or turned >= cfg.keyframe_turn
+            or waited >= cfg.keyframe_period
+            or waited < 0.0
+        )
+
+    def _keyframe(self, t: float, p: np.ndarray, rot: np.ndarray, seen: np.ndarray) -> None:
+        """Keep this scan's free space as a keyframe when :meth:`_is_keyframe`."""
+        cfg = self.config
+        if not self._is_keyframe(t, p, rot):
+            return
+        if self._kf_seen.shape[1] != seen.shape[0]:
+            self._kf_pos = np.zeros((0, 3))
+            self._kf_rot = np.zeros((0, 3, 3))
+            self._kf_seen = np.zeros((0, seen.shape[0]))
+            self._kf_t = np.zeros(0)
+        keep = slice(-(cfg.keyframes - 1), None) if cfg.keyframes > 1 else slice(0, 0)
+        self._kf_pos = np.vstack([self._kf_pos[keep], p])
+        self._kf_rot = np.concatenate([self._kf_rot[keep], rot[None]])
+        self._kf_seen = np.vstack([self._kf_seen[keep], seen])
+        self._kf_t = np.append(self._kf_t[keep], float(t))
+
+    def _carve(
+        self, p: np.ndarray, rot: np.ndarray, seen: np.ndarray, geom: _SensorGeometry
+    ) -> None:
+        """Drop stored points that this scan sees through (free space up to its range)."""
+        if not self._keys.shape[0]:
+            return
+        reach = float(np.max(seen, initial=-np.inf))
+        if reach <= self.config.tolerance:
+            return
+        near = np.flatnonzero(np.sum((self._pts - p) ** 2, axis=1) < reach * reach)
+        if near.size == 0:
+            return
+        drop = self._seen_through(self._pts[near], p[None], rot[None], seen[None], geom)
         if np.any(drop):
-            for i in np.flatnonzero(drop):
-                del self._cells[keys[i]]
-            self._cache = None
+            keep = np.ones(self._keys.shape[0], dtype=bool)
+            keep[near[drop]] = False
+            self._filter(keep)
 
     def unmapped(self, points: np.ndarray, ranges: np.ndarray) -> np.ndarray:
         """Which target points (k, 3) [m] seen at ``ranges`` (k,) [m] lie on no known surface.
@@ -219,32 +360,74 @@ class LocalMap:
         """
         q = np.asarray(points, dtype=float).reshape(-1, 3)
         r = np.asarray(ranges, dtype=float).reshape(-1)
-        d = np.asarray(self.known_world.distance(q), dtype=float)  # type: ignore[attr-defined]
+        d = self._known_distance(q)
         cfg = self.config
         return np.isfinite(r) & (d > cfg.tolerance + cfg.angle_slope * r)
 
-    def _add(self, pts: np.ndarray, t: float) -> None:
-        keys = np.floor(pts / self.config.cell).astype(np.int64)
-        for key, q in zip(map(tuple, keys), pts, strict=True):
-            self._cells[key] = (q, float(t))
-        self._cache = None
+    def _known_distance(self, q: np.ndarray) -> np.ndarray:
+        """Distance [m] of points (k, 3) to the known map: the tank faces (negative
+        outside the tank: beyond a wall counts as on it) and the known obstacles."""
+        size = self._size
+        d = np.minimum(q, size - q).min(axis=1)
+        if self._n_known and q.shape[0]:
+            obst = np.asarray(self.known_world.obstacle_distances(q), dtype=float)  # type: ignore[attr-defined]
+            d = np.minimum(d, obst[:, 1:].min(axis=1))
+        return d
+
+    def unmapped_of(self, scan: RadarScan) -> tuple[np.ndarray, ...] | None:
+        """Per-sensor unmapped flags of the targets of ``scan`` if it was the last one
+        given to :meth:`update` (a tuple of bool arrays, one per sensor), else None."""
+        return self._last_unmapped if scan is self._last_scan else None
+
+    def _filter(self, keep: np.ndarray) -> None:
+        self._keys = self._keys[keep]
+        self._pts = self._pts[keep]
+        self._stamp = self._stamp[keep]
+        self._hits = self._hits[keep]
+        self._live = None
+
+    def _add(self, pts: np.ndarray, t: float, hits: int) -> None:
+        """Store points (n, 3) stamped ``t``: one per cell, the newest wins; each cell's
+        evidence count grows by ``hits``. The cell keys are kept sorted."""
+        ijk = np.floor(pts / self.config.cell).astype(np.int64) + _KEY_OFFSET
+        keys = (ijk[:, 0] << 42) | (ijk[:, 1] << 21) | ijk[:, 2]
+        # within the batch the last point of a cell wins
+        uniq, last = np.unique(keys[::-1], return_index=True)
+        last = keys.shape[0] - 1 - last
+        pos = np.searchsorted(self._keys, uniq)
+        found = pos < self._keys.shape[0]
+        found[found] = self._keys[pos[found]] == uniq[found]
+        i = pos[found]
+        self._pts[i] = pts[last[found]]
+        self._stamp[i] = float(t)
+        self._hits[i] += hits
+        if not np.all(found):
+            at = pos[~found]
+            self._keys = np.insert(self._keys, at, uniq[~found])
+            self._pts = np.insert(self._pts, at, pts[last[~found]], axis=0)
+            self._stamp = np.insert(self._stamp, at, float(t))
+            self._hits = np.insert(self._hits, at, hits)
+        self._live = None
 
     def _expire(self, t: float) -> None:
         horizon = float(t) - self.config.ttl
-        old = [k for k, (_, ts) in self._cells.items() if ts < horizon]
-        for k in old:
-            del self._cells[k]
-        if old:
-            self._cache = None
+        if self._stamp.shape[0] and self._stamp.min() < horizon:
+            self._filter(self._stamp >= horizon)
+        if self._kf_t.shape[0] and self._kf_t[0] < horizon:
+            live = self._kf_t >= horizon
+            self._kf_pos = self._kf_pos[live]
+            self._kf_rot = self._kf_rot[live]
+            self._kf_seen = self._kf_seen[live]
+            self._kf_t = self._kf_t[live]
 
     def points(self) -> np.ndarray:
-        """All live points, world frame [m], shape (k, 3)."""
-        if self._cache is None:
-            if self._cells:
-                self._cache = np.array([q for q, _ in self._cells.values()])
-            else:
-                self._cache = np.zeros((0, 3))
-        return self._cache
+        """Live points, world frame [m], shape (k, 3) (read-only): every target, and the
+        range-mode arc points of cells that ``range_confirm`` keyframes put there."""
+        if self._live is None:
+            live = self._pts[self._hits >= self.config.range_confirm]
+            live.setflags(write=False)
+            self._live = live
+        return self._live
 
     def near(self, position: np.ndarray, radius: float) -> np.ndarray:
         """Live points within ``radius`` [m] of ``position`` (3,), shape (k, 3)."""
@@ -255,52 +438,87 @@ class LocalMap:
         return pts[d2 <= radius * radius]
 
 
+@dataclass(frozen=True)
+class _SensorGeometry:
+    """A scan's array geometry: unit face normals of every sensor's pyramid, body frame.
+
+    Attributes
+    ----------
+    sensors : tuple of SensorSpec
+        The geometry these arrays were built from.
+    normals : ndarray, shape (S, 4, 3)
+        Outward unit normals; ``x`` is inside sensor ``s`` iff ``normals[s] @ x <= 0``.
+    max_range : ndarray, shape (S,)
+        Detection ranges [m].
+    """
+
+    sensors: tuple[SensorSpec, ...]
+    normals: np.ndarray
+    max_range: np.ndarray
+
+    @classmethod
+    def of(cls, sensors: tuple[SensorSpec, ...]) -> _SensorGeometry:
+        return cls(
+            sensors=sensors,
+            normals=np.asarray(build_pyramids(sensors).normals, dtype=float),
+            max_range=np.array([float(s.max_range) for s in sensors]),
+        )
+
+
 def mask_known(scan: RadarScan, local_map: LocalMap, position: np.ndarray) -> RadarScan:
     """The scan with every reading the known map explains removed.
 
-    A sector whose range is not shorter than the known-map prediction
+    ``targets`` mode: targets on a known surface (:meth:`LocalMap.unmapped` False) are
+    dropped, and a sector reports the range of its nearest remaining target (``inf`` if
+    none; the radar reports a sector's nearest target as its range, faults included).
+    ``range`` mode: a sector whose range is not shorter than the known-map prediction
     (``local_map.predicted``, from the last :meth:`LocalMap.update`) by more than the
     tolerance sees nothing nearer than a mapped surface, which the global layer keeps its
-    distance to: it is reported as seeing nothing. Targets on a known surface
-    (:meth:`LocalMap.unmapped` False) are dropped; a sector keeps its range only if an
-    unmapped target or an unexplained range remains (then its range is the nearest of
-    those). What is left is what the drawing lacks, for the radar safety filter.
+    distance to: it is reported as seeing nothing. What is left is what the drawing
+    lacks, for the radar safety filter.
 
     Parameters
     ----------
     scan : RadarScan
-        The measured scan (the one last given to ``local_map.update``).
+        The measured scan (the one last given to ``local_map.update``; in ``targets`` mode
+        its per-target flags are reused, another scan is classified afresh).
     local_map : LocalMap
-        Its ``predicted`` ranges, known map and tolerances are used.
+        Its known map, tolerances and (``range`` mode) ``predicted`` ranges are used.
     position : ndarray, shape (3,)
         Drone centre at scan time [m].
 
     Raises
     ------
     InputError
-        ``local_map`` has no prediction for a scan of this many sensors.
+        ``range`` mode and ``local_map`` has no prediction for a scan of this many sensors.
     """
-    pred = local_map.predicted
-    if pred is None or pred.shape[0] != scan.n:
-        raise InputError("mask_known: the local map has no prediction for this scan")
     if scan.mode == "boolean":
         return scan
-    tol = local_map.config.tolerance
-    ranges = np.asarray(scan.ranges, dtype=float)
-    unknown = np.isfinite(ranges) & (ranges < pred - tol)
-    new_ranges = np.where(unknown, ranges, np.inf)
     targets = scan.targets
     if scan.mode == "targets" and targets:
         p = np.asarray(position, dtype=float).reshape(3)
         rot = np.asarray(scan.rotation, dtype=float)
+        flags = local_map.unmapped_of(scan)
+        new_ranges = np.full(scan.n, np.inf)
         kept = []
         for k, tg in enumerate(targets):
             if tg.shape[0]:
-                q = p + (tg[:, 1:4] @ rot.T) * tg[:, 0:1]
-                tg = tg[local_map.unmapped(q, tg[:, 0])]
+                if flags is None:
+                    q = p + (tg[:, 1:4] @ rot.T) * tg[:, 0:1]
+                    sel = local_map.unmapped(q, tg[:, 0])
+                else:
+                    sel = flags[k]
+                tg = tg[sel]
                 if tg.shape[0]:
-                    new_ranges[k] = min(new_ranges[k], float(tg[:, 0].min()))
+                    new_ranges[k] = float(tg[:, 0].min())
             kept.append(tg)
         targets = tuple(kept)
+    else:
+        pred = local_map.predicted
+        if pred is None or pred.shape[0] != scan.n:
+            raise InputError("mask_known: the local map has no prediction for this scan")
+        ranges = np.asarray(scan.ranges, dtype=float)
+        unknown = np.isfinite(ranges) & (ranges < pred - local_map.config.tolerance)
+        new_ranges = np.where(unknown, ranges, np.inf)
     detected = np.asarray(scan.detected, dtype=bool) & np.isfinite(new_ranges)
     return dataclasses.replace(scan, ranges=new_ranges, detected=detected, targets=targets)

@@ -1,4 +1,4 @@
-"""Command line: ``safefly run | list | demo``.
+"""Command line: ``safefly run | list | demo | bridge | sitl``.
 
 Every safefly error (missing file, unknown scenario or algorithm, bad TOML,
 bad value) prints one line ``safefly: error: ...`` to stderr and exits with 2.
@@ -145,6 +145,9 @@ def build_parser() -> argparse.ArgumentParser:
     demo = sub.add_parser("demo", help="run the demo and write its plot")
     demo.add_argument("--out", default="out", metavar="DIR", help="output directory (default out)")
     demo.set_defaults(func=cmd_demo)
+    from safefly.mavlink.cli import add_parsers as add_mavlink_parsers
+
+    add_mavlink_parsers(sub)  # bridge, sitl
     return parser
 
 

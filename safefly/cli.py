@@ -1,4 +1,4 @@
-"""Command line: ``safefly run | list | demo | bridge | sitl``.
+"""Command line: ``safefly run | list | demo | bridge | sitl | calibrate``.
 
 Every safefly error (missing file, unknown scenario or algorithm, bad TOML,
 bad value) prints one line ``safefly: error: ...`` to stderr and exits with 2.
@@ -148,6 +148,9 @@ def build_parser() -> argparse.ArgumentParser:
     from safefly.mavlink.cli import add_parsers as add_mavlink_parsers
 
     add_mavlink_parsers(sub)  # bridge, sitl
+    from safefly.calibrate.cli import add_parser as add_calibrate_parser
+
+    add_calibrate_parser(sub)
     return parser
 
 

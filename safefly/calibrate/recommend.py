@@ -1,0 +1,176 @@
+"""Filter values for a fitted vehicle: ``a_brake`` and ``t_delay`` that cover its stops and
+keep its approach to ``d_safe`` damped.
+
+The fitted response (:mod:`safefly.calibrate.response`) stands in for the vehicle in the two
+checks :mod:`safefly.filter.braking_model` runs on the simulated stack:
+
+* **stops** — from steady speed ``v`` the command is held one filter period (the decision
+  waits for the next scan), then zero; the travel is one
+  :class:`~safefly.filter.braking_model.BrakingSample`; :func:`fit_braking` turns them into
+  the tightest covering ``t_delay`` for the chosen ``a_brake``;
+* **approach** — the one-dimensional closed loop of a braking row: each filter tick the
+  remaining distance ``D`` gives the command ``min(v, v_stop(D))``; the smallest
+  ``t_delay`` whose approach passes the margin by at most ``tolerance`` (bisection).
+
+``a_brake`` is the smallest acceleration limit among the fitted axes, or, where a log never
+reached the limit, the largest acceleration it shows (what the vehicle is known to do).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from safefly.calibrate.response import ResponseFit, integrate
+from safefly.constraints.stopping import stopping_speed
+from safefly.errors import InputError
+from safefly.filter.braking_model import BrakingSample, fit_braking
+
+DT_SIM = 0.005
+"""Integration step of the checks [s]."""
+
+
+@dataclass(frozen=True)
+class Recommendation:
+    """``[filter]`` values for one vehicle.
+
+    Attributes
+    ----------
+    a_brake : float
+        Deceleration to trust [m/s²].
+    t_delay : float
+        Reaction time [s] (covers the stops and the approach).
+    approach_delay : float
+        Smallest ``t_delay`` whose approach passes the margin by ≤ ``tolerance`` [s].
+    axis : str
+        The slowest fitted axis (largest ``delay + tau``), the one simulated.
+    a_basis : str
+        ``"limit"`` (a fitted acceleration limit) or ``"seen"`` (largest acceleration in the
+        log: the limit was never reached).
+    rate : float
+        Filter rate assumed [Hz].
+    """
+
+    a_brake: float
+    t_delay: float
+    approach_delay: float
+    axis: str
+    a_basis: str
+    rate: float
+
+    def as_filter_values(self) -> dict[str, float]:
+        """``{"a_brake": ..., "t_delay": ...}`` rounded up to 0.01 for a ``[filter]`` table."""
+        return {
+            "a_brake": math.floor(self.a_brake * 100.0) / 100.0,
+            "t_delay": math.ceil(self.t_delay * 100.0) / 100.0,
+        }
+
+
+class _Vehicle:
+    """The fitted axis as a 1-D vehicle on a fine grid, with its dead time."""
+
+    def __init__(self, fit: ResponseFit, accel: float) -> None:
+        self.delay_steps = round(fit.delay / DT_SIM)
+        self.k = 1.0 - math.exp(-DT_SIM / fit.tau)
+        self.lim = accel * DT_SIM
+
+
+def stop_distance(fit: ResponseFit, accel: float, speed: float, rate: float) -> float:
+    """Travel [m] from steady ``speed`` [m/s]: command held ``1/rate`` s, then zero."""
+    hold_s = 1.0 / rate
+    settle = fit.delay + 8.0 * fit.tau + speed / accel + 1.0
+    n = round((hold_s + settle) / DT_SIM)
+    t = np.arange(n) * DT_SIM
+    u = np.where(t - fit.delay < hold_s, speed, 0.0)
+    v = integrate(u, speed, fit.tau, accel, DT_SIM)
+    x = np.cumsum(v) * DT_SIM
+    return float(x.max())
+
+
+def approach_overshoot(
+    fit: ResponseFit,
+    accel: float,
+    a_brake: float,
+    t_delay: float,
+    speed: float,
+    rate: float,
+    gap: float = 4.0,
+    duration: float = 8.0,
+) -> float:
+    """``max travel − gap`` [m] of the braking-row approach (see the module doc)."""
+    veh = _Vehicle(fit, accel)
+    per_tick = max(1, round(1.0 / (rate * DT_SIM)))
+    n = round(duration / DT_SIM)
+    queue = [speed] * (veh.delay_steps + 1)  # commands still in the dead time
+    x, v, worst, cmd = 0.0, speed, 0.0, speed
+    for i in range(n):
+        if i % per_tick == 0:
+            d = max(gap - x, 0.0)
+            cmd = min(speed, float(stopping_speed(d, 0.0, 0.0, a_brake, t_delay)))
+        queue.append(cmd)
+        u = queue.pop(0)
+        dv = veh.k * (u - v)
+        dv = min(max(dv, -veh.lim), veh.lim)
+        v += dv
+        x += v * DT_SIM
+        worst = max(worst, x)
+    return worst - gap
+
+
+def recommend(
+    fits: Sequence[ResponseFit],
+    rate: float = 20.0,
+    v_max: float = 3.0,
+    tolerance: float = 0.01,
+) -> Recommendation:
+    """``a_brake`` and ``t_delay`` for the vehicle of ``fits`` (see the module doc).
+
+    Parameters
+    ----------
+    fits : sequence of ResponseFit
+        One per fitted axis (at least one).
+    rate : float
+        Filter rate [Hz].
+    v_max : float
+        Fastest approach to cover [m/s].
+    tolerance : float
+        Largest accepted pass of the margin in the approach [m].
+
+    Raises
+    ------
+    InputError
+        No fits, or no ``t_delay`` up to 5 s keeps the approach within ``tolerance``.
+    """
+    if not fits:
+        raise InputError("recommend: no fitted axis")
+    slow = max(fits, key=lambda f: f.lag)
+    limits = [(f.accel, "limit") if f.accel is not None else (f.accel_seen, "seen") for f in fits]
+    a_brake, basis = min(limits, key=lambda p: p[0])
+    if not a_brake > 0:
+        raise InputError("recommend: the log shows no acceleration to base a_brake on")
+    accel = a_brake  # the vehicle is not trusted to brake harder than a_brake
+    speeds = np.round(np.arange(0.2, v_max + 1e-9, 0.2), 10)
+    entry = [s for s in (1.0, 2.0, v_max) if s <= v_max]
+
+    def ok(t_delay: float) -> bool:
+        return all(
+            approach_overshoot(slow, accel, a_brake, t_delay, s, rate) <= tolerance for s in entry
+        )
+
+    lo, hi = 0.0, 5.0
+    if not ok(hi):
+        raise InputError(f"recommend: the approach overshoots by > {tolerance} m even at 5 s")
+    if ok(lo):
+        hi = lo
+    while hi - lo > 0.005:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (lo, mid) if ok(mid) else (mid, hi)
+    samples = [
+        BrakingSample(float(s), stop_distance(slow, accel, float(s), rate), math.nan)
+        for s in speeds
+    ]
+    fit = fit_braking(samples, a_grid=[a_brake], min_t_delay=hi)
+    return Recommendation(a_brake, fit.t_delay, hi, slow.axis, basis, float(rate))

@@ -72,7 +72,12 @@ def cmd_run(args: argparse.Namespace) -> int:
         raise SafeflyError(
             f"--duration: expected a positive number of seconds, got {args.duration}"
         )
-    scenario, log, m = _run_one(args.scenario, args.algorithm, args.duration)
+    if args.rerun:
+        from safefly.replay import cli as replay
+
+        scenario, log, m, scans = replay.run_recorded(args.scenario, args.algorithm, args.duration)
+    else:
+        scenario, log, m = _run_one(args.scenario, args.algorithm, args.duration)
     print(summary(m))
     if args.json:
         _write_json(args.json, m)
@@ -85,6 +90,8 @@ def cmd_run(args: argparse.Namespace) -> int:
 
         plot_run(log, scenario, args.plot)
         print(f"plot written to {args.plot}")
+    if args.rerun:
+        print(f"3D replay written to {replay.export(args.rerun, scenario, log, scans)}")
     return 0
 
 
@@ -139,6 +146,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--plot", metavar="OUT.png", help="write the run's figure to OUT.png")
     run.add_argument("--log", metavar="OUT", help="write the flight log (.npz or .csv)")
     run.add_argument("--duration", type=float, metavar="S", help="simulated time [s]")
+    run.add_argument("--rerun", metavar="OUT.rrd", help="write a 3D replay for rerun's viewer")
     run.set_defaults(func=cmd_run)
     lst = sub.add_parser("list", help="list the built-in scenarios and algorithms")
     lst.set_defaults(func=cmd_list)

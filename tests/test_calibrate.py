@@ -89,7 +89,7 @@ def test_own_simulated_log(tmp_path):
     """The simulator's vehicle: a ≈ 0.3 s lag; the values land near the measured defaults."""
     from safefly.sim.loop import simulate
 
-    path = simulate("filter-wall", duration=8.0).save(tmp_path / "wall.npz")
+    path = simulate("filter-wall").save(tmp_path / "wall.npz")
     result = calibrate(path)
     y = result["fits"]["y"]
     assert 0.2 <= y.lag <= 0.4 and y.rmse < 0.05

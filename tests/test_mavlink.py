@@ -335,3 +335,43 @@ def test_obstacle_distance_round_trip_sitl_to_bridge_over_udp():
         assert got.sensors[i].half_width == pytest.approx(src.half_width)
     res = bridge.filter.filter(np.zeros(3), got)
     assert res.sensor_fault and res.fault_sensors == ("b4",)  # s3 → bin (6 - 2) % 6
+
+
+def test_odometry_pose_with_body_velocity():
+    b = Bridge()
+    b.handle(wire(ENCODER.heartbeat_encode(2, 12, 129, 0, 4)), 0.0)
+    yaw = math.pi / 2  # nose east
+    q = (math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2))
+    msg = ENCODER.odometry_encode(
+        0, 1, 12, 1.0, 2.0, -3.0, q, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, [math.nan] * 21,
+        [math.nan] * 21,
+    )  # fmt: skip
+    b.handle(wire(msg), 0.0)
+    st = b.state()
+    np.testing.assert_allclose(st.position, [1.0, -2.0, 3.0])
+    np.testing.assert_allclose(st.velocity, [0.0, -1.0, 0.0], atol=1e-7)  # 1 m/s forward = east
+    assert st.yaw == pytest.approx(-math.pi / 2)
+
+
+def test_bridge_modules_import_no_simulation():
+    """The bridge's own modules import nothing of safefly.sim, safefly.world, safefly.model
+    (sitl, the simulator behind MAVLink, may)."""
+    import ast
+    from pathlib import Path
+
+    import safefly.mavlink as pkg
+
+    root = Path(pkg.__file__).parent
+    for path in sorted(root.glob("*.py")):
+        if path.name in ("sitl.py", "cli.py"):
+            continue
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            names = []
+            if isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.module:
+                names = [node.module]
+            for name in names:
+                assert not name.startswith(
+                    ("safefly.sim", "safefly.world", "safefly.model", "safefly.mavlink.sitl")
+                ), f"{path.name} imports {name}"

@@ -115,3 +115,19 @@ def test_link_loss_mid_flight_stops(tmp_path: Path):
     texts = [s for _, s in summary["statustext"]]
     assert "safefly: stop, no_pose" in texts
     assert any(line["status"] == "no_pose" for line in log)
+
+
+@pytest.mark.slow
+def test_range_messages_lost_mid_flight_stop(tmp_path: Path):
+    """Pose keeps coming, the ranges stop: the bridge stops for no_scan (scan timeout 0.5 s)."""
+    drop = 1.5
+    summary, arr, log = fly(tmp_path, 4.0, 4.5, "--drop-scans-at", str(drop))
+    assert any(line["status"] == "no_scan" for line in log)
+    t, sp = arr["t"], np.linalg.norm(arr["setpoint"], axis=1)
+    speed = np.linalg.norm(arr["velocity"], axis=1)
+    after = t > drop
+    first_zero = t[after][sp[after] == 0.0][0]
+    assert first_zero - drop <= 0.5 + 3 * TICK
+    assert np.all(sp[t >= first_zero] == 0.0)
+    assert np.all(speed[t >= first_zero + 1.5] < 0.05)
+    assert "safefly: stop, no_scan" in [s for _, s in summary["statustext"]]

@@ -16,8 +16,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from safefly.calibrate import calibrate
-from safefly.calibrate.cli import report
+from safefly.calibrate import calibrate, report
 from safefly.calibrate.synthetic import synthetic_axis, write_dataflash
 
 ROOT = Path(__file__).resolve().parents[1]

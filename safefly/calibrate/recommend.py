@@ -142,10 +142,14 @@ def recommend(
     Raises
     ------
     InputError
-        No fits, or no ``t_delay`` up to 5 s keeps the approach within ``tolerance``.
+        No fits, a non-positive ``rate``/``v_max``/``tolerance``, or no ``t_delay`` up to
+        5 s keeps the approach within ``tolerance``.
     """
     if not fits:
         raise InputError("recommend: no fitted axis")
+    for name, value in (("rate", rate), ("v_max", v_max), ("tolerance", tolerance)):
+        if not (math.isfinite(value) and value > 0):
+            raise InputError(f"recommend: {name} must be a positive number, got {value!r}")
     slow = max(fits, key=lambda f: f.lag)
     limits = [(f.accel, "limit") if f.accel is not None else (f.accel_seen, "seen") for f in fits]
     a_brake, basis = min(limits, key=lambda p: p[0])

@@ -65,7 +65,8 @@ class BridgeConfig:
     sticks : StickConfig
         ``MANUAL_CONTROL`` scaling.
     filter : FilterConfig
-        The safety filter's parameters (``d_safe``, ``a_brake``, ``t_delay``, …).
+        The safety filter's parameters (``d_safe``, ``a_brake``, ``t_delay``, …); its ``dt``
+        is set to ``1/rate``.
     """
 
     rate: float = 20.0
@@ -93,6 +94,8 @@ class BridgeConfig:
         if o.shape != (3,) or not np.isfinite(o).all():
             raise ConfigError(f"BridgeConfig.origin must be 3 finite numbers, got {self.origin!r}")
         object.__setattr__(self, "origin", tuple(float(c) for c in o))
+        if self.filter.dt != 1.0 / self.rate:
+            object.__setattr__(self, "filter", self.filter.replace(dt=1.0 / self.rate))
 
 
 @dataclass(frozen=True)

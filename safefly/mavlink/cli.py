@@ -38,7 +38,8 @@ def cmd_bridge(args: argparse.Namespace) -> int:
     from safefly.mavlink.sticks import StickConfig
 
     _positive("duration", args.duration)
-    fcfg = FilterConfig.from_mapping(_filter_overrides(args) | {"dt": 1.0 / args.rate})
+    _positive("rate", args.rate)
+    fcfg = FilterConfig.from_mapping(_filter_overrides(args))
     cfg = BridgeConfig(
         rate=args.rate,
         pose_timeout=args.pose_timeout,
@@ -47,7 +48,11 @@ def cmd_bridge(args: argparse.Namespace) -> int:
         sticks=StickConfig(speed=args.stick_speed, climb=args.stick_climb),
         filter=fcfg,
     )
-    print(f"safefly bridge on {args.connect}: filter at {cfg.rate:g} Hz, d_safe {fcfg.d_safe:g} m")
+    fc = cfg.filter
+    print(
+        f"safefly bridge on {args.connect}: filter at {cfg.rate:g} Hz, d_safe {fc.d_safe:g} m, "
+        f"a_brake {fc.a_brake:g} m/s², t_delay {fc.t_delay:g} s"
+    )
     s = run_bridge(args.connect, cfg, args.duration, args.status_log, system=args.system)
     counts = ", ".join(f"{k} {v}" for k, v in sorted(s.statuses.items())) or "none"
     print(f"{s.ticks} set-points in {s.wall_s:.1f} s ({counts}); {s.rejected} messages rejected")

@@ -8,6 +8,7 @@ on bad bytes (pymavlink drops them).
 from __future__ import annotations
 
 import math
+import os
 import time
 from typing import Any
 
@@ -56,10 +57,10 @@ class Link:
     """
 
     def __init__(self, url: str, system: int, component: int) -> None:
-        mavutil = _mavutil()
-        import os
-
+        # pymavlink picks its wire version from this variable; OBSTACLE_DISTANCE's
+        # increment_f, angle_offset and frame exist only in MAVLink 2
         os.environ.setdefault("MAVLINK20", "1")
+        mavutil = _mavutil()
         try:
             self.conn = mavutil.mavlink_connection(
                 url, source_system=system, source_component=component, dialect="common"

@@ -29,7 +29,8 @@ from typing import Any
 
 import numpy as np
 
-from safefly.errors import ConfigError, SafeflyError
+from safefly.errors import ConfigError
+from safefly.filter.config import FilterConfig
 from safefly.mavlink.frames import flip
 from safefly.mavlink.link import Link
 from safefly.mavlink.ranges import ROTATION_PITCH_90, ROTATION_PITCH_270
@@ -224,7 +225,7 @@ def run_sitl(scenario: Any, url: str, options: SitlOptions, system: int = 1) -> 
     radar = RadarArray(sc.radar, sc.radar_faults, sc.world)
     pilot = make_pilot(sc.pilot, sc.start_yaw)
     radius = float(stack.params.radius)
-    d_safe = float((sc.filter or {}).get("d_safe", 1.0))
+    d_safe = float((sc.filter or {}).get("d_safe", FilterConfig.d_safe))
     dt = float(stack.rates.position_dt)
     sensors = radar.scan(0.0, np.asarray(sc.start, dtype=float), np.eye(3)).sensors
     sector_order(sensors)  # fail early on a layout OBSTACLE_DISTANCE cannot carry
@@ -315,8 +316,6 @@ def run_sitl(scenario: Any, url: str, options: SitlOptions, system: int = 1) -> 
                 rec["c"].append(clear)
                 rec["sp"].append(np.array(v_cmd, dtype=float))
                 rec["hold"].append(bool(holding))
-    except SafeflyError:
-        raise
     finally:
         link.close()
     return SitlResult(

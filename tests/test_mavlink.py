@@ -375,3 +375,40 @@ def test_bridge_modules_import_no_simulation():
                 assert not name.startswith(
                     ("safefly.sim", "safefly.world", "safefly.model", "safefly.mavlink.sitl")
                 ), f"{path.name} imports {name}"
+
+
+def test_a_quiet_distance_sensor_goes_stale_and_blocks():
+    b = Bridge()
+    up = ENCODER.distance_sensor_encode(0, 10, 500, 800, 3, 0, 24, 255, 1.0, 1.0)
+    for k in range(8):  # 0.05 s apart; the up sensor stops after the first message
+        now = 0.05 * k
+        feed_pose(b, now)
+        feed_bins(b, now, [501] * 72)
+        if k == 0:
+            b.handle(wire(up), now)
+        feed_sticks(b, now, z=1000)  # full climb
+    cmd = b.tick(0.35)  # the up reading is 0.35 s old > stale_timeout 0.25 s
+    assert cmd.sensor_fault and cmd.velocity[2] < 0.05
+    b.handle(wire(up), 0.36)
+    feed_sticks(b, 0.36, z=1000)
+    cmd = b.tick(0.4)
+    assert not cmd.sensor_fault and cmd.velocity[2] > 0.3
+
+
+def test_old_sticks_read_as_centred_and_altitude_is_held():
+    b = Bridge()
+    feed_pose(b, 0.0)  # NED z = -3: world z = 3
+    feed_bins(b, 0.0, [501] * 72)
+    feed_sticks(b, 0.0, x=1000)
+    assert b.tick(0.05).pilot[0] == pytest.approx(3.0)
+    feed_pose(b, 0.55)
+    feed_bins(b, 0.55, [501] * 72)
+    cmd = b.tick(0.6)  # sticks 0.6 s old > pilot_timeout 0.5 s
+    np.testing.assert_allclose(cmd.pilot, 0.0)
+    # vertical stick centred: the altitude of that moment is held
+    feed_sticks(b, 0.6)
+    b.tick(0.65)
+    b.handle(wire(ENCODER.local_position_ned_encode(0, 1.0, 2.0, -2.8, 0, 0, 0)), 0.7)
+    feed_sticks(b, 0.7)
+    cmd = b.tick(0.75)  # 0.2 m below the held altitude: climbs back
+    assert cmd.velocity[2] > 0.05

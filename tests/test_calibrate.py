@@ -120,3 +120,18 @@ def test_corrupt_ulog_is_an_error(tmp_path, capsys):
     p.write_bytes(b"\x00" * 100)
     assert main(["calibrate", str(p)]) == 2
     assert capsys.readouterr().err.startswith("safefly: error: ")
+
+
+def test_dataflash_text_log(tmp_path):
+    """ArduPilot's text DataFlash format (``.log``) reads like the binary one."""
+    a = synthetic_axis("z", 0.2, 0.4, 3.0, step=2.0, duration=15.0, seed=5)
+    lines = [
+        "FMT, 128, 89, FMT, BBnNZ, Type,Length,Name,Format,Columns",
+        "FMT, 202, 19, PSCD, Qff, TimeUS,TVD,VD",
+    ]
+    rows = zip(a.t, a.setpoint(a.t), a.v, strict=True)
+    lines += [f"PSCD, {round(t * 1e6)}, {-u:.6f}, {-v:.6f}" for t, u, v in rows]
+    path = tmp_path / "flight.log"
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    fit = calibrate(path, axes=("z",))["fits"]["z"]
+    assert fit.delay == pytest.approx(0.2, rel=0.10) and fit.tau == pytest.approx(0.4, rel=0.10)

@@ -100,7 +100,7 @@ def test_full_stick_at_a_wall_stops_at_d_safe(tmp_path: Path):
 
 def test_link_loss_mid_flight_stops(tmp_path: Path):
     drop = 1.5
-    summary, arr, log = fly(tmp_path, 4.0, 4.5, "--drop-link-at", str(drop))
+    summary, arr, log = fly(tmp_path, 4.0, 4.0, "--drop-link-at", str(drop))
     t, sp = arr["t"], np.linalg.norm(arr["setpoint"], axis=1)
     speed = np.linalg.norm(arr["velocity"], axis=1)
     assert speed[t <= drop].max() > 1.5  # flying when the link dropped

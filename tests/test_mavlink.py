@@ -412,3 +412,46 @@ def test_old_sticks_read_as_centred_and_altitude_is_held():
     feed_sticks(b, 0.7)
     cmd = b.tick(0.75)  # 0.2 m below the held altitude: climbs back
     assert cmd.velocity[2] > 0.05
+
+
+def test_run_bridge_takes_sticks_from_a_pilot_link_over_udp():
+    """The network loop in-process: a fake vehicle and a joystick link on 127.0.0.1; the
+    set-points the vehicle receives follow the joystick, not the vehicle link's sticks."""
+    import threading
+    import time
+
+    from safefly.mavlink.runner import run_bridge
+
+    port, pilot_port = free_udp_port(), free_udp_port()
+    out: dict = {}
+    thread = threading.Thread(
+        target=lambda: out.setdefault(
+            "summary",
+            run_bridge(
+                f"udpin:127.0.0.1:{port}", duration=1.5, pilot_url=f"udpin:127.0.0.1:{pilot_port}"
+            ),
+        )
+    )
+    thread.start()
+    vehicle = Link(f"udpout:127.0.0.1:{port}", 1, 1)
+    joystick = Link(f"udpout:127.0.0.1:{pilot_port}", 255, 190)
+    got = []
+    try:
+        end = time.monotonic() + 1.4
+        while time.monotonic() < end:
+            vehicle.heartbeat(2, 12, 129)
+            vehicle.pose(np.zeros(3), np.zeros(3), np.eye(3), np.zeros(3), np.zeros(3))
+            vehicle.obstacle_distance(np.full(6, np.inf), 60.0, 0.0, 0.0, 5.0)
+            vehicle.manual_control(-1000, 0, 500, 0)  # ignored: sticks come from the joystick
+            joystick.manual_control(0, 1000, 500, 0)  # full right
+            got.extend(vehicle.poll(0.05))
+    finally:
+        thread.join(timeout=10)
+        vehicle.close()
+        joystick.close()
+    sps = [m for m in got if m.get_type() == "SET_POSITION_TARGET_LOCAL_NED"]
+    assert len(sps) >= 10
+    last = sps[-1]
+    # right = body -y = NED east (+y) for a nose-north vehicle; no backwards component
+    assert last.vy > 0.4 and abs(last.vx) < 0.05
+    assert out["summary"].ticks >= 25

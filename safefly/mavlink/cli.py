@@ -53,7 +53,14 @@ def cmd_bridge(args: argparse.Namespace) -> int:
         f"safefly bridge on {args.connect}: filter at {cfg.rate:g} Hz, d_safe {fc.d_safe:g} m, "
         f"a_brake {fc.a_brake:g} m/s², t_delay {fc.t_delay:g} s"
     )
-    s = run_bridge(args.connect, cfg, args.duration, args.status_log, system=args.system)
+    s = run_bridge(
+        args.connect,
+        cfg,
+        args.duration,
+        args.status_log,
+        system=args.system,
+        pilot_url=args.pilot_connect,
+    )
     counts = ", ".join(f"{k} {v}" for k, v in sorted(s.statuses.items())) or "none"
     print(f"{s.ticks} set-points in {s.wall_s:.1f} s ({counts}); {s.rejected} messages rejected")
     return 0
@@ -119,6 +126,11 @@ def add_parsers(sub: Any) -> None:
         default=DEFAULT_BRIDGE_URL,
         metavar="URL",
         help=f"pymavlink connection string (default {DEFAULT_BRIDGE_URL})",
+    )
+    br.add_argument(
+        "--pilot-connect",
+        metavar="URL",
+        help="take MANUAL_CONTROL from this second link only (a ground station's joystick)",
     )
     br.add_argument("--rate", type=float, default=20.0, help="filter/set-point rate [Hz] (20)")
     br.add_argument("--pose-timeout", type=float, default=0.5, help="stop after [s] (0.5)")

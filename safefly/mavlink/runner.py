@@ -18,6 +18,8 @@ COMPANION_COMPONENT = 191
 """``MAV_COMP_ID_ONBOARD_COMPUTER``."""
 HEARTBEAT_PERIOD = 1.0
 """Seconds between our heartbeats."""
+PILOT_POLL = 0.005
+"""Longest wait on the vehicle link when a pilot link is polled too [s]."""
 
 
 @dataclass(frozen=True)
@@ -51,6 +53,7 @@ def run_bridge(
     duration: float | None = None,
     status_log: str | Path | None = None,
     system: int = 1,
+    pilot_url: str | None = None,
 ) -> BridgeSummary:
     """Run the bridge on ``url`` for ``duration`` [s] (None: until interrupted).
 
@@ -59,6 +62,10 @@ def run_bridge(
     between filtering and a stop, and its own ``HEARTBEAT`` every second. With
     ``status_log`` every tick is appended as one JSON line (:meth:`BridgeCommand.as_dict`,
     ``t`` in seconds since the start). Ctrl-C ends the run normally.
+
+    With ``pilot_url`` the sticks come from a second link (a ground station's or joystick
+    program's ``MANUAL_CONTROL``) and ``MANUAL_CONTROL`` on the vehicle link is ignored;
+    nothing else is taken from that link, and nothing is sent on it.
 
     Raises
     ------
@@ -70,6 +77,7 @@ def run_bridge(
     bridge = Bridge(config)
     cfg = bridge.config
     link = Link(url, system, COMPANION_COMPONENT)
+    pilot = Link(pilot_url, system, COMPANION_COMPONENT) if pilot_url is not None else None
     log: IO[str] | None = None
     if status_log is not None:
         try:
@@ -111,12 +119,19 @@ def run_bridge(
                     log.write(json.dumps(cmd.as_dict()) + "\n")
                 continue
             wait = max(0.0, min(next_tick, next_hb, end) - time.monotonic())
-            for msg in link.poll(wait):
-                bridge.handle(msg, time.monotonic() - t0)
+            for msg in link.poll(wait if pilot is None else min(wait, PILOT_POLL)):
+                if pilot is None or msg.get_type() != "MANUAL_CONTROL":
+                    bridge.handle(msg, time.monotonic() - t0)
+            if pilot is not None:
+                for msg in pilot.poll(0.0):
+                    if msg.get_type() == "MANUAL_CONTROL":
+                        bridge.handle(msg, time.monotonic() - t0)
     except KeyboardInterrupt:
         pass
     finally:
         if log is not None:
             log.close()
         link.close()
+        if pilot is not None:
+            pilot.close()
     return BridgeSummary(ticks, stops, statuses, bridge.rejected, time.monotonic() - t0)

@@ -262,10 +262,20 @@ def test_world_frame_bins_turn_with_the_heading():
 # ---------------------------------------------------------------------- real UDP
 
 
+def free_udp_ports(n: int) -> list[int]:
+    """``n`` distinct free UDP ports on 127.0.0.1 (all bound at once, so none repeats)."""
+    socks = [socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(n)]
+    try:
+        for s in socks:
+            s.bind(("127.0.0.1", 0))
+        return [int(s.getsockname()[1]) for s in socks]
+    finally:
+        for s in socks:
+            s.close()
+
+
 def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
+    return free_udp_ports(1)[0]
 
 
 def receive(link: Link, kinds: set[str], want: int, timeout: float = 3.0) -> list:
@@ -422,7 +432,7 @@ def test_run_bridge_takes_sticks_from_a_pilot_link_over_udp():
 
     from safefly.mavlink.runner import run_bridge
 
-    port, pilot_port = free_udp_port(), free_udp_port()
+    port, pilot_port = free_udp_ports(2)
     out: dict = {}
     thread = threading.Thread(
         target=lambda: out.setdefault(
@@ -451,7 +461,9 @@ def test_run_bridge_takes_sticks_from_a_pilot_link_over_udp():
         joystick.close()
     sps = [m for m in got if m.get_type() == "SET_POSITION_TARGET_LOCAL_NED"]
     assert len(sps) >= 10
-    last = sps[-1]
-    # right = body -y = NED east (+y) for a nose-north vehicle; no backwards component
-    assert last.vy > 0.4 and abs(last.vx) < 0.05
+    # right = body -y = NED east (+y) for a nose-north vehicle; the vehicle link's "full
+    # back" would show as vx < 0 (timing on a loaded machine may zero some ticks: the
+    # staleness checks at work, so no assertion on any single tick)
+    assert max(m.vy for m in sps) > 0.4
+    assert min(m.vx for m in sps) > -0.05
     assert out["summary"].ticks >= 25

@@ -31,7 +31,7 @@ import numpy as np
 
 from safefly.errors import ConfigError
 from safefly.filter.config import FilterConfig
-from safefly.mavlink.frames import flip
+from safefly.mavlink.frames import flip, world_yaw
 from safefly.mavlink.link import Link
 from safefly.mavlink.ranges import ROTATION_PITCH_90, ROTATION_PITCH_270
 from safefly.mavlink.sticks import StickConfig, velocity_to_sticks
@@ -271,7 +271,7 @@ def run_sitl(scenario: Any, url: str, options: SitlOptions, system: int = 1) -> 
                 req = pilot(0.0 if since is None else since, x[0:3])
                 v_req = np.zeros(3) if req.velocity is None else np.asarray(req.velocity)
                 link.manual_control(
-                    *velocity_to_sticks(v_req, req.yaw_rate, float(x[8]), options.sticks)
+                    *velocity_to_sticks(v_req, req.yaw_rate, world_yaw(rot), options.sticks)
                 )
             # wait (receiving) until this tick's end in wall time
             tick_end = wall0 + (k + 1) * dt

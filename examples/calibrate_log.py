@@ -31,7 +31,7 @@ def main() -> int:
     if args.plot:
         from safefly.calibrate.plot import plot_calibration
 
-        print(f"plot written to {plot_calibration(px4['data'], px4['fits'], args.plot)}")
+        print(f"plot written to {plot_calibration(px4.data, px4.fits, args.plot)}")
     with tempfile.TemporaryDirectory() as tmp:
         axes = {k: synthetic_axis(k, 0.15, 0.3, 2.5, step=2.0, seed=i) for i, k in enumerate("xy")}
         log = write_dataflash(Path(tmp) / "known.bin", axes)

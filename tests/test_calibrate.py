@@ -40,9 +40,9 @@ def synthetic_result(synthetic_bin) -> dict:
 
 def test_synthetic_dataflash_log_recovers_known_parameters_within_10_percent(synthetic_result):
     result = synthetic_result
-    assert set(result["fits"]) == {"x", "y", "z"}
+    assert set(result.fits) == {"x", "y", "z"}
     for axis, (delay, tau, accel, _) in TRUTH.items():
-        f = result["fits"][axis]
+        f = result.fits[axis]
         assert f.delay == pytest.approx(delay, rel=0.10), axis
         assert f.tau == pytest.approx(tau, rel=0.10), axis
         if axis == "y":
@@ -50,12 +50,12 @@ def test_synthetic_dataflash_log_recovers_known_parameters_within_10_percent(syn
         else:
             assert f.accel == pytest.approx(accel, rel=0.10), axis
         assert f.rmse < 0.03  # the noise is 0.02 m/s
-    rec = result["recommendation"]
+    rec = result.recommendation
     assert rec.axis == "z" and rec.a_basis == "limit" and rec.a_brake == pytest.approx(2.0, 0.1)
 
 
 def test_recommended_values_cover_the_fitted_vehicle(synthetic_result):
-    fits = list(synthetic_result["fits"].values())
+    fits = list(synthetic_result.fits.values())
     rec = recommend(fits)
     slow = max(fits, key=lambda f: f.lag)
     for v in np.arange(0.2, 3.01, 0.4):
@@ -91,10 +91,10 @@ def test_own_simulated_log(tmp_path):
 
     path = simulate("filter-wall").save(tmp_path / "wall.npz")
     result = calibrate(path)
-    y = result["fits"]["y"]
+    y = result.fits["y"]
     assert 0.2 <= y.lag <= 0.4 and y.rmse < 0.05
-    assert "x" in result["skipped"] and "z" in result["skipped"]
-    rec = result["recommendation"]
+    assert "x" in result.skipped and "z" in result.skipped
+    rec = result.recommendation
     assert 2.5 <= rec.a_brake <= 3.2
     assert 0.6 <= rec.t_delay <= 1.0  # the stack's own approach check: 0.70 s; default 1.0
 
@@ -133,5 +133,5 @@ def test_dataflash_text_log(tmp_path):
     lines += [f"PSCD, {round(t * 1e6)}, {-u:.6f}, {-v:.6f}" for t, u, v in rows]
     path = tmp_path / "flight.log"
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")
-    fit = calibrate(path, axes=("z",))["fits"]["z"]
+    fit = calibrate(path, axes=("z",)).fits["z"]
     assert fit.delay == pytest.approx(0.2, rel=0.10) and fit.tau == pytest.approx(0.4, rel=0.10)

@@ -9,12 +9,13 @@
 * :mod:`~safefly.calibrate.cli` — ``safefly calibrate LOG``.
 """
 
-from safefly.calibrate.pipeline import calibrate, report
+from safefly.calibrate.pipeline import Calibration, calibrate, report
 from safefly.calibrate.recommend import Recommendation, recommend
 from safefly.calibrate.response import AxisData, ResponseFit, fit_response
 
 __all__ = [
     "AxisData",
+    "Calibration",
     "Recommendation",
     "ResponseFit",
     "calibrate",

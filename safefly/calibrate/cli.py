@@ -16,20 +16,20 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     axes = tuple(args.axis) if args.axis else ("x", "y", "z")
     result = calibrate(args.log, axes, rate=args.rate, v_max=args.v_max)
     print(report(result))
-    if args.plot and result["fits"]:
+    if args.plot and result.fits:
         from safefly.calibrate.plot import plot_calibration
 
-        print(f"plot written to {plot_calibration(result['data'], result['fits'], args.plot)}")
+        print(f"plot written to {plot_calibration(result.data, result.fits, args.plot)}")
     if args.json:
-        rec = result["recommendation"]
+        rec = result.recommendation
         out = {
-            "log": result["log"],
+            "log": result.log,
             "fits": {
                 k: {"delay": f.delay, "tau": f.tau, "accel": f.accel,
                     "accel_seen": f.accel_seen, "rmse": f.rmse, "n": f.n}
-                for k, f in result["fits"].items()
+                for k, f in result.fits.items()
             },
-            "skipped": result["skipped"],
+            "skipped": dict(result.skipped),
             "filter": None if rec is None else rec.as_filter_values(),
         }  # fmt: skip
         try:

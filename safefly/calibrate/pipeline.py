@@ -2,10 +2,38 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
+from safefly.calibrate.recommend import Recommendation
+from safefly.calibrate.response import AxisData, ResponseFit
 from safefly.errors import InputError
+
+
+@dataclass(frozen=True)
+class Calibration:
+    """The outcome of :func:`calibrate`.
+
+    Attributes
+    ----------
+    log : str
+        The log's path.
+    data : Mapping of str to AxisData
+        Set-point and estimate per axis read from the log.
+    fits : Mapping of str to ResponseFit
+        The fitted axes.
+    skipped : Mapping of str to str
+        Why an axis was not fitted.
+    recommendation : Recommendation or None
+        The ``[filter]`` values (None when nothing was fitted).
+    """
+
+    log: str
+    data: Mapping[str, AxisData]
+    fits: Mapping[str, ResponseFit]
+    skipped: Mapping[str, str]
+    recommendation: Recommendation | None
 
 
 def calibrate(
@@ -13,16 +41,25 @@ def calibrate(
     axes: tuple[str, ...] = ("x", "y", "z"),
     rate: float = 20.0,
     v_max: float = 3.0,
-) -> dict[str, Any]:
-    """Read ``path``, fit each excited axis and recommend filter values.
+) -> Calibration:
+    """Read ``path``, fit each axis in ``axes`` whose set-point moves, recommend filter values.
 
-    Returns
-    -------
-    dict
-        ``{"log", "data", "fits", "skipped", "recommendation"}``: the axes' data and
-        :class:`~safefly.calibrate.response.ResponseFit` by name, why an axis was skipped,
-        and the :class:`~safefly.calibrate.recommend.Recommendation` (None if nothing fitted).
-    """  # fmt: skip
+    Parameters
+    ----------
+    path : str or Path
+        The log (see :func:`~safefly.calibrate.logs.read_log`).
+    axes : tuple of str
+        Axes to fit.
+    rate : float
+        Filter rate the values are for [Hz].
+    v_max : float
+        Fastest approach to cover [m/s].
+
+    Raises
+    ------
+    InputError
+        Bad ``rate``/``v_max``, or the log cannot be read.
+    """
     from safefly.calibrate.logs import read_log
     from safefly.calibrate.recommend import recommend
     from safefly.calibrate.response import fit_response
@@ -41,14 +78,14 @@ def calibrate(
         except InputError as exc:
             skipped[name] = str(exc).split(": ", 1)[-1]
     rec = recommend(list(fits.values()), rate=rate, v_max=v_max) if fits else None
-    return {"log": str(path), "data": data, "fits": fits, "skipped": skipped, "recommendation": rec}
+    return Calibration(str(path), data, fits, skipped, rec)
 
 
-def report(result: dict[str, Any]) -> str:
+def report(result: Calibration) -> str:
     """The text ``safefly calibrate`` prints."""
-    lines = [f"log {result['log']}"]
+    lines = [f"log {result.log}"]
     lines.append(f"  {'axis':<5}{'delay':>9}{'tau':>9}  {'accel limit':<26}{'rmse':>9}{'n':>7}")
-    for name, f in result["fits"].items():
+    for name, f in result.fits.items():
         acc = (
             f"{f.accel:.2f} m/s²"
             if f.accel is not None
@@ -57,9 +94,9 @@ def report(result: dict[str, Any]) -> str:
         lines.append(
             f"  {name:<5}{f.delay:>7.3f} s{f.tau:>7.3f} s  {acc:<26}{f.rmse:>5.3f} m/s{f.n:>7}"
         )
-    for name, why in result["skipped"].items():
+    for name, why in result.skipped.items():
         lines.append(f"  {name:<5}not fitted: {why}")
-    rec = result["recommendation"]
+    rec = result.recommendation
     if rec is None:
         lines.append("no axis could be fitted: no recommendation")
         return "\n".join(lines)

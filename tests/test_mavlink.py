@@ -426,7 +426,7 @@ def test_old_sticks_read_as_centred_and_altitude_is_held():
 
 def test_run_bridge_takes_sticks_from_a_pilot_link_over_udp():
     """The network loop in-process: a fake vehicle and a joystick link on 127.0.0.1; the
-    set-points the vehicle receives follow the joystick, not the vehicle link's sticks."""
+    set-points the vehicle receives follow the joystick, never the vehicle link's sticks."""
     import threading
     import time
 
@@ -434,36 +434,40 @@ def test_run_bridge_takes_sticks_from_a_pilot_link_over_udp():
 
     port, pilot_port = free_udp_ports(2)
     out: dict = {}
+    stop = threading.Event()
     thread = threading.Thread(
         target=lambda: out.setdefault(
             "summary",
             run_bridge(
-                f"udpin:127.0.0.1:{port}", duration=1.5, pilot_url=f"udpin:127.0.0.1:{pilot_port}"
+                f"udpin:127.0.0.1:{port}",
+                duration=20.0,
+                pilot_url=f"udpin:127.0.0.1:{pilot_port}",
+                stop=stop,
             ),
         )
     )
     thread.start()
     vehicle = Link(f"udpout:127.0.0.1:{port}", 1, 1)
     joystick = Link(f"udpout:127.0.0.1:{pilot_port}", 255, 190)
-    got = []
+    sps = []
     try:
-        end = time.monotonic() + 1.4
-        while time.monotonic() < end:
+        end = time.monotonic() + 15.0  # bounded; ends as soon as 10 right-going set-points came
+        while time.monotonic() < end and sum(m.vy > 0.4 for m in sps) < 10:
             vehicle.heartbeat(2, 12, 129)
             vehicle.pose(np.zeros(3), np.zeros(3), np.eye(3), np.zeros(3), np.zeros(3))
             vehicle.obstacle_distance(np.full(6, np.inf), 60.0, 0.0, 0.0, 5.0)
             vehicle.manual_control(-1000, 0, 500, 0)  # ignored: sticks come from the joystick
             joystick.manual_control(0, 1000, 500, 0)  # full right
-            got.extend(vehicle.poll(0.05))
+            sps.extend(
+                m for m in vehicle.poll(0.02) if m.get_type() == "SET_POSITION_TARGET_LOCAL_NED"
+            )
     finally:
+        stop.set()
         thread.join(timeout=10)
         vehicle.close()
         joystick.close()
-    sps = [m for m in got if m.get_type() == "SET_POSITION_TARGET_LOCAL_NED"]
-    assert len(sps) >= 10
     # right = body -y = NED east (+y) for a nose-north vehicle; the vehicle link's "full
-    # back" would show as vx < 0 (timing on a loaded machine may zero some ticks: the
-    # staleness checks at work, so no assertion on any single tick)
-    assert max(m.vy for m in sps) > 0.4
+    # back" would show as vx < 0
+    assert sum(m.vy > 0.4 for m in sps) >= 10
     assert min(m.vx for m in sps) > -0.05
-    assert out["summary"].ticks >= 25
+    assert not thread.is_alive() and out["summary"].ticks >= 10

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -54,6 +55,7 @@ def run_bridge(
     status_log: str | Path | None = None,
     system: int = 1,
     pilot_url: str | None = None,
+    stop: threading.Event | None = None,
 ) -> BridgeSummary:
     """Run the bridge on ``url`` for ``duration`` [s] (None: until interrupted).
 
@@ -61,7 +63,8 @@ def run_bridge(
     vehicle once its heartbeat is known, a ``STATUSTEXT`` whenever the status changes
     between filtering and a stop, and its own ``HEARTBEAT`` every second. With
     ``status_log`` every tick is appended as one JSON line (:meth:`BridgeCommand.as_dict`,
-    ``t`` in seconds since the start). Ctrl-C ends the run normally.
+    ``t`` in seconds since the start). Ctrl-C, or setting ``stop`` (for a bridge run in a
+    thread of another program), ends the run normally.
 
     With ``pilot_url`` the sticks come from a second link (a ground station's or joystick
     program's ``MANUAL_CONTROL``) and ``MANUAL_CONTROL`` on the vehicle link is ignored;
@@ -96,7 +99,7 @@ def run_bridge(
     try:
         while True:
             now = time.monotonic()
-            if now >= end:
+            if now >= end or (stop is not None and stop.is_set()):
                 break
             if now >= next_hb:
                 link.heartbeat(MAV_TYPE_ONBOARD_CONTROLLER, MAV_AUTOPILOT_INVALID)

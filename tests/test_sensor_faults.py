@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 import pytest
 
+from safefly.scenarios.faults import FAULT_CLASSES, PUSH_OBSTACLES, push_scenario
 from safefly.scenarios.loader import parse_scenario
 from safefly.sim.loop import simulate
 from safefly.sim.metrics import metrics
@@ -29,54 +30,14 @@ D_SAFE = 1.0
 TOL = 0.05
 """Allowed dip below d_safe [m] (the suite's closed-loop tolerance; no extra for noise)."""
 
-#: The fault model: each class at the rate the filter is built for (radar keys, filter keys).
-FAULTS: dict[str, tuple[dict[str, Any], dict[str, Any]]] = {
-    "misses 60 %": ({"p_miss": 0.6}, {}),
-    "bursts of 15 misses": ({"p_burst": 0.05, "burst_len": 15}, {}),
-    "outliers 20 %, 3 m": ({"p_outlier": 0.2, "outlier_magnitude": 3.0}, {}),
-    "1 s dropouts of a sensor": ({"p_dropout": 0.05, "dropout_s": 1.0}, {}),
-    "1 s dropouts of the radar": ({"p_dropout": 0.03, "dropout_s": 1.0, "dropout_all": True}, {}),
-    "noise 0.1 m (declared)": ({"noise_std": 0.1}, {"noise_std": 0.1}),
-}
 #: How close the drone must get [m]: d_safe + 0.5 m, plus the declared noise margin.
 REACH = {"noise 0.1 m (declared)": D_SAFE + 0.5 + 0.3}
 #: Outliers nearer than the truth hold the drone back (conservative, see docs/safety.md).
 REACH_OUTLIERS = 3.0
 
-OBSTACLES = {
-    "wall": [],  # the tank wall at x = 20, 7 m ahead
-    "valve": [
-        {"type": "cylinder", "center": [12.8, 10.0], "radius": 0.8, "z": [0.0, 20.0]},
-    ],
-    "wire": [
-        {"type": "segment", "a": [12.0, 10.0, 0.0], "b": [12.0, 10.0, 20.0], "radius": 0.0025},
-    ],
-}
-
-
-def push(
-    obstacle: str, mode: str, radar: dict, filt: dict, ahead: float = 7.0, duration: float = 6.5
-) -> Any:
-    """Full stick along +x at ``obstacle``, whose surface is ``ahead`` metres away."""
-    start = [20.0 - ahead if obstacle == "wall" else 12.0 - ahead, 10.0, 10.0]
-    data = {
-        "name": f"{obstacle}-{mode}",
-        "duration": duration,
-        "algorithm": "safefly",
-        "tank": {"size": [20.0, 20.0, 20.0]},
-        "obstacles": [dict(o, known=False) for o in OBSTACLES[obstacle]],
-        "drone": {"start": start, "yaw": 0.0},
-        "radar": {"mode": mode, "up_down": True, "seed": 3, **radar},
-        "filter": {"d_safe": D_SAFE, **filt},
-        "pilot": {"commands": [{"t": 0.0, "v": [3.0, 0.0, 0.0]}]},
-    }
-    return parse_scenario(data, "test_sensor_faults")
-
 
 def fly_push(fault: str, obstacle: str, mode: str) -> None:
-    radar, filt = FAULTS[fault]
-    ahead = 4.5 if fault.startswith("bursts") else 7.0
-    sc = push(obstacle, mode, radar, filt, ahead=ahead)
+    sc = push_scenario(fault, obstacle, mode)
     log = simulate(sc)
     m = metrics(log, sc)
     assert not m["collided"]
@@ -87,8 +48,8 @@ def fly_push(fault: str, obstacle: str, mode: str) -> None:
 
 #: One flight per fault class in the default run (obstacles and modes alternate).
 SAMPLE = [
-    (fault, sorted(OBSTACLES)[i % 3], ("range", "targets")[i % 2])
-    for i, fault in enumerate(sorted(FAULTS))
+    (fault, sorted(PUSH_OBSTACLES)[i % 3], ("range", "targets")[i % 2])
+    for i, fault in enumerate(sorted(FAULT_CLASSES))
 ]
 
 
@@ -99,15 +60,15 @@ def test_full_stick_with_each_fault_class_keeps_d_safe(fault, obstacle, mode) ->
 
 @pytest.mark.slow
 @pytest.mark.parametrize("mode", ["range", "targets"])
-@pytest.mark.parametrize("obstacle", sorted(OBSTACLES))
-@pytest.mark.parametrize("fault", sorted(FAULTS))
+@pytest.mark.parametrize("obstacle", sorted(PUSH_OBSTACLES))
+@pytest.mark.parametrize("fault", sorted(FAULT_CLASSES))
 def test_full_stick_with_faults_keeps_d_safe(fault: str, obstacle: str, mode: str) -> None:
     fly_push(fault, obstacle, mode)
 
 
 def test_without_the_memory_misses_break_the_margin() -> None:
     """The same 60 % misses without the detection memory: the drone gets too close."""
-    sc = push("valve", "range", {"p_miss": 0.6}, {"persistence": False})
+    sc = push_scenario("misses 60 %", "valve", "range", {"persistence": False})
     assert metrics(simulate(sc), sc)["min_clearance"] < D_SAFE - 0.3
 
 
@@ -213,7 +174,7 @@ def test_dead_or_stale_sensor_ahead_stops_the_push(fault: str) -> None:
     A frozen reading counts as stale after ``stale_timeout`` (0.25 s), so the drone moves
     what it flies in that time."""
     radar = {"dead": [0]} if fault == "dead" else {"stale": [0], "stale_after": 0.0}
-    sc = push("valve", "range", radar, {})
+    sc = push_scenario(None, "valve", "range", radar_keys=radar)
     log = simulate(sc)
     m = metrics(log, sc)
     assert not m["collided"] and m["min_clearance"] >= D_SAFE - TOL

@@ -114,10 +114,10 @@ class _Layout:
         self.attitudes = np.zeros((ATTITUDE_MEMORY, 3, 3))
         self.att_k = self.att_n = self.home_att = 0
 
-    def point_rows(self, position: np.ndarray, R: np.ndarray, cfg: FilterConfig) -> None:
+    def point_rows(self, cfg: FilterConfig) -> None:
         """Rows for the point memory's nearest points outside every sensor's view."""
         assert self.points is not None
-        d, t, ang = self.points.blind_points(position, R, POINT_SLOTS)
+        d, t, ang = self.points.blind_points(POINT_SLOTS)
         rows = slice(self.m_brake - self.mp, self.m_brake)
         ub = self.ub[rows]
         ub[:] = np.inf
@@ -337,7 +337,7 @@ class SafetyFilter:
         task_rows = _task_rows(tasks, radar, state) if tasks else ()
         if lay.mp:
             if position is not None:
-                lay.point_rows(position, R, cfg)
+                lay.point_rows(cfg)
             else:
                 ub[lay.m_brake - lay.mp : lay.m_brake] = np.inf
         if lay.mz:

@@ -11,7 +11,9 @@ Each scan, before the new points go in:
 
 * **held readings**: a sensor whose fresh reading lies more than ``tolerance`` beyond the
   nearest remembered point inside its pyramid (a miss, ``inf``, or a far outlier) is not
-  believed: its range is that point's distance;
+  believed: its range is that point's distance. A range reading's samples spread over
+  its whole pyramid, so they hold only the sensor that read them; a target's point holds
+  whichever sensor sees it;
 * **seen free often enough**: a point inside a sensor's view that the sensor reads beyond
   counts one contradiction (a held reading too); a reading at its distance resets the
   count (seen again); ``clear_scans`` contradictions in a row drop it. A reading nearer
@@ -103,9 +105,12 @@ class PointMemory:
     def reset(self) -> None:
         """Forget every point."""
         self._q = np.zeros((0, 3))
+        self._keys = np.zeros(0, dtype=np.int64)  # voxel key of each point
         self._t = np.zeros(0)
         self._ang = np.zeros(0)  # radius ρ of each point's ball [m]
         self._clear = np.zeros(0, dtype=np.int64)
+        self._owner = np.zeros(0, dtype=np.int64)  # sensor of a range sample, -1 a target
+        self._blind = (np.zeros(0), np.zeros((0, 3)), np.zeros(0))  # out of view, last scan
         self._last_t = -math.inf
 
     @property
@@ -162,13 +167,16 @@ class PointMemory:
         r = np.asarray(ranges, dtype=float)
         out = r.copy()
         held = np.zeros(len(r), dtype=bool)
+        self._blind = (np.zeros(0), np.zeros((0, 3)), np.zeros(0))
         if len(self._q):
             rel = self._q - p
             dist = np.sqrt((rel * rel).sum(axis=1))
             body = rel @ R  # body-frame vectors to the points
             inside = (np.einsum("sfc,pc->psf", self._normals, body) <= 0.0).all(axis=2)
+            out_of_view = ~inside.any(axis=1) & (dist > 1e-9)
             look = inside & usable[None, :] & (dist[:, None] <= max_range[None, :])  # (P, n)
-            near = np.where(look, dist[:, None], np.inf).min(axis=0)  # (n,)
+            own = (self._owner[:, None] < 0) | (self._owner[:, None] == np.arange(len(r)))
+            near = np.where(look & own, dist[:, None], np.inf).min(axis=0)  # (n,)
             held = usable & ~(r <= near + cfg.tolerance)  # a miss (inf) or far beyond
             out[held] = near[held]
             fin = np.where(np.isfinite(r), r, np.inf)[None, :]
@@ -179,57 +187,58 @@ class PointMemory:
             keep = (self._clear < cfg.clear_scans) & (t - self._t <= cfg.ttl)
             self._q, self._t = self._q[keep], self._t[keep]
             self._ang, self._clear = self._ang[keep], self._clear[keep]
-        new_q, new_a = [], []
+            self._owner, self._keys = self._owner[keep], self._keys[keep]
+            b = out_of_view[keep]  # new points come from readings: in view
+            d_k, rel_k = dist[keep][b], rel[keep][b]
+            self._blind = (d_k, rel_k / d_k[:, None], self._ang[b])
+        new_q, new_a, new_o = [], [], []
         for i in np.flatnonzero(usable & np.isfinite(r) & (r < max_range)):
             if targets and len(targets[i]):
                 tg = np.asarray(targets[i], dtype=float)
                 u = tg[:, 1:] / np.linalg.norm(tg[:, 1:], axis=1, keepdims=True)
                 new_q.append(p + (tg[:, :1] * u) @ R.T)
                 new_a.append(tg[:, 0] * math.sin(target_angle))
+                new_o.append(np.full(len(tg), -1))
             elif not targets:
                 new_q.append(p + r[i] * (self._grids[i] @ R.T))
                 new_a.append(np.full(len(self._grids[i]), r[i] * self._angles[i]))
+                new_o.append(np.full(len(self._grids[i]), i))
         if new_q:
-            self._add(np.concatenate(new_q), np.concatenate(new_a), t)
+            self._add(np.concatenate(new_q), np.concatenate(new_a), np.concatenate(new_o), t)
         return out, held
 
-    def _add(self, q: np.ndarray, ang: np.ndarray, t: float) -> None:
+    def _add(self, q: np.ndarray, ang: np.ndarray, owner: np.ndarray, t: float) -> None:
         """Add points; one falling in the voxel of a remembered point is that point."""
         cfg = self.config
-        n_old = len(self._q)
-        allq = np.concatenate([self._q, q])  # old first: np.unique keeps the first
-        keys = np.floor(allq / cfg.voxel).astype(np.int64)
-        _, first = np.unique(keys, axis=0, return_index=True)
-        new = np.sort(first[first >= n_old]) - n_old
+        v = np.floor(q / cfg.voxel).astype(np.int64) + (1 << 20)  # >= 0 inside ±157 km
+        keys = (v[:, 0] << 42) | (v[:, 1] << 21) | v[:, 2]
+        _, first = np.unique(keys, return_index=True)
+        first = first[~np.isin(keys[first], self._keys)]
+        new = np.sort(first)
         zero = np.zeros(len(new), dtype=np.int64)
-        self._q = np.concatenate([self._q, q[new]])[-cfg.max_points :]
-        self._ang = np.concatenate([self._ang, ang[new]])[-cfg.max_points :]
-        self._t = np.concatenate([self._t, np.full(len(new), t)])[-cfg.max_points :]
-        self._clear = np.concatenate([self._clear, zero])[-cfg.max_points :]
+        m = cfg.max_points
+        self._q = np.concatenate([self._q, q[new]])[-m:]
+        self._keys = np.concatenate([self._keys, keys[new]])[-m:]
+        self._ang = np.concatenate([self._ang, ang[new]])[-m:]
+        self._t = np.concatenate([self._t, np.full(len(new), t)])[-m:]
+        self._clear = np.concatenate([self._clear, zero])[-m:]
+        self._owner = np.concatenate([self._owner, owner[new]])[-m:]
 
-    def blind_points(
-        self, position: np.ndarray, rotation: np.ndarray, k: int
-    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The ``k`` nearest points in no sensor's view.
+    def blind_points(self, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The ``k`` nearest points in no sensor's view at the last :meth:`update`.
 
         Returns
         -------
         dist : ndarray, shape (m,)
-            Their distances ``|q − p|`` [m], m <= k.
+            Their distances [m], m <= k.
         dirs : ndarray, shape (m, 3)
-            Unit directions to the centres, world frame.
+            Unit directions to them, world frame.
         angle : ndarray, shape (m,)
-            Half-angle the ball subtends, ``asin(ρ / |q − p|)`` [rad].
+            Half-angle each point's ball ``ρ`` subtends, ``asin(ρ / dist)`` [rad].
         """
-        if not len(self._q):
-            return np.zeros(0), np.zeros((0, 3)), np.zeros(0)
-        rel = self._q - np.asarray(position, dtype=float)
-        dist = np.sqrt((rel * rel).sum(axis=1))
-        body = rel @ np.asarray(rotation, dtype=float)
-        seen = (np.einsum("sfc,pc->psf", self._normals, body) <= 0.0).all(axis=2).any(axis=1)
-        idx = np.flatnonzero(~seen & (dist > 1e-9))
-        near = dist
+        dist, dirs, rho = self._blind
+        idx = np.arange(len(dist))
         if len(idx) > k:
-            idx = idx[np.argpartition(near[idx], k - 1)[:k]]
-        angle = np.arcsin(np.minimum(self._ang[idx] / dist[idx], 1.0))
-        return near[idx], rel[idx] / dist[idx, None], angle
+            idx = np.argpartition(dist, k - 1)[:k]
+        angle = np.arcsin(np.minimum(rho[idx] / dist[idx], 1.0))
+        return dist[idx], dirs[idx], angle

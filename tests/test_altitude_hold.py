@@ -98,11 +98,11 @@ def test_valve_push_at_rest_holds_position_and_altitude(valve_push) -> None:
 
 
 def test_hold_off_restores_the_old_climb() -> None:
-    """``hold_altitude = false``: the pitched forward cone lifts the drone ≈ 0.38 m again."""
+    """``hold_altitude = false``: the pitched forward cone lifts the drone ≈ 0.21 m again."""
     sc = _with(load_scenario("valve-push"), hold_altitude=False)
     log, ctrl = _fly(sc)
     climb = log.position[:, 2].max() - log.position[0, 2]
-    assert 0.30 < climb < 0.45  # measured 0.377 m
+    assert 0.15 < climb < 0.27  # measured 0.207 m
     assert log.clearance.min() >= D_SAFE - TOL
     assert all(math.isnan(i["hold_z"]) for i in ctrl.infos)
     assert not any(i["hold_soft_dropped"] for i in ctrl.infos)

@@ -6,7 +6,8 @@ roof and cylinder (a light-weight stand-in for the radar model), the pilot pushe
 toward a wall, and the filter is called once (OSQP warm-started). Prints median, p95 and
 p99 of the wall time of ``filter()`` [µs] per backend, its thread CPU time (robust to other
 processes on a shared machine), and the split into the QP backend time and the Python /
-numpy work outside it. Targets: median ≤ 100 µs, p99 ≤ 500 µs.
+numpy work outside it; ``+memory`` rows pass the vehicle state, so the detection memory
+and its rows run too (what a controller flies). Targets: median ≤ 100 µs, p99 ≤ 500 µs.
 
 Usage::
 
@@ -24,7 +25,7 @@ import time
 import numpy as np
 
 from safefly import FilterConfig, SafetyFilter
-from safefly.model.state import rotation_zxy
+from safefly.model.state import VehicleState, rotation_zxy
 from safefly.radar import RadarConfig, sensor_specs
 from safefly.radar.scan import RadarScan, SensorSpec
 
@@ -68,7 +69,7 @@ def ranges_at(p: np.ndarray, R: np.ndarray, specs: tuple[SensorSpec, ...]) -> np
     return out
 
 
-def flight(n: int) -> list[tuple[np.ndarray, RadarScan]]:
+def flight(n: int) -> list[tuple[np.ndarray, RadarScan, VehicleState]]:
     specs = sensors()
     seq = []
     for k in range(n):
@@ -86,25 +87,32 @@ def flight(n: int) -> list[tuple[np.ndarray, RadarScan]]:
         healthy = np.ones(len(specs), bool)
         scan = RadarScan(t, "range", specs, R, np.isfinite(r), r, np.full(len(specs), t), healthy)
         v = np.array([2.5 * math.cos(0.3 * t), 2.5 * math.sin(0.3 * t), -0.5])
-        seq.append((v, scan))
+        vel = np.array([-0.375 * math.sin(0.05 * t), 0.375 * math.cos(0.05 * t), 0.0])
+        state = VehicleState(t, p, vel, eul, np.zeros(3))
+        seq.append((v, scan, state))
     return seq
 
 
-def run(backend: str, seq: list[tuple[np.ndarray, RadarScan]]) -> dict[str, np.ndarray | dict]:
-    """Filter every tick once; wall and CPU time of each call [µs] and the QP split."""
+def run(
+    backend: str, seq: list[tuple[np.ndarray, RadarScan, VehicleState]], memory: bool = False
+) -> dict[str, np.ndarray | dict]:
+    """Filter every tick once; wall and CPU time of each call [µs] and the QP split.
+
+    With ``memory`` the vehicle state goes in too (detection memory, reachable rows).
+    """
     f = SafetyFilter(FilterConfig(backend=backend))
-    for v, s in seq[:50]:
-        f.filter(v, s)
+    for v, s, st in seq[:50]:
+        f.filter(v, s, st if memory else None)
     f.reset()
     wall = np.empty(len(seq))
     cpu = np.empty(len(seq))
     qp = np.empty(len(seq))
     statuses: dict[str, int] = {}
     gc.disable()
-    for i, (v, s) in enumerate(seq):
+    for i, (v, s, st) in enumerate(seq):
         c0 = time.thread_time()
         t0 = time.perf_counter()
-        res = f.filter(v, s)
+        res = f.filter(v, s, st if memory else None)
         wall[i] = (time.perf_counter() - t0) * 1e6
         cpu[i] = (time.thread_time() - c0) * 1e6
         qp[i] = res.solve_us
@@ -132,15 +140,16 @@ def main() -> None:
         "other processes); QP = backend time; outside = wall - QP  [µs]"
     )
     print(
-        f"{'backend':<10}{'wall p50':>9}{'p95':>8}{'p99':>8}{'cpu p50':>9}{'p99':>8}"
+        f"{'backend':<14}{'wall p50':>9}{'p95':>8}{'p99':>8}{'cpu p50':>9}{'p99':>8}"
         f"{'QP p50':>8}{'p99':>8}{'out p50':>9}{'p99':>8}  statuses"
     )
-    for b in args.backends:
-        r = run(b, seq)
+    for b, memory in [(b, m) for b in args.backends for m in (False, True)]:
+        r = run(b, seq, memory)
         w, c, q, o = r["wall"], r["cpu"], r["qp"], r["outside"]
+        name = b + ("+memory" if memory else "")
         pct = np.percentile
         print(
-            f"{b:<10}{np.median(w):>9.1f}{pct(w, 95):>8.1f}{pct(w, 99):>8.1f}"
+            f"{name:<14}{np.median(w):>9.1f}{pct(w, 95):>8.1f}{pct(w, 99):>8.1f}"
             f"{np.median(c):>9.1f}{pct(c, 99):>8.1f}"
             f"{np.median(q):>8.1f}{pct(q, 99):>8.1f}{np.median(o):>9.1f}{pct(o, 99):>8.1f}"
             f"  {r['statuses']}"

@@ -43,7 +43,7 @@ def plot_coverage(sensors: tuple[SensorSpec, ...], ax: object, title: str = "") 
 
     az, el, owner = coverage_grid(sensors)
     cmap = plt.get_cmap("tab10")
-    img = np.ones(owner.shape + (3,))
+    img = np.ones((*owner.shape, 3))
     for i in range(len(sensors)):
         img[owner == i] = cmap(i % 10)[:3]
     ax.imshow(img, origin="lower", extent=(az[0], az[-1], el[0], el[-1]), aspect="auto")

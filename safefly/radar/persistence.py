@@ -56,19 +56,23 @@ class PointMemoryConfig:
     tolerance : float
         A reading within this of a point's distance sees the point again [m] (>= 0).
     voxel : float
-        New points closer than this to a remembered one refresh it [m] (> 0).
+        A new point in the voxel (of this edge [m], > 0) of a remembered one is that one.
     max_points : int
         At most this many points are kept (the oldest go first).
+    reach_margin : float
+        Points farther than the sensors' range plus this are left alone in a scan [m]
+        (>= 0): beyond ``5 + 1.5`` m a point's rows cannot bind at 3 m/s.
     """
 
     ttl: float = 30.0
     clear_scans: int = 20
     tolerance: float = 0.3
-    voxel: float = 0.15
-    max_points: int = 4000
+    voxel: float = 0.5
+    max_points: int = 3000
+    reach_margin: float = 1.5
 
     def __post_init__(self) -> None:
-        check_numbers(self, "point memory", ("ttl", "voxel"), ("tolerance",))
+        check_numbers(self, "point memory", ("ttl", "voxel"), ("tolerance", "reach_margin"))
         for name in ("clear_scans", "max_points"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < 1:
@@ -98,6 +102,7 @@ class PointMemory:
     ) -> None:
         self.config = PointMemoryConfig() if config is None else config
         self._normals = np.asarray(normals, dtype=float)
+        self._normals_t = np.ascontiguousarray(self._normals.reshape(-1, 3).T)  # (3, n·4)
         self._grids = np.asarray(grids, dtype=float)
         self._angles = np.asarray(angles, dtype=float)
         self.reset()
@@ -171,19 +176,25 @@ class PointMemory:
         if len(self._q):
             rel = self._q - p
             dist = np.sqrt((rel * rel).sum(axis=1))
-            body = rel @ R  # body-frame vectors to the points
-            inside = (np.einsum("sfc,pc->psf", self._normals, body) <= 0.0).all(axis=2)
-            out_of_view = ~inside.any(axis=1) & (dist > 1e-9)
-            look = inside & usable[None, :] & (dist[:, None] <= max_range[None, :])  # (P, n)
-            own = (self._owner[:, None] < 0) | (self._owner[:, None] == np.arange(len(r)))
-            near = np.where(look & own, dist[:, None], np.inf).min(axis=0)  # (n,)
+            # only points the sensors can reach, or near enough to matter out of view
+            near_idx = np.flatnonzero(dist <= float(max_range.max()) + cfg.reach_margin)
+            d_n, rel_n = dist[near_idx], rel[near_idx]
+            side = (rel_n @ R) @ self._normals_t  # (k, n·4) body-frame face tests
+            inside = (side.reshape(len(near_idx), len(r), 4) <= 0.0).all(axis=2)  # (k, n)
+            look = inside & usable[None, :] & (d_n[:, None] <= max_range[None, :])
+            owner = self._owner[near_idx, None]
+            own = (owner < 0) | (owner == np.arange(len(r)))
+            near = np.where(look & own, d_n[:, None], np.inf).min(axis=0, initial=np.inf)
             held = usable & ~(r <= near + cfg.tolerance)  # a miss (inf) or far beyond
             out[held] = near[held]
-            fin = np.where(np.isfinite(r), r, np.inf)[None, :]
-            beyond = (look & (fin > dist[:, None] + cfg.tolerance)).any(axis=1)
-            seen = (look & (np.abs(fin - dist[:, None]) <= cfg.tolerance)).any(axis=1)
-            self._clear = np.where(seen, 0, np.where(beyond, self._clear + 1, self._clear))
-            self._t = np.where(seen, t, self._t)
+            fin = r[None, :]
+            beyond = (look & (fin > d_n[:, None] + cfg.tolerance)).any(axis=1)
+            seen = (look & (np.abs(fin - d_n[:, None]) <= cfg.tolerance)).any(axis=1)
+            clear = self._clear[near_idx]
+            self._clear[near_idx] = np.where(seen, 0, np.where(beyond, clear + 1, clear))
+            self._t[near_idx[seen]] = t
+            out_of_view = np.zeros(len(dist), dtype=bool)
+            out_of_view[near_idx] = ~inside.any(axis=1) & (d_n > 1e-9)
             keep = (self._clear < cfg.clear_scans) & (t - self._t <= cfg.ttl)
             self._q, self._t = self._q[keep], self._t[keep]
             self._ang, self._clear = self._ang[keep], self._clear[keep]

@@ -5,15 +5,18 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from safefly import FilterConfig, FilterStatus, SafetyFilter
 from safefly.constraints import BrakingCone, TargetCones, read_scan
 from safefly.constraints.coverage import Coverage
-from safefly.model.state import rotation_zxy
+from safefly.errors import InputError
+from safefly.model.state import VehicleState, rotation_zxy
 from safefly.radar import RadarConfig, sensor_specs
 from safefly.radar.scan import RadarScan
+from safefly.tasks import HoldAltitude, WallDistance
 
 #: The thesis ring (six 60° sectors, ±15°, 5 m) with 20° up/down pyramids.
 SENSORS = sensor_specs(RadarConfig(up_down=True, up_down_half_angle=math.radians(20)))
@@ -124,3 +127,102 @@ def test_open_space_passes_pilot_command(v, angles):
             inside = (COVERAGE.normals @ out_body <= 1e-4).all(axis=1).any()
             assert inside or np.linalg.norm(res.velocity) <= 1e-4
             assert np.linalg.norm(res.velocity) <= speed + 1e-4
+
+
+@st.composite
+def faulty_scans(draw):
+    """A scan with in-flight faults: NaN / negative ranges on healthy sensors, stamps in
+    the future or NaN, and more targets than the filter has slots for."""
+    scan = draw(scans())
+    n = len(SENSORS)
+    ranges = np.array(scan.ranges, dtype=float)
+    stamps = np.array(scan.stamps, dtype=float)
+    kinds = draw(
+        st.lists(
+            st.sampled_from(["ok", "nan", "neg", "future", "nan_stamp"]), min_size=n, max_size=n
+        )
+    )
+    for i, k in enumerate(kinds):
+        if k == "nan" and scan.mode != "boolean":
+            ranges[i] = np.nan
+        elif k == "neg" and scan.mode != "boolean":
+            ranges[i] = -0.5
+        elif k == "future":
+            stamps[i] = scan.t + 1.0
+        elif k == "nan_stamp":
+            stamps[i] = np.nan
+    targets = scan.targets
+    if scan.mode == "targets" and draw(st.booleans()):
+        u = np.asarray(SENSORS[0].boresight)
+        many = np.array([[1.5 + 0.2 * j, *u] for j in range(CFG.max_targets + 3)])
+        targets = (many, *targets[1:])
+        ranges[0] = 1.5
+    return RadarScan(
+        scan.t,
+        scan.mode,
+        SENSORS,
+        scan.rotation,
+        np.isfinite(ranges),
+        ranges,
+        stamps,
+        scan.healthy,
+        targets,
+    )
+
+
+@settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    scan=faulty_scans(),
+    v=stick,
+    pos=st.lists(st.floats(0.5, 19.5), min_size=3, max_size=3).map(np.array),
+    vel=st.lists(st.floats(-3, 3), min_size=3, max_size=3).map(np.array),
+    task=st.sampled_from(["none", "hold", "wall"]),
+    ticks=st.integers(1, 3),
+)
+def test_state_tasks_and_faults_give_finite_safe_commands(scan, v, pos, vel, task, ticks):
+    """With a vehicle state (detection memory on), tasks and in-flight faults: never an
+    exception, always finite, inside the box and meeting the scan's own braking rows."""
+    f = SafetyFilter(FilterConfig(max_tasks=3))
+    state = VehicleState(0.0, pos, vel, np.zeros(3), np.zeros(3))
+    tasks = {
+        "none": [],
+        "hold": [HoldAltitude(float(pos[2]) + 1.0)],
+        "wall": [WallDistance("right", 2.0)],
+    }[task]
+    for _ in range(ticks):  # repeated scans exercise the memory
+        res = f.filter(v, scan, state, tasks)
+    out = res.velocity
+    assert np.all(np.isfinite(out)) and np.all(np.abs(out) <= CFG.v_max + 1e-12)
+    A, ub = hard_rows(scan)
+    viol = float(np.max(A @ out - ub, initial=0.0))
+    if res.status is not FilterStatus.FALLBACK_MIN_VIOLATION:
+        assert viol <= 1e-4, (res.status, viol)
+    bad = {
+        i for i in range(len(SENSORS)) if not np.isfinite(scan.stamps[i]) or scan.stamps[i] > scan.t
+    }
+    assert {SENSORS[i].name for i in bad} <= set(res.fault_sensors)
+
+
+@pytest.mark.parametrize(
+    "R",
+    [np.zeros((3, 3)), 2.0 * np.eye(3), np.diag([1.0, 1.0, -1.0]), np.eye(3) + 1e-3],
+    ids=["zero", "scaled", "mirror", "skewed"],
+)
+def test_a_rotation_that_is_not_a_rotation_raises(R):
+    n = len(SENSORS)
+    r = np.full(n, 2.0)
+    scan = RadarScan(0.0, "range", SENSORS, R, np.ones(n, bool), r, np.zeros(n), np.ones(n, bool))
+    with pytest.raises(InputError, match="rotation"):
+        SafetyFilter().filter(np.array([3.0, 0.0, 0.0]), scan)
+
+
+def test_nan_range_from_a_healthy_sensor_gives_a_safe_command_and_a_flag():
+    n = len(SENSORS)
+    r = np.full(n, np.inf)
+    r[0] = np.nan
+    scan = RadarScan(
+        0.0, "range", SENSORS, np.eye(3), np.zeros(n, bool), r, np.zeros(n), np.ones(n, bool)
+    )
+    res = SafetyFilter().filter(np.array([3.0, 0.0, 0.0]), scan)
+    assert np.isfinite(res.velocity).all() and res.velocity[0] <= 1e-4
+    assert res.fault_sensors == ("s1",) and res.fault_reasons == ("bad range",)

@@ -7,6 +7,7 @@ message names the file and the offending key, e.g.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import tomllib
 from collections.abc import Callable, Mapping
@@ -17,7 +18,8 @@ from typing import Any
 import numpy as np
 
 from safefly.errors import SafeflyError, ScenarioError
-from safefly.scenarios.model import Scenario
+from safefly.scenarios.checks import check_geometry
+from safefly.scenarios.model import DEFAULT_D_SAFE, Scenario
 from safefly.sim.pilots import PilotSpec, StickSpec, WallFollowSpec, WaypointSpec
 
 _TOP_KEYS = frozenset(
@@ -231,9 +233,27 @@ def _radar_value(r: _Reader, key: str, kind: str) -> Any:
     return tuple(v)
 
 
+def _passthrough(r: _Reader, key: str) -> Any:
+    """A ``RadarFaults`` field without an entry in the key table: the TOML value as is."""
+    v = r.table[key]
+    if isinstance(v, list):
+        return tuple(v)
+    if isinstance(v, dict):
+        r.fail(key, f"expected a number, a bool or a list, got {v!r}")
+    return v
+
+
 def _radar(top: _Reader) -> tuple[Any, Any]:
     r = top.sub("radar")
-    r.check_keys(_RADAR_KEYS)
+    try:
+        from safefly.radar import RadarFaults
+
+        extra = {f.name for f in dataclasses.fields(RadarFaults)} - {
+            field for _, field in _RADAR_FAULT_KEYS.values()
+        }
+    except ImportError:
+        extra = set()
+    r.check_keys(set(_RADAR_KEYS) | extra)
     enabled = r.boolean("enabled", True)
     config_kw = {
         field: _radar_value(r, key, kind)
@@ -245,6 +265,7 @@ def _radar(top: _Reader) -> tuple[Any, Any]:
         for key, (kind, field) in _RADAR_FAULT_KEYS.items()
         if r.has(key)
     }
+    fault_kw.update({key: _passthrough(r, key) for key in sorted(extra) if r.has(key)})
     if not enabled:
         return None, None
     try:
@@ -259,7 +280,7 @@ def _radar(top: _Reader) -> tuple[Any, Any]:
 # ---------------------------------------------------------------------- pilot
 def _pilot(top: _Reader) -> PilotSpec:
     p = top.sub("pilot")
-    p.check_keys({"commands", "waypoints", "tolerance", "wall_follow"})
+    p.check_keys({"commands", "waypoints", "tolerance", "wall_follow", "allow_outside"})
     given = [k for k in ("commands", "waypoints", "wall_follow") if p.has(k)]
     if len(given) != 1:
         p.fail(
@@ -268,8 +289,9 @@ def _pilot(top: _Reader) -> PilotSpec:
             + (f" (got {', '.join(given)})" if given else ""),
         )
     kind = given[0]
-    if p.has("tolerance") and kind != "waypoints":
-        p.fail("tolerance", "only allowed with waypoints")
+    for only_wp in ("tolerance", "allow_outside"):
+        if p.has(only_wp) and kind != "waypoints":
+            p.fail(only_wp, "only allowed with waypoints")
     if kind == "commands":
         raw = p.table["commands"]
         if not isinstance(raw, list) or not raw:
@@ -292,6 +314,18 @@ def _pilot(top: _Reader) -> PilotSpec:
     w.check_keys({"side", "distance", "speed"})
     side = w.string("side", choices=("left", "right"))
     return WallFollowSpec(side, w.number("distance", positive=True), w.number("speed", 1.0))
+
+
+# ---------------------------------------------------------------------- geometry
+def _check(
+    top: _Reader, world: Any, start: np.ndarray, quad: str, d_safe: float, pilot: PilotSpec
+) -> None:
+    from safefly.model.params import QuadParams
+
+    radius = _guard(top.sub("drone"), "preset", lambda: QuadParams.preset(quad).radius)
+    waypoints = pilot.waypoints if isinstance(pilot, WaypointSpec) else None
+    outside = top.sub("pilot").boolean("allow_outside", False)
+    check_geometry(top.source, world, start, radius, d_safe, waypoints, outside)
 
 
 # ---------------------------------------------------------------------- top
@@ -319,9 +353,9 @@ def parse_scenario(data: Mapping[str, Any], source: str) -> Scenario:
     quad = d.string("preset", "meam620")
     radar, faults = _radar(top)
     f = top.sub("filter")
-    if f.has("d_safe"):
-        f.number("d_safe", min_value=0.0)
+    d_safe = f.number("d_safe", DEFAULT_D_SAFE, min_value=0.0)
     pilot = _pilot(top)
+    _check(top, world, start, quad, d_safe, pilot)
     return Scenario(
         name=name,
         description=description,

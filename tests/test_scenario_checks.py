@@ -1,0 +1,98 @@
+"""Scenario files that cannot lie: impossible geometry is an error naming the file and key."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from safefly.errors import ScenarioError
+from safefly.scenarios import load_scenario, scenario_names
+
+BASE = """
+name = "t"
+duration = 5.0
+[tank]
+size = [20.0, 20.0, 20.0]
+[[obstacles]]
+type = "cylinder"
+name = "valve"
+center = [10.0, 12.0]
+radius = 1.0
+z = [0.0, 20.0]
+[drone]
+start = [10.0, 2.0, 10.0]
+[filter]
+d_safe = 1.0
+[pilot]
+commands = [ { t = 0.0, v = [0.0, 3.0, 0.0] } ]
+"""
+
+
+def write(tmp_path: Path, text: str) -> Path:
+    p = tmp_path / "tank.toml"
+    p.write_text(text, encoding="utf-8")
+    return p
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "key", "words"),
+    [
+        ("start = [10.0, 2.0, 10.0]", "start = [30.0, 2.0, 2.0]", "drone.start", "outside"),
+        ("start = [10.0, 2.0, 10.0]", "start = [10.0, 12.5, 10.0]", "drone.start", "inside"),
+        # 2.0 - 1.0 (valve) - 0.3 (body) = 0.7 m < d_safe
+        ("start = [10.0, 2.0, 10.0]", "start = [10.0, 10.0, 10.0]", "drone.start", "d_safe"),
+        ("start = [10.0, 2.0, 10.0]", "start = [10.0, 0.1, 10.0]", "drone.start", "tank wall"),
+        ("center = [10.0, 12.0]", "center = [10.0, 25.0]", "obstacles[0].center", "outside"),
+        ("z = [0.0, 20.0]", "z = [0.0, 21.0]", "obstacles[0].z", "outside"),
+        (
+            "commands = [ { t = 0.0, v = [0.0, 3.0, 0.0] } ]",
+            "waypoints = [[10.0, 2.0, 10.0], [2.0, 18.0, 22.0]]",
+            "pilot.waypoints[1]",
+            "outside",
+        ),
+        (
+            "commands = [ { t = 0.0, v = [0.0, 3.0, 0.0] } ]",
+            "commands = [ { t = 0.0, v = [0.0, 3.0, 0.0] } ]\nallow_outside = true",
+            "pilot.allow_outside",
+            "only allowed with waypoints",
+        ),
+        ('[drone]\n', '[drone]\npreset = "bumblebee"\n', "drone.preset", "preset"),
+    ],
+)
+def test_impossible_geometry_names_file_and_key(tmp_path, old, new, key, words):
+    assert old in BASE
+    path = write(tmp_path, BASE.replace(old, new))
+    with pytest.raises(ScenarioError) as exc:
+        load_scenario(path)
+    msg = str(exc.value)
+    assert msg.startswith(f"{path}: {key}: "), msg
+    assert words in msg
+
+
+def test_segment_and_box_outside_the_tank(tmp_path):
+    seg = BASE + '[[obstacles]]\ntype = "segment"\na = [0.0, 5.0, 15.0]\nb = [20.5, 5.0, 15.0]\n'
+    seg += "radius = 0.005\n"
+    with pytest.raises(ScenarioError, match=r"tank\.toml: obstacles\[1\]\.b: .*outside"):
+        load_scenario(write(tmp_path, seg))
+    box = BASE + '[[obstacles]]\ntype = "box"\nmin = [-1.0, 5.0, 0.0]\nmax = [2.0, 6.0, 1.0]\n'
+    with pytest.raises(ScenarioError, match=r"tank\.toml: obstacles\[1\]\.min: .*outside"):
+        load_scenario(write(tmp_path, box))
+
+
+def test_legal_edge_cases_load(tmp_path):
+    # on the floor (take-off), a wall-to-wall wire, a goal beyond the wall when asked for
+    text = BASE.replace("start = [10.0, 2.0, 10.0]", "start = [10.0, 2.0, 0.3]")
+    text += '[[obstacles]]\ntype = "segment"\na = [0.0, 5.0, 15.0]\nb = [20.0, 5.0, 15.0]\n'
+    text += "radius = 0.0025\n"
+    assert len(load_scenario(write(tmp_path, text)).world.obstacles) == 2
+    wp = BASE.replace(
+        "commands = [ { t = 0.0, v = [0.0, 3.0, 0.0] } ]",
+        "waypoints = [[10.0, 25.0, 10.0]]\nallow_outside = true",
+    )
+    assert load_scenario(write(tmp_path, wp)).pilot.waypoints[0][1] == 25.0
+
+
+def test_every_builtin_scenario_passes_the_checks():
+    for name in scenario_names():
+        load_scenario(name)

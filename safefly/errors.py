@@ -26,3 +26,7 @@ class ScenarioError(SafeflyError):
 
 class SolverError(SafeflyError):
     """A QP backend is unknown, not installed, or failed in a way that cannot fall back."""
+
+
+class CampaignError(SafeflyError):
+    """A campaign spec file, output directory or run is invalid; the message names the file/key."""

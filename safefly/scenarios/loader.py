@@ -274,6 +274,7 @@ def _radar(top: _Reader) -> tuple[Any, Any]:
         r.fail("", f"the radar model is not available ({exc}); set radar.enabled = false")
     config = _guard(r, "", lambda: RadarConfig(**config_kw))
     faults = _guard(r, "", lambda: RadarFaults(**fault_kw))
+    _guard(r, "dead" if r.has("dead") else "stale", lambda: faults.check(config.n_sensors))
     return config, faults
 
 

@@ -1,4 +1,4 @@
-"""Command line: ``safefly run | list | demo``.
+"""Command line: ``safefly run | list | demo | campaign | fuzz``.
 
 Every safefly error (missing file, unknown scenario or algorithm, bad TOML,
 bad value) prints one line ``safefly: error: ...`` to stderr and exits with 2.
@@ -145,6 +145,9 @@ def build_parser() -> argparse.ArgumentParser:
     demo = sub.add_parser("demo", help="run the demo and write its plot")
     demo.add_argument("--out", default="out", metavar="DIR", help="output directory (default out)")
     demo.set_defaults(func=cmd_demo)
+    from safefly.campaign.cli import register as register_campaign
+
+    register_campaign(sub)  # campaign, fuzz
     return parser
 
 

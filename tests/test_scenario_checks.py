@@ -57,7 +57,7 @@ def write(tmp_path: Path, text: str) -> Path:
             "pilot.allow_outside",
             "only allowed with waypoints",
         ),
-        ('[drone]\n', '[drone]\npreset = "bumblebee"\n', "drone.preset", "preset"),
+        ("[drone]\n", '[drone]\npreset = "bumblebee"\n', "drone.preset", "preset"),
     ],
 )
 def test_impossible_geometry_names_file_and_key(tmp_path, old, new, key, words):

@@ -99,7 +99,12 @@ def _segment(c: np.ndarray, u: np.ndarray, half: float, radius: float, size: np.
     t0, t1 = max(t0, -half), min(t1, half)
     if t1 - t0 < 0.05:
         return None
-    return {"type": "segment", "a": _pt(c + t0 * u, size), "b": _pt(c + t1 * u, size), "radius": radius}
+    return {
+        "type": "segment",
+        "a": _pt(c + t0 * u, size),
+        "b": _pt(c + t1 * u, size),
+        "radius": radius,
+    }
 
 
 def _box(lo: np.ndarray, hi: np.ndarray, size: np.ndarray) -> Any:

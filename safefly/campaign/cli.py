@@ -34,6 +34,10 @@ def cmd_campaign(args: argparse.Namespace) -> int:
     from safefly.campaign.results import ResultStore, format_summary, summarize
     from safefly.campaign.spec import default_spec_text, load_spec
 
+    if args.jobs < 1:
+        raise CampaignError(f"--jobs: expected a positive number of workers, got {args.jobs}")
+    if args.chunk < 1:
+        raise CampaignError(f"--chunk: expected a positive number of flights, got {args.chunk}")
     spec = load_spec(args.spec)
     text = default_spec_text() if args.spec is None else Path(args.spec).read_text("utf-8")
     flights = spec.flights if args.flights is None else args.flights

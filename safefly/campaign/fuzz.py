@@ -10,12 +10,13 @@ About one case in six carries exactly one bad value (a NaN or infinite command, 
 command of the wrong shape, a negative range, a NaN range of a healthy fresh sensor,
 array lengths that disagree, an unknown mode).
 
-Properties: a bad case raises :class:`~safefly.errors.InputError` (nothing else); every
-other case returns a finite velocity inside the speed box ``|v_i| ≤ v_max`` that meets
-every hard row (braking cones, target rows) to 1e-4 m/s, except in the layer
-``FALLBACK_MIN_VIOLATION``, whose reported ``max_violation`` must then be the rows'
-largest violation. The hard rows are rebuilt here from :mod:`safefly.constraints`,
-independently of the filter's own check.
+Properties: a bad case raises :class:`~safefly.errors.InputError` (nothing else; a bad
+value inside one sensor's reading may instead give an answer that meets every property
+below, the sensor treated as faulty); every other case returns a finite velocity inside
+the speed box ``|v_i| ≤ v_max`` that meets every hard row of the braking cones and the
+targets to 1e-4 m/s, except in the layer ``FALLBACK_MIN_VIOLATION``, whose reported
+``max_violation`` must then be at least the rows' largest violation. The hard rows are
+rebuilt here from :mod:`safefly.constraints`, independently of the filter's own check.
 """
 
 from __future__ import annotations
@@ -36,6 +37,9 @@ BAD_FRACTION = 6
 BAD_KINDS = ("nan_command", "inf_command", "short_command", "negative_range", "nan_range",
              "length_mismatch", "unknown_mode")  # fmt: skip
 """The kinds of bad value injected."""
+SENSOR_CONTENT = ("negative_range", "nan_range")
+"""Bad values inside one sensor's reading: InputError, or an answer that meets every
+property with that sensor treated as faulty (filters that never raise on sensor content)."""
 
 
 @dataclass(frozen=True)
@@ -213,7 +217,7 @@ class _Checker:
         self.run = 0
 
     def __call__(self, case: dict[str, Any]) -> None:
-        from safefly import FilterConfig, FilterStatus, SafetyFilter
+        from safefly import FilterConfig, SafetyFilter
         from safefly.tasks import HoldAltitude, WallDistance
 
         self.run += 1
@@ -231,12 +235,19 @@ class _Checker:
                 tasks.append(WallDistance(k.split("_")[1], 2.0, radius=cfg.radius))
         if case["bad"] is not None:
             try:
-                filt.filter(case["command"], case["scan"], case["state"], tasks)
+                res = filt.filter(case["command"], case["scan"], case["state"], tasks)
             except InputError:
                 self.bad += 1
                 return
-            raise AssertionError(f"bad value {case['bad']!r} did not raise InputError")
-        res = filt.filter(case["command"], case["scan"], case["state"], tasks)
+            if case["bad"] not in SENSOR_CONTENT:
+                raise AssertionError(f"bad value {case['bad']!r} did not raise InputError")
+            self._check(res, case, cfg)  # a faulty sensor's content: a safe answer instead
+            return
+        self._check(filt.filter(case["command"], case["scan"], case["state"], tasks), case, cfg)
+
+    def _check(self, res: Any, case: dict[str, Any], cfg: Any) -> None:
+        from safefly import FilterStatus
+
         self.statuses[res.status.value] = self.statuses.get(res.status.value, 0) + 1
         v = np.asarray(res.velocity, dtype=float)
         assert v.shape == (3,) and np.all(np.isfinite(v)), f"non-finite output {v}"

@@ -267,6 +267,44 @@ def test_ctrl_c_keeps_results_and_resume_finishes(tmp_path):
     assert list(load_table(out)["flight"]) == list(range(40))
 
 
+@pytest.mark.slow
+def test_existing_dask_scheduler_gives_the_same_table(tmp_path):
+    sched_file = tmp_path / "scheduler.json"
+    dask_cli = [sys.executable, "-m"]
+    procs = [
+        subprocess.Popen(
+            [*dask_cli, "distributed.cli.dask_scheduler", "--port", "0", "--no-dashboard",
+             "--scheduler-file", str(sched_file)],
+            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+        )
+    ]  # fmt: skip
+    try:
+        deadline = time.time() + 60
+        while not sched_file.exists() and time.time() < deadline:
+            time.sleep(0.2)
+        procs.append(
+            subprocess.Popen(
+                [*dask_cli, "distributed.cli.dask_worker", "--scheduler-file", str(sched_file),
+                 "--nworkers", "1", "--nthreads", "1", "--no-dashboard"],
+                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+            )
+        )  # fmt: skip
+        address = json.loads(sched_file.read_text())["address"]
+        spec_path = tmp_path / "s.toml"
+        spec_path.write_text(SHORT, encoding="utf-8")
+        common = ("campaign", str(spec_path), "--flights", "4", "--no-progress")
+        time.sleep(5)  # let the worker register
+        remote = cli(*common, "--scheduler", address, "--out", str(tmp_path / "r"), cwd=tmp_path)
+        local = cli(*common, "--out", str(tmp_path / "l"), cwd=tmp_path)
+        assert remote.returncode in (0, 1) and local.returncode in (0, 1), remote.stderr
+        a, b = (deterministic(load_table(tmp_path / d)) for d in ("r", "l"))
+        assert len(a) == 4 and a.equals(b)
+    finally:
+        for p in reversed(procs):
+            p.terminate()
+            p.wait(timeout=30)
+
+
 # ---------------------------------------------------------------------- fuzz
 def test_fuzz_short_fixed_seed_finds_no_property_failure():
     report = run_fuzz(150, seed=0)

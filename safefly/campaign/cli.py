@@ -83,7 +83,8 @@ def cmd_campaign(args: argparse.Namespace) -> int:
     path = store.save_table(args.format) if store.rows else None
     df = store.table()
     summary = summarize(df, spec)
-    print(format_summary(summary, wall, flown, args.jobs))
+    workers = None if scheduler is not None else args.jobs  # a cluster has its own
+    print(format_summary(summary, wall, flown, workers))
     if path is not None:
         print(f"results table: {path}")
     if summary.failures:

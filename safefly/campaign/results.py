@@ -251,7 +251,7 @@ def format_summary(
     if wall_s is not None and wall_s > 0 and flown:
         lines.append(
             f"this run: {flown} flights in {wall_s:.1f} s wall"
-            + (f" with {jobs} workers" if jobs else "")
+            + (f" with {jobs} worker{'s' if jobs > 1 else ''}" if jobs else "")
             + f", {flown / wall_s * 60.0:.1f} flights per minute"
         )
     return "\n".join(lines)

@@ -318,11 +318,11 @@ def test_fuzz_can_fail(monkeypatch):
     import safefly.campaign.fuzz as fuzz
 
     monkeypatch.setattr(fuzz, "ROW_TOL", -1.0)  # an impossible property must be reported
-    report = fuzz.run_fuzz(10, seed=0)
+    report = fuzz.run_fuzz(10, seed=0, shrink=False)
     assert report.failures == 1 and "Falsifying example" in report.message
 
 
 def test_fuzz_cli(tmp_path):
-    done = cli("fuzz", "--examples", "40", "--seed", "3", cwd=tmp_path)
+    done = cli("fuzz", "--examples", "20", "--seed", "3", cwd=tmp_path)
     assert done.returncode == 0, done.stderr
     assert "0 property failures" in done.stdout

@@ -261,8 +261,10 @@ class _Checker:
             assert viol <= ROW_TOL, f"hard row violated by {viol:.3g} m/s ({res.status.value})"
 
 
-def run_fuzz(examples: int, seed: int = 0) -> FuzzReport:
+def run_fuzz(examples: int, seed: int = 0, shrink: bool = True) -> FuzzReport:
     """Run the property test for ``examples`` examples with hypothesis seed ``seed``.
+
+    ``shrink=False`` reports the first counterexample as found (faster, less readable).
 
     Raises
     ------
@@ -285,7 +287,7 @@ def run_fuzz(examples: int, seed: int = 0) -> FuzzReport:
         max_examples=examples,
         deadline=None,
         database=None,
-        phases=(Phase.generate, Phase.shrink),
+        phases=(Phase.generate, Phase.shrink) if shrink else (Phase.generate,),
         suppress_health_check=list(HealthCheck),
         print_blob=False,
     )

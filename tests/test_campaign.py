@@ -206,7 +206,9 @@ def test_resume_and_output_directory_rules(tmp_path):
     assert again.returncode == 2
     assert again.stderr.strip().startswith("safefly: error: ")
     assert "--resume" in again.stderr and len(again.stderr.strip().splitlines()) == 1
-    more = cli(*args, "--flights", "5", "--resume", "--format", "csv", cwd=tmp_path)
+    more = cli(
+        *args, "--flights", "5", "--resume", "--format", "csv", "--save-flights", cwd=tmp_path
+    )
     assert more.returncode in (0, 1), more.stderr
     failed = load_table(out / "results.csv")["failed"].any()
     assert more.returncode == (1 if failed else 0)
@@ -214,6 +216,9 @@ def test_resume_and_output_directory_rules(tmp_path):
     rows = (out / "rows.jsonl").read_text().splitlines()
     assert sorted(json.loads(r)["flight"] for r in rows) == [0, 1, 2, 3, 4]
     assert list(load_table(out / "results.csv")["flight"]) == [0, 1, 2, 3, 4]
+    saved = sorted(p.name for p in (out / "flights").glob("*.toml"))
+    assert saved == ["flight-000003.toml", "flight-000004.toml"]  # the flights of that run
+    assert load_scenario(out / "flights" / saved[0]).name == "flight-000003"
     spec_path.write_text(SHORT.replace("seed = 7", "seed = 8"), encoding="utf-8")
     other = cli(*args, "--flights", "5", "--resume", cwd=tmp_path)
     assert other.returncode == 2 and "another spec" in other.stderr

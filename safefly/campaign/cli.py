@@ -55,7 +55,7 @@ def cmd_campaign(args: argparse.Namespace) -> int:
     failed = [sum(1 for r in store.rows.values() if r.get("failed"))]
 
     def on_result(result: Any) -> None:
-        store.add(result)
+        store.add(result, save_flight=args.save_flights)
         failed[0] += int(result.failed)
         if bar is not None:
             bar.set_postfix(failures=failed[0], refresh=False)
@@ -141,6 +141,7 @@ def register(sub: Any) -> None:
     c.add_argument("--chunk", type=int, default=4, metavar="K", help="flights per task")
     c.add_argument("--format", choices=("parquet", "csv"), default="parquet", help="table")
     c.add_argument("--no-progress", action="store_true", help="no progress bar")
+    c.add_argument("--save-flights", action="store_true", help="write every flight's scenario file")
     c.set_defaults(func=cmd_campaign)
     f = sub.add_parser("fuzz", help="run the safety filter's property test with hypothesis")
     f.add_argument("--examples", "-n", type=int, default=1000, metavar="N", help="examples")

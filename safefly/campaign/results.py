@@ -9,6 +9,8 @@ Layout of ``--out DIR``:
     keeps and ``--resume`` continues from).
 ``failures/flight-NNNNNN.toml``, ``.json``
     Every failing flight's scenario file and its metrics (``safefly run`` re-flies it).
+``flights/flight-NNNNNN.toml``
+    With ``--save-flights``: every flight's scenario file.
 ``results.parquet`` (or ``results.csv``)
     The table, one row per flight, sorted by flight number; ``load_table`` reads it.
 """
@@ -101,8 +103,11 @@ class ResultStore:
         """Flight numbers already in the store."""
         return set(self.rows)
 
-    def add(self, result: FlightResult) -> None:
-        """Append one flight's row (flushed at once); save it under ``failures/`` if it failed."""
+    def add(self, result: FlightResult, save_flight: bool = False) -> None:
+        """Append one flight's row (flushed at once); save it under ``failures/`` if it failed.
+
+        With ``save_flight`` every flight's scenario file also goes to ``flights/``.
+        """
         row = dict(result.row)
         self.rows[result.index] = row
         try:
@@ -111,6 +116,8 @@ class ResultStore:
                 fh.flush()
         except OSError as exc:
             raise CampaignError(f"{self.rows_path}: cannot write: {exc.strerror}") from None
+        if save_flight:
+            _write(self.out / "flights" / f"flight-{result.index:06d}.toml", result.toml)
         if result.failed:
             stem = self.failures / f"flight-{result.index:06d}"
             _write(stem.with_suffix(".toml"), result.toml)

@@ -29,7 +29,7 @@ def main() -> None:
         m = metrics(log, sc)
         worst = min(worst, m["min_clearance"])
         hits += int(m["collided"])
-        kind = type(sc.world.obstacles[0]).__name__
+        kind = type(sc.world.obstacles[0]).__name__ if sc.world.obstacles else "none"
         p99 = m["filter_us"]["p99"] if m["filter_us"] else float("nan")
         print(
             f"{seed:>4} {sc.radar.mode:>8} {kind:>9} {m['min_clearance']:>9.3f}"

@@ -14,8 +14,10 @@ from typing import Any
 import numpy as np
 import pytest
 
+from safefly.scenarios.checks import reaches_into
 from safefly.scenarios.loader import parse_scenario
 from safefly.sim.loop import simulate
+from safefly.world import Box, Cylinder, Segment
 
 D_SAFE = 1.0
 NOISE_STD = 0.02
@@ -49,12 +51,15 @@ def random_scenario(seed: int, duration: float = 7.0, noise_std: float = NOISE_S
             "max": [c[0] + h, c[1] + h, 20.0],
         }
     obstacle["known"] = False
+    # An obstacle drawn beyond a wall cannot be reached (the wall is nearer from inside):
+    # leave it out, as the scenario loader rejects obstacles entirely outside the tank.
+    inside = reaches_into(_primitive(obstacle), np.full(3, 20.0))
     data = {
         "name": f"random-{seed}",
         "duration": duration,
         "algorithm": "safefly",
         "tank": {"size": [20.0, 20.0, 20.0]},
-        "obstacles": [obstacle],
+        "obstacles": [obstacle] if inside else [],
         "drone": {"start": start.tolist(), "yaw": float(np.degrees(heading))},
         "radar": {
             "mode": ("range", "targets")[seed % 2],
@@ -66,6 +71,14 @@ def random_scenario(seed: int, duration: float = 7.0, noise_std: float = NOISE_S
         "pilot": {"commands": [{"t": 0.0, "v": v.tolist()}]},
     }
     return parse_scenario(data, f"random-{seed}")
+
+
+def _primitive(o: dict) -> Any:
+    if o["type"] == "cylinder":
+        return Cylinder(o["center"], o["radius"], o["z"])
+    if o["type"] == "segment":
+        return Segment(o["a"], o["b"], o["radius"])
+    return Box(o["min"], o["max"])
 
 
 def _start_is_clear(sc: Any) -> bool:

@@ -43,8 +43,8 @@ def write(tmp_path: Path, text: str) -> Path:
         # 2.0 - 1.0 (valve) - 0.3 (body) = 0.7 m < d_safe
         ("start = [10.0, 2.0, 10.0]", "start = [10.0, 10.0, 10.0]", "drone.start", "d_safe"),
         ("start = [10.0, 2.0, 10.0]", "start = [10.0, 0.1, 10.0]", "drone.start", "tank wall"),
-        ("center = [10.0, 12.0]", "center = [10.0, 25.0]", "obstacles[0].center", "outside"),
-        ("z = [0.0, 20.0]", "z = [0.0, 21.0]", "obstacles[0].z", "outside"),
+        ("center = [10.0, 12.0]", "center = [10.0, 21.5]", "obstacles[0]", "entirely outside"),
+        ("z = [0.0, 20.0]", "z = [20.5, 21.0]", "obstacles[0]", "entirely outside"),
         (
             "commands = [ { t = 0.0, v = [0.0, 3.0, 0.0] } ]",
             "waypoints = [[10.0, 2.0, 10.0], [2.0, 18.0, 22.0]]",
@@ -71,21 +71,27 @@ def test_impossible_geometry_names_file_and_key(tmp_path, old, new, key, words):
 
 
 def test_segment_and_box_outside_the_tank(tmp_path):
-    seg = BASE + '[[obstacles]]\ntype = "segment"\na = [0.0, 5.0, 15.0]\nb = [20.5, 5.0, 15.0]\n'
-    seg += "radius = 0.005\n"
-    with pytest.raises(ScenarioError, match=r"tank\.toml: obstacles\[1\]\.b: .*outside"):
+    seg = BASE + '[[obstacles]]\ntype = "segment"\na = [21.0, 5.0, 15.0]\nb = [25.0, 9.0, 15.0]\n'
+    seg += "radius = 0.5\n"
+    with pytest.raises(ScenarioError, match=r"tank\.toml: obstacles\[1\]: lies entirely outside"):
         load_scenario(write(tmp_path, seg))
-    box = BASE + '[[obstacles]]\ntype = "box"\nmin = [-1.0, 5.0, 0.0]\nmax = [2.0, 6.0, 1.0]\n'
-    with pytest.raises(ScenarioError, match=r"tank\.toml: obstacles\[1\]\.min: .*outside"):
+    box = BASE + '[[obstacles]]\ntype = "box"\nmin = [-3.0, 5.0, 0.0]\nmax = [-1.0, 6.0, 1.0]\n'
+    with pytest.raises(ScenarioError, match=r"tank\.toml: obstacles\[1\]: lies entirely outside"):
         load_scenario(write(tmp_path, box))
 
 
 def test_legal_edge_cases_load(tmp_path):
-    # on the floor (take-off), a wall-to-wall wire, a goal beyond the wall when asked for
+    # on the floor (take-off), a wall-to-wall wire, a pipe through a wall, a box and a
+    # column half in a wall, a goal beyond the wall when asked for
     text = BASE.replace("start = [10.0, 2.0, 10.0]", "start = [10.0, 2.0, 0.3]")
     text += '[[obstacles]]\ntype = "segment"\na = [0.0, 5.0, 15.0]\nb = [20.0, 5.0, 15.0]\n'
     text += "radius = 0.0025\n"
-    assert len(load_scenario(write(tmp_path, text)).world.obstacles) == 2
+    text += '[[obstacles]]\ntype = "segment"\na = [-2.0, 8.0, 15.0]\nb = [22.0, 8.0, 15.0]\n'
+    text += "radius = 0.2\n"
+    text += '[[obstacles]]\ntype = "box"\nmin = [-1.0, 15.0, 0.0]\nmax = [1.0, 16.0, 25.0]\n'
+    text += '[[obstacles]]\ntype = "cylinder"\ncenter = [20.3, 15.0]\nradius = 0.5\n'
+    text += "z = [-1.0, 21.0]\n"
+    assert len(load_scenario(write(tmp_path, text)).world.obstacles) == 5
     wp = BASE.replace(
         "commands = [ { t = 0.0, v = [0.0, 3.0, 0.0] } ]",
         "waypoints = [[10.0, 25.0, 10.0]]\nallow_outside = true",

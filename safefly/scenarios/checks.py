@@ -2,8 +2,9 @@
 
 The loader calls :func:`check_geometry` after it has built the world, so a start outside
 the tank, inside an obstacle or closer than ``d_safe`` to one, a waypoint outside the tank
-or an obstacle outside it raises :class:`~safefly.errors.ScenarioError` naming the file and
-the key instead of flying and reporting a meaningless clearance.
+or an obstacle no part of which is inside the tank raises
+:class:`~safefly.errors.ScenarioError` naming the file and the key instead of flying and
+reporting a meaningless clearance.
 """
 
 from __future__ import annotations
@@ -31,29 +32,43 @@ def _tank_text(size: np.ndarray) -> str:
     return "the tank [0, " + "] x [0, ".join(f"{v:g}" for v in size) + "]"
 
 
-def obstacle_points(obstacle: Any) -> list[tuple[str, np.ndarray]]:
-    """The defining points of an obstacle, each with the scenario key it comes from.
+def _box_distance(p: np.ndarray, size: np.ndarray) -> float:
+    """Distance [m] from point ``p`` (3,) to the closed box ``[0, size]`` (0 inside)."""
+    return float(np.linalg.norm(p - np.clip(p, 0.0, size)))
+
+
+def reaches_into(obstacle: Any, size: np.ndarray) -> bool:
+    """Does some part of ``obstacle`` lie inside the tank ``[0, size]`` (walls included)?
 
     Parameters
     ----------
     obstacle : Cylinder or Segment or Box
         World primitive.
-
-    Returns
-    -------
-    list of (str, ndarray (3,))
-        ``("center", bottom centre)``, ``("center", top centre)`` for a cylinder (the key
-        ``z`` is named when only the height is outside), ``("a", a)``, ``("b", b)`` for a
-        segment, ``("min", min)``, ``("max", max)`` for a box [m].
+    size : ndarray, shape (3,)
+        Tank extent [m].
     """
-    from safefly.world import Cylinder, Segment
+    from safefly.world import Box, Cylinder
 
+    if isinstance(obstacle, Box):
+        lo, hi = np.asarray(obstacle.min), np.asarray(obstacle.max)
+        return bool(np.all(lo <= size + EPS) and np.all(hi >= -EPS))
     if isinstance(obstacle, Cylinder):
-        cx, cy = obstacle.center
-        return [("z", np.array([cx, cy, obstacle.z[0]])), ("z", np.array([cx, cy, obstacle.z[1]]))]
-    if isinstance(obstacle, Segment):
-        return [("a", np.asarray(obstacle.a)), ("b", np.asarray(obstacle.b))]
-    return [("min", np.asarray(obstacle.min)), ("max", np.asarray(obstacle.max))]
+        z0, z1 = obstacle.z
+        c = np.array([*obstacle.center, 0.0])
+        flat = np.array([size[0], size[1], 0.0])
+        near = _box_distance(c, flat) <= obstacle.radius + EPS
+        return bool(near and z0 <= size[2] + EPS and z1 >= -EPS)
+    a, b = np.asarray(obstacle.a), np.asarray(obstacle.b)
+    lo, hi = 0.0, 1.0  # distance to the box along the segment is convex: ternary search
+    for _ in range(100):
+        m1, m2 = lo + (hi - lo) / 3, hi - (hi - lo) / 3
+        if _box_distance(a + m1 * (b - a), size) <= _box_distance(a + m2 * (b - a), size):
+            hi = m2
+        else:
+            lo = m1
+    t = 0.5 * (lo + hi)
+    best = min(_box_distance(q, size) for q in (a, b, a + t * (b - a)))
+    return bool(best <= obstacle.radius + EPS)
 
 
 def check_geometry(
@@ -92,24 +107,12 @@ def check_geometry(
     ScenarioError
         ``<file>: <key>: <problem>`` for the first problem found.
     """
-    from safefly.world import Cylinder
-
     size = np.asarray(world.tank.size, dtype=float)
     for i, obstacle in enumerate(world.obstacles):
-        if isinstance(obstacle, Cylinder):
-            cx, cy = obstacle.center
-            if _outside(np.array([cx, cy, 0.0]), size):
-                raise ScenarioError(
-                    f"{source}: obstacles[{i}].center: {_fmt(obstacle.center)} is outside "
-                    f"{_tank_text(size)}"
-                )
-        for key, point in obstacle_points(obstacle):
-            if _outside(point, size):
-                value = obstacle.z if key == "z" else point
-                raise ScenarioError(
-                    f"{source}: obstacles[{i}].{key}: {_fmt(value)} reaches outside "
-                    f"{_tank_text(size)}"
-                )
+        if not reaches_into(obstacle, size):
+            raise ScenarioError(
+                f"{source}: obstacles[{i}]: lies entirely outside {_tank_text(size)}"
+            )
     p = np.asarray(start, dtype=float)
     if _outside(p, size):
         raise ScenarioError(f"{source}: drone.start: {_fmt(p)} is outside {_tank_text(size)}")

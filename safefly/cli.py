@@ -1,4 +1,4 @@
-"""Command line: ``safefly run | list | demo | bridge | sitl | calibrate``.
+"""Command line: ``safefly run | list | demo | campaign | fuzz | bridge | sitl | calibrate``.
 
 Every safefly error (missing file, unknown scenario or algorithm, bad TOML,
 bad value) prints one line ``safefly: error: ...`` to stderr and exits with 2.
@@ -159,6 +159,9 @@ def build_parser() -> argparse.ArgumentParser:
     from safefly.calibrate.cli import add_parser as add_calibrate_parser
 
     add_calibrate_parser(sub)
+    from safefly.campaign.cli import register as register_campaign
+
+    register_campaign(sub)  # campaign, fuzz
     return parser
 
 

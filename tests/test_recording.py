@@ -107,7 +107,7 @@ def test_replay_reproduces_the_flight_answers(recorded):
             assert res.ok[feasible].all()
             assert row["failures"] == 0
         else:  # OSQP (eps 1e-5) misses some of the tightly frozen multi-level task QPs
-            # (20 of 136 on this recording, all at task levels 1-2; see docs/solvers.md)
+            # (16 of 131 on this recording, all at task levels 1-2)
             assert row["failures"] <= 0.2 * feasible.sum(), row
         ok = res.ok & feasible
         assert np.nanmax(res.error[ok]) < 1e-3, b.name  # OSQP eps 1e-5; DAQP exact

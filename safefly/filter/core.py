@@ -175,7 +175,7 @@ def _layout_key(scan: RadarScan) -> tuple:
 
 
 class SafetyFilter:
-    """Per-tick QP safety filter (DESIGN §4).
+    """Per-tick QP safety filter (docs/filter.md).
 
     Parameters
     ----------

@@ -1,4 +1,4 @@
-"""Scenarios: the TOML scenario format (DESIGN.md §6) and the named built-in ones."""
+"""Scenarios: the TOML scenario format (docs/scenarios.md) and the named built-in ones."""
 
 from safefly.scenarios.library import describe_scenarios, load_scenario, scenario_names
 from safefly.scenarios.loader import load_scenario_file, parse_scenario

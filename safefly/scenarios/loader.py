@@ -1,4 +1,4 @@
-"""Parse scenario TOML files (DESIGN.md §6) into :class:`Scenario` values.
+"""Parse scenario TOML files (docs/scenarios.md) into :class:`Scenario` values.
 
 Every problem is reported as :class:`~safefly.errors.ScenarioError` whose
 message names the file and the offending key, e.g.

@@ -11,12 +11,12 @@ import numpy as np
 from safefly.sim.pilots import PilotSpec
 
 DEFAULT_D_SAFE = 1.0
-"""Clearance the filter keeps when the scenario does not say [m] (DESIGN.md §2)."""
+"""Clearance the filter keeps when the scenario does not say [m] (docs/guide.md, "Frames and units")."""
 
 
 @dataclass(frozen=True)
 class Scenario:
-    """A parsed scenario file (DESIGN.md §6).
+    """A parsed scenario file (docs/scenarios.md).
 
     Attributes
     ----------

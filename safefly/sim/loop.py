@@ -1,4 +1,4 @@
-"""The multi-rate closed loop (thesis §3.6, DESIGN.md §5).
+"""The multi-rate closed loop (thesis §3.6; rates in docs/model.md).
 
 Each high-level tick (20 Hz by default):
 

@@ -1,4 +1,4 @@
-"""Run metrics of DESIGN.md §6, computed from a :class:`FlightLog` and its scenario."""
+"""Run metrics (docs/scenarios.md, "metrics JSON"), computed from a :class:`FlightLog` and its scenario."""
 
 from __future__ import annotations
 
@@ -93,7 +93,7 @@ def wall_distance_errors(log: FlightLog, scenario: Any) -> np.ndarray | None:
 
 
 def metrics(log: FlightLog, scenario: Any) -> dict[str, Any]:
-    """The run's metrics (DESIGN.md §6) as a JSON-serialisable dict.
+    """The run's metrics (docs/scenarios.md) as a JSON-serialisable dict.
 
     Keys: ``collided`` (bool), ``min_clearance`` [m], ``d_safe_violation``
     [m, ≥ 0], ``time_to_goal`` [s or None], ``path_length`` [m],

@@ -11,7 +11,7 @@ import numpy as np
 from safefly.sim.pilots import PilotSpec
 
 DEFAULT_D_SAFE = 1.0
-"""Clearance the filter keeps when the scenario does not say [m] (docs/guide.md, "Frames and units")."""
+"""Clearance the filter keeps when the scenario does not say [m] (docs/guide.md)."""
 
 
 @dataclass(frozen=True)

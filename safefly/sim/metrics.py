@@ -1,4 +1,4 @@
-"""Run metrics (docs/scenarios.md, "metrics JSON"), computed from a :class:`FlightLog` and its scenario."""
+"""Run metrics (docs/scenarios.md, "Metrics") from a :class:`FlightLog` and its scenario."""
 
 from __future__ import annotations
 

@@ -38,6 +38,8 @@ class ScanCheck:
 
     Attributes
     ----------
+    rotation : ndarray, shape (3, 3)
+        ``scan.rotation`` as a checked float array.
     ranges : ndarray
         ``scan.ranges`` as floats [m] (``nan`` in boolean mode).
     ages : ndarray
@@ -49,6 +51,7 @@ class ScanCheck:
         ``"stamp went back"``, ``"nan stamp"``, ``"bad range"``, ``"bad target"``).
     """
 
+    rotation: np.ndarray
     ranges: np.ndarray
     ages: np.ndarray
     fault: np.ndarray
@@ -159,7 +162,7 @@ def check_scan(
                 f"radar scan field {name!r} has shape {shape}, expected ({n},) "
                 f"(one entry per sensor)"
             )
-    check_rotation(scan.rotation)
+    rotation = check_rotation(scan.rotation)
     try:
         t = float(scan.t)
     except (TypeError, ValueError) as exc:
@@ -204,7 +207,7 @@ def check_scan(
             if not reasons[i] and _bad_targets(tg, scan.sensors[i].name):
                 reasons[i] = "bad target"
     fault = np.array([bool(r) for r in reasons], dtype=bool)
-    return ScanCheck(ranges, ages, fault, tuple(reasons))
+    return ScanCheck(rotation, ranges, ages, fault, tuple(reasons))
 
 
 def _bad_targets(tg: object, name: str) -> bool:

@@ -11,7 +11,7 @@ import numpy as np
 from safefly.constraints.braking import BrakingCone
 from safefly.constraints.coverage import Coverage, face_normals, sample_grid
 from safefly.constraints.limits import ReachableVelocity
-from safefly.constraints.readings import SensorReadings, check_rotation, check_scan, read_scan
+from safefly.constraints.readings import SensorReadings, check_scan, read_scan
 from safefly.constraints.targets import TargetCones, point_rows
 from safefly.errors import InputError
 from safefly.filter.config import FilterConfig
@@ -285,7 +285,7 @@ class SafetyFilter:
             raise InputError(f"radar must be a RadarScan, got {type(radar).__name__}")
         lay = self._layout_for(radar)
         chk = check_scan(radar, cfg.stale_timeout, lay.prev_stamps)
-        R = check_rotation(radar.rotation)
+        R = chk.rotation
         ranges, held = chk.ranges, None
         position = _checked_position(state) if state is not None else None
         if lay.points is not None and position is not None:
@@ -299,12 +299,10 @@ class SafetyFilter:
                 radar.targets if radar.mode == "targets" else (),
                 cfg.target_angle_noise,
             )
+        # a faulty sensor's stamp (NaN, in the future) is not the one to compare with next
         stamps = np.asarray(radar.stamps, dtype=float)
-        lay.prev_stamps = (
-            np.where(chk.fault & np.isnan(stamps), lay.prev_stamps, stamps)
-            if (lay.prev_stamps is not None)
-            else stamps
-        )
+        prev = lay.prev_stamps
+        lay.prev_stamps = stamps if prev is None else np.where(chk.fault, prev, stamps)
         readings = read_scan(
             radar,
             cfg.margin,

@@ -144,8 +144,7 @@ class Coverage:
     ) -> None:
         self.normals = np.array([face_normals(s) for s in sensors])
         dirs = sphere_directions(n_directions)
-        side = np.einsum("sfc,dc->sdf", self.normals, dirs)  # (n, d, 4)
-        inside = (side <= _FACE_TOL).all(axis=2)  # (n, d)
+        inside = (np.einsum("sfc,dc->sdf", self.normals, dirs) <= _FACE_TOL).all(axis=2)
         self.covered = inside.any(axis=0)
         self.blind = not bool(self.covered.all())
         n = len(sensors)
@@ -153,7 +152,7 @@ class Coverage:
         if self.blind:
             blind_dirs = dirs[~self.covered]
             for k in range(n):
-                self.active[k] = self._faces(side[k], blind_dirs, k)
+                self.active[k] = self._faces(blind_dirs, k)
         turned = np.array(
             [
                 face_normals(s, np.where(a, margin, 0.0))
@@ -162,7 +161,7 @@ class Coverage:
         ).reshape(n, 4, 3)
         self.rows = np.where(self.active[:, :, None], turned, 0.0)
 
-    def _faces(self, side_k: np.ndarray, blind_dirs: np.ndarray, k: int) -> np.ndarray:
+    def _faces(self, blind_dirs: np.ndarray, k: int) -> np.ndarray:
         """Faces of sensor ``k`` whose half-spaces keep every blind direction out."""
         b_side = blind_dirs @ self.normals[k].T  # (b, 4)
         inner = b_side <= _FACE_TOL

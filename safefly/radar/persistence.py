@@ -118,11 +118,6 @@ class PointMemory:
         self._blind = (np.zeros(0), np.zeros((0, 3)), np.zeros(0))  # out of view, last scan
         self._last_t = -math.inf
 
-    @property
-    def size(self) -> int:
-        """Points remembered."""
-        return len(self._q)
-
     def update(
         self,
         t: float,

@@ -2,6 +2,7 @@
 
 from safefly.errors import ConfigError, InputError, SafeflyError, ScenarioError, SolverError
 from safefly.filter import FilterConfig, FilterResult, FilterStatus, SafetyFilter
+from safefly.radar.scan import RadarScan, SensorSpec
 
 __all__ = [
     "ConfigError",
@@ -9,9 +10,11 @@ __all__ = [
     "FilterResult",
     "FilterStatus",
     "InputError",
+    "RadarScan",
     "SafeflyError",
     "SafetyFilter",
     "ScenarioError",
+    "SensorSpec",
     "SolverError",
 ]
 __version__ = "0.1.0"

@@ -25,9 +25,9 @@ import time
 import numpy as np
 
 from safefly import FilterConfig, SafetyFilter
-from safefly.model.state import VehicleState, rotation_zxy
 from safefly.radar import RadarConfig, sensor_specs
 from safefly.radar.scan import RadarScan, SensorSpec
+from safefly.state import VehicleState, rotation_zxy
 
 TANK = 20.0
 CYL_C, CYL_R = np.array([10.0, 10.0]), 1.0

@@ -16,9 +16,9 @@ import time
 
 import numpy as np
 
-from safefly.model.state import rotation_zxy
 from safefly.radar import FreeSpaceMemory, RadarArray, RadarConfig, RadarFaults
 from safefly.scenarios import load_scenario
+from safefly.state import rotation_zxy
 
 
 def run(scans: int, up_down: bool) -> tuple[float, float, float]:

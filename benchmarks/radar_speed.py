@@ -12,8 +12,8 @@ import time
 
 import numpy as np
 
-from safefly.model.state import rotation_zxy
 from safefly.radar import RadarArray, RadarConfig, RadarFaults
+from safefly.state import rotation_zxy
 from safefly.world import Box, Cylinder, Segment, Tank, World
 
 

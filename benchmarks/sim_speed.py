@@ -18,12 +18,12 @@ import time
 import numpy as np
 
 from safefly.algorithms import make_controller
-from safefly.model.state import VehicleState, rotation_zxy
 from safefly.scenarios import load_scenario
 from safefly.sim.loop import Simulator
 from safefly.sim.metrics import metrics
 from safefly.sim.pilots import make_pilot
 from safefly.sim.protocol import Observation
+from safefly.state import VehicleState, rotation_zxy
 
 
 def breakdown(sim: Simulator, n: int = 400) -> dict[str, float]:

@@ -23,13 +23,13 @@ import pytest
 from safefly.errors import ConfigError, InputError
 from safefly.filter import FilterConfig
 from safefly.filter.controller import SafetyController
-from safefly.model.state import VehicleState, rotation_zxy
 from safefly.radar import RadarArray
 from safefly.scenarios import load_scenario
 from safefly.sim.log import FlightLog
 from safefly.sim.loop import simulate
 from safefly.sim.pilots import StickSpec
 from safefly.sim.protocol import Command, Observation, PilotInput
+from safefly.state import VehicleState, rotation_zxy
 from safefly.tasks.altitude import AltitudeLatch
 
 D_SAFE = 1.0

@@ -11,9 +11,9 @@ from hypothesis import strategies as st
 
 from safefly.baselines import nsb, reactive, vo
 from safefly.errors import ConfigError, InputError
-from safefly.model.state import VehicleState, rotation_zxy
 from safefly.radar.scan import RadarScan, SensorSpec
 from safefly.sim.protocol import Observation, PilotInput
+from safefly.state import VehicleState, rotation_zxy
 
 DEG = np.pi / 180.0
 

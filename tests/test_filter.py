@@ -11,11 +11,11 @@ import pytest
 from safefly import FilterConfig, FilterResult, FilterStatus, SafetyFilter
 from safefly.constraints import stopping_speed
 from safefly.errors import ConfigError, InputError, SolverError
-from safefly.model.state import VehicleState
 from safefly.radar import RadarConfig, sensor_specs
 from safefly.radar.scan import RadarScan
 from safefly.sim.protocol import Observation, PilotInput
 from safefly.solvers import DaqpSolver, QPSolution
+from safefly.state import VehicleState
 from safefly.tasks import HoldAltitude, WallDistance
 
 #: The thesis ring: six 60° sectors, ±15° high, 5 m range.

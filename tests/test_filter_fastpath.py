@@ -17,10 +17,10 @@ from safefly import FilterConfig, SafetyFilter
 from safefly.constraints import BrakingCone, PyramidGrid, read_scan, sensor_frame, stopping_speed
 from safefly.constraints.readings import SensorReadings
 from safefly.errors import InputError
-from safefly.model.state import rotation_zxy
 from safefly.radar import RadarConfig, sensor_specs
 from safefly.radar.scan import RadarScan
 from safefly.solvers import DaqpSolver, OsqpSolver
+from safefly.state import rotation_zxy
 
 RADIUS = 0.3
 #: The thesis ring (six 60° sectors, ±15°, 5 m) with 20° up/down pyramids.

@@ -13,9 +13,9 @@ from safefly import FilterConfig, FilterStatus, SafetyFilter
 from safefly.constraints import BrakingCone, TargetCones, read_scan
 from safefly.constraints.coverage import Coverage
 from safefly.errors import InputError
-from safefly.model.state import VehicleState, rotation_zxy
 from safefly.radar import RadarConfig, sensor_specs
 from safefly.radar.scan import RadarScan
+from safefly.state import VehicleState, rotation_zxy
 from safefly.tasks import HoldAltitude, WallDistance
 
 #: The thesis ring (six 60° sectors, ±15°, 5 m) with 20° up/down pyramids.

@@ -15,13 +15,13 @@ from safefly.errors import ConfigError, InputError
 from safefly.filter import FilterConfig, SafetyFilter
 from safefly.filter.controller import SafetyController
 from safefly.hybrid import HybridController
-from safefly.model.state import VehicleState, rotation_zxy
 from safefly.radar import RadarArray, RadarConfig, RadarFaults
 from safefly.radar.free_space import FreeSpaceConfig, FreeSpaceMemory
 from safefly.radar.geometry import build_pyramids
 from safefly.scenarios import load_scenario
 from safefly.sim import metrics, simulate
 from safefly.sim.protocol import Observation, PilotInput
+from safefly.state import VehicleState, rotation_zxy
 from safefly.world import Box, Cylinder, Tank, World
 
 TANK = (12.0, 12.0, 8.0)

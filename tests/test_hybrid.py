@@ -22,10 +22,10 @@ from safefly.hybrid import (
 )
 from safefly.hybrid.global_hqp import point_approach_limit
 from safefly.hybrid.local_map import mask_known
-from safefly.model.state import rotation_zxy
 from safefly.radar import RadarArray, RadarConfig, RadarFaults
 from safefly.scenarios import load_scenario
 from safefly.sim import metrics, simulate
+from safefly.state import rotation_zxy
 from safefly.world import Cylinder, Segment, Tank, World
 
 THESIS_TUNED_NSB_S = 37.35  # thesis §5.3.2, Table 6.1 (task activation, R_thresh 3)

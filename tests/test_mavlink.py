@@ -86,7 +86,7 @@ def test_euler_quaternion_and_inverse_agree():
 
 
 def test_sim_rotation_survives_attitude_encoding():
-    from safefly.model.state import rotation_zxy
+    from safefly.state import rotation_zxy
 
     rng = np.random.default_rng(1)
     for _ in range(20):
@@ -307,9 +307,9 @@ def test_obstacle_distance_round_trip_sitl_to_bridge_over_udp():
     """A simulated scan sent by sitl's encoder arrives in the bridge with the same per-bin
     distances (to the cm, rounded down); a dead sector arrives as a fault."""
     from safefly.mavlink.sitl import send_scan
-    from safefly.model.state import rotation_zxy
     from safefly.radar import RadarArray, RadarFaults
     from safefly.scenarios import load_scenario
+    from safefly.state import rotation_zxy
 
     sc = load_scenario("filter-valve")
     radar = RadarArray(sc.radar, RadarFaults(dead=(2,)), sc.world)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import subprocess
 import sys
 
-HEAVY = ("casadi", "safefly.sim", "safefly.world", "safefly.model.dynamics", "safefly.radar.array")
+HEAVY = ("casadi", "safefly.sim", "safefly.world", "safefly.model", "safefly.radar.array")
 
 
 def test_import_safefly_leaves_the_simulation_out() -> None:

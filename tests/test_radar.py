@@ -10,7 +10,6 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from safefly.errors import ConfigError, InputError
-from safefly.model.state import rotation_zxy
 from safefly.radar import (
     RadarArray,
     RadarConfig,
@@ -20,6 +19,7 @@ from safefly.radar import (
     time_to_collision,
 )
 from safefly.radar.geometry import build_pyramids
+from safefly.state import rotation_zxy
 from safefly.world import Box, Cylinder, Segment, Tank, World
 
 CFG = RadarConfig(mode="range", up_down=True)

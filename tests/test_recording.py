@@ -12,11 +12,11 @@ import pytest
 
 from safefly import FilterConfig, SafetyFilter
 from safefly.errors import InputError
-from safefly.model.state import VehicleState
 from safefly.radar import RadarConfig, sensor_specs
 from safefly.radar.scan import RadarScan, SensorSpec
 from safefly.solvers import DaqpSolver
 from safefly.solvers.recording import QPRecorder, RecordingSolver, record_filter
+from safefly.state import VehicleState
 from safefly.tasks import WallDistance
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))

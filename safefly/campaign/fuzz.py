@@ -90,9 +90,9 @@ def _strategies() -> Any:
     """The hypothesis strategy of one case (imported lazily: hypothesis is optional)."""
     from hypothesis import strategies as st
 
-    from safefly.model.state import VehicleState, rotation_zxy
     from safefly.radar import RadarConfig, sensor_specs
     from safefly.radar.scan import RadarScan
+    from safefly.state import VehicleState, rotation_zxy
 
     @st.composite
     def case(draw: Any) -> dict[str, Any]:

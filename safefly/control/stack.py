@@ -24,9 +24,9 @@ from safefly.control.laws import attitude_pd_sym, mix_sym, position_pd_sym
 from safefly.errors import ConfigError, InputError
 from safefly.model.dynamics import rk4_sym
 from safefly.model.params import QuadParams
-from safefly.model.state import STATE_SIZE
 from safefly.reference.config import ReferenceConfig
 from safefly.reference.filter import REFERENCE_SIZE, ReferenceFilter, mode_flag, reference_step_sym
+from safefly.state import STATE_SIZE
 
 
 @dataclass(frozen=True)

@@ -18,11 +18,11 @@ from safefly.filter.config import FilterConfig
 from safefly.filter.fallback import MinViolation
 from safefly.filter.result import FilterResult, FilterStatus
 from safefly.hqp.cascade import Cascade, LevelInfo
-from safefly.model.state import VehicleState
 from safefly.radar.persistence import PointMemory, PointMemoryConfig
 from safefly.radar.scan import RadarScan
 from safefly.solvers.base import QPSolver
 from safefly.solvers.registry import make_solver
+from safefly.state import VehicleState
 from safefly.tasks.base import Task, TaskRow
 
 #: Hard-row violation accepted from a QP layer [m/s].

@@ -35,8 +35,8 @@ from safefly.mavlink.frames import flip, world_yaw
 from safefly.mavlink.link import Link
 from safefly.mavlink.ranges import ROTATION_PITCH_90, ROTATION_PITCH_270
 from safefly.mavlink.sticks import StickConfig, velocity_to_sticks
-from safefly.model.state import rotation_zxy
 from safefly.radar.scan import RadarScan, SensorSpec
+from safefly.state import rotation_zxy
 
 MAV_TYPE_QUADROTOR = 2
 MAV_AUTOPILOT_PX4 = 12

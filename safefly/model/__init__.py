@@ -8,7 +8,7 @@ from importlib import import_module
 from typing import Any
 
 from safefly.model.params import PRESET_NAMES, QuadParams
-from safefly.model.state import STATE_SIZE, VehicleState, rotation_zxy
+from safefly.state import STATE_SIZE, VehicleState, rotation_zxy
 
 _DYNAMICS = (
     "HoverTrim",

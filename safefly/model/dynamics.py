@@ -1,6 +1,6 @@
 """Casadi model of the quadrotor: x' = f(x, F) (thesis eq. 3.33–3.44).
 
-State ``x`` (12,) = ``[p(3), v(3), euler(3), omega(3)]`` (see :mod:`safefly.model.state`),
+State ``x`` (12,) = ``[p(3), v(3), euler(3), omega(3)]`` (see :mod:`safefly.state`),
 input ``F`` (4,) = rotor thrusts [N], clipped to ``[f_min, f_max]`` inside the model.
 
 Equations (world frame z up, body frame x forward, y left, z up)::
@@ -27,7 +27,7 @@ import numpy as np
 
 from safefly.errors import ConfigError, InputError
 from safefly.model.params import QuadParams
-from safefly.model.state import STATE_SIZE
+from safefly.state import STATE_SIZE
 
 N_ROTORS = 4
 

@@ -36,9 +36,9 @@ import numpy as np
 
 from safefly.errors import ConfigError, InputError
 from safefly.filter.config import FilterConfig
-from safefly.model.state import rotation_zxy
 from safefly.radar.scan import RadarScan, SensorSpec
 from safefly.sim.protocol import Command, HighLevelController, Observation
+from safefly.state import rotation_zxy
 
 ENTITIES = (
     "world/tank",

@@ -22,10 +22,10 @@ from typing import Any
 import numpy as np
 
 from safefly.errors import InputError
-from safefly.model.state import VehicleState, rotation_zxy
 from safefly.sim.log import FlightLog
 from safefly.sim.pilots import make_pilot
 from safefly.sim.protocol import Command, HighLevelController, Observation
+from safefly.state import VehicleState, rotation_zxy
 
 HEADING_MIN_SPEED = 0.3
 """Horizontal speed above which the drone turns to face its direction of travel [m/s]."""

@@ -14,8 +14,8 @@ from typing import Any, Literal, Protocol
 
 import numpy as np
 
-from safefly.model.state import VehicleState
 from safefly.radar.scan import RadarScan
+from safefly.state import VehicleState
 
 
 @dataclass(frozen=True)

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 from safefly.errors import ConfigError, InputError
-from safefly.model.state import VehicleState
 from safefly.radar.scan import RadarScan
+from safefly.state import VehicleState
 from safefly.tasks.base import TaskRow
 
 _EZ = np.array([0.0, 0.0, 1.0])

@@ -7,8 +7,8 @@ from typing import Protocol
 
 import numpy as np
 
-from safefly.model.state import VehicleState
 from safefly.radar.scan import RadarScan
+from safefly.state import VehicleState
 
 
 @dataclass(frozen=True)

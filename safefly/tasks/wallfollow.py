@@ -23,8 +23,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from safefly.errors import InputError
-from safefly.model.state import VehicleState
 from safefly.radar.scan import RadarScan
+from safefly.state import VehicleState
 from safefly.tasks.base import TaskRow
 from safefly.tasks.wall import WallDistance
 from safefly.validation import check_numbers

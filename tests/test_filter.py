@@ -163,8 +163,15 @@ def test_targets_mode_limits_only_near_bearing():
 
 def test_reachable_rows_soft_with_state():
     st = VehicleState(0.0, np.zeros(3), np.array([0.0, 0, 0]), np.zeros(3), np.zeros(3))
-    res = SafetyFilter(FilterConfig(a_max=4.0, dt=0.05)).filter(np.array([2.0, 0, 0]), scan(), st)
-    assert res.velocity[0] == pytest.approx(0.2, abs=5e-3)  # a_max·dt, slack ~ 0
+    f = SafetyFilter(FilterConfig(a_max=4.0, dt=0.05))
+    # a command that meets every hard row passes untouched: the stick step is the
+    # reference filter's to shape, not the reachable-velocity rows'
+    res = f.filter(np.array([2.0, 0, 0]), scan(), st)
+    assert res.velocity.tolist() == [2.0, 0.0, 0.0] and res.levels == ()
+    assert res.status is FilterStatus.NOMINAL
+    # where a braking row binds, the soft rows shape the answer: a_max·dt from v_now
+    res = f.filter(np.array([2.0, 0, 0]), wall_ahead(1.6), st)
+    assert res.velocity[0] == pytest.approx(0.2, abs=5e-3)  # slack ~ 0
     assert res.status is FilterStatus.CONSTRAINED
     # moving fast toward a close wall: the reachable set conflicts with braking -> slack used
     st = VehicleState(0.0, np.zeros(3), np.array([2.5, 0, 0]), np.zeros(3), np.zeros(3))
@@ -246,9 +253,9 @@ def test_wall_distance_task_pulls_toward_set_clearance():
     assert [lv.name for lv in res.levels] == ["safety", "tasks", "pilot"]
     assert res.velocity[1] == pytest.approx(-0.5, abs=1e-3)  # n·v = k (d - d*) toward the wall
     assert res.velocity[0] == pytest.approx(1.0, abs=1e-3)
-    # no wall in range: task inactive, single QP
+    # no wall in range: task inactive, and the pilot's command passes without a QP
     res = SafetyFilter().filter(np.array([1.0, 0.0, 0.0]), scan(), tasks=[task])
-    assert len(res.levels) == 1
+    assert res.levels == () and res.velocity.tolist() == [1.0, 0.0, 0.0]
 
 
 def test_hold_altitude_task_needs_state():

@@ -1,5 +1,6 @@
 """Radar readings → linear velocity constraints (braking cones, target cones, limits)."""
 
+from safefly.constraints.base import Constraint, FilterTick
 from safefly.constraints.braking import BrakingCone
 from safefly.constraints.cone import PyramidGrid, sensor_frame
 from safefly.constraints.limits import ReachableVelocity, SpeedBox
@@ -10,6 +11,8 @@ from safefly.constraints.targets import TargetCones
 
 __all__ = [
     "BrakingCone",
+    "Constraint",
+    "FilterTick",
     "PyramidGrid",
     "ReachableVelocity",
     "RowBlock",

@@ -143,6 +143,7 @@ class Coverage:
         n_directions: int = N_DIRECTIONS,
     ) -> None:
         self.normals = np.array([face_normals(s) for s in sensors])
+        self._normals_t = np.ascontiguousarray(self.normals.reshape(-1, 3).T)  # (3, n·4)
         dirs = sphere_directions(n_directions)
         inside = (np.einsum("sfc,dc->sdf", self.normals, dirs) <= _FACE_TOL).all(axis=2)
         self.covered = inside.any(axis=0)
@@ -184,7 +185,8 @@ class Coverage:
         ``d_bodies`` (r, 3): one direction per remembered attitude (body frames). Positive:
         inside (the sine of the angle to the nearest face, for unit directions).
         """
-        return -(np.einsum("sfc,rc->rsf", self.normals, d_bodies)).max(axis=2)
+        side = d_bodies @ self._normals_t  # (r, n·4)
+        return -side.reshape(len(d_bodies), -1, 4).max(axis=2)
 
     def home(self, depth: np.ndarray, previous: int) -> tuple[int, int]:
         """``(attitude, sensor)`` whose pyramid holds the command most deeply.

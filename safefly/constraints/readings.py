@@ -110,7 +110,8 @@ def check_rotation(R: object, what: str = "radar scan rotation") -> np.ndarray:
     err = float(np.abs(R.T @ R - _EYE).max())
     if not err <= ROTATION_TOL:  # NaN fails too
         raise InputError(f"{what} is not orthonormal (max |RᵀR − I| = {err:.3g})")
-    det = float(np.linalg.det(R))
+    (a, b, c), (d, e, f), (g, h, i) = R.tolist()
+    det = a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
     if not abs(det - 1.0) <= ROTATION_TOL:
         raise InputError(f"{what} has determinant {det:.6g}, expected +1 (a mirror?)")
     return R

@@ -110,6 +110,13 @@ class FilterConfig:
         Angle the command keeps from blind directions [rad] (capped per face at its
         half-angle; TOML also ``blind_margin_deg``). Default 0: a command anywhere inside
         the home sensor's pyramid passes.
+    recovery : bool
+        Inside the margin, retreat to it (:mod:`safefly.tasks.recovery`, a level-0 task
+        in a slot of its own).
+    recovery_gain : float
+        Retreat speed per metre inside the margin [1/s].
+    recovery_speed : float
+        Largest retreat speed [m/s].
     """
 
     d_safe: float = 1.0
@@ -142,6 +149,9 @@ class FilterConfig:
     persist_tolerance: float = 0.3
     blind_zones: bool = True
     blind_margin: float = 0.0
+    recovery: bool = True
+    recovery_gain: float = 1.5
+    recovery_speed: float = 0.5
 
     @property
     def margin(self) -> float:
@@ -161,6 +171,7 @@ class FilterConfig:
         """
         positive = ("radius", "a_brake", "v_max", "a_max", "dt", "slack_weight")
         positive += ("stale_timeout", "t_safe", "eps", "hold_gain", "hold_rate", "persist_age")
+        positive += ("recovery_gain", "recovery_speed")
         nonneg = ("d_safe", "t_delay", "smoothing", "target_angle_noise", "hold_deadband")
         nonneg += ("noise_std", "persist_tolerance", "blind_margin")
         check_numbers(self, "filter", positive, nonneg)
@@ -184,7 +195,7 @@ class FilterConfig:
             raise ConfigError(
                 f"filter.target_angle_noise must be < 30° (0.52 rad), got {self.target_angle_noise}"
             )
-        for name in ("boolean_memory", "hold_altitude", "persistence", "blind_zones"):
+        for name in ("boolean_memory", "hold_altitude", "persistence", "blind_zones", "recovery"):
             flag = getattr(self, name)
             if not isinstance(flag, bool):
                 raise ConfigError(f"filter.{name} must be true or false, got {flag!r}")

@@ -4,11 +4,12 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
 
+from safefly.constraints.base import Constraint
 from safefly.errors import ConfigError
 from safefly.filter.config import FilterConfig
 from safefly.filter.core import SafetyFilter
@@ -85,6 +86,8 @@ class SafetyController:
         Gain of the saturated P-law ``v = sat(k·(goal − p), v_max)`` for waypoint pilots [1/s].
     wall_gain : float
         Gain of the wall-distance task [1/s].
+    constraints : sequence of Constraint
+        User constraints for the filter (:class:`~safefly.constraints.Constraint`).
 
     Raises
     ------
@@ -92,7 +95,13 @@ class SafetyController:
         Bad ``[filter]`` table (names the key).
     """
 
-    def __init__(self, scenario: Any, goal_gain: float = 1.0, wall_gain: float = 0.8) -> None:
+    def __init__(
+        self,
+        scenario: Any,
+        goal_gain: float = 1.0,
+        wall_gain: float = 0.8,
+        constraints: Sequence[Constraint] = (),
+    ) -> None:
         table = scenario_filter_table(scenario)
         # a wall-follow needs band, progress and distance rows (see WallFollow)
         table.setdefault("max_tasks", WALL_FOLLOW_TASK_SLOTS)
@@ -104,7 +113,8 @@ class SafetyController:
         # which already remember; the detection memory is for measured ranges
         derived = self.radar_mode == "boolean" and self.config.boolean_memory
         self.filter = SafetyFilter(
-            self.config.replace(persistence=False) if derived else self.config
+            self.config.replace(persistence=False) if derived else self.config,
+            constraints=constraints,
         )
         self._wall: WallFollow | None = None
         tank = getattr(getattr(scenario, "world", None), "tank", None)

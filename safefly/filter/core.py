@@ -8,6 +8,7 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
+from safefly.constraints.base import Constraint, FilterTick, check_constraint, one_sided
 from safefly.constraints.braking import BrakingCone
 from safefly.constraints.coverage import Coverage, face_normals, sample_grid
 from safefly.constraints.limits import ReachableVelocity
@@ -16,7 +17,7 @@ from safefly.constraints.targets import TargetCones, point_rows
 from safefly.errors import InputError
 from safefly.filter.config import FilterConfig
 from safefly.filter.fallback import MinViolation
-from safefly.filter.result import FilterResult, FilterStatus
+from safefly.filter.result import FilterResult, FilterStatus, HardRows
 from safefly.hqp.cascade import Cascade, LevelInfo
 from safefly.radar.persistence import PointMemory, PointMemoryConfig
 from safefly.radar.scan import RadarScan
@@ -24,6 +25,7 @@ from safefly.solvers.base import QPSolver
 from safefly.solvers.registry import make_solver
 from safefly.state import VehicleState
 from safefly.tasks.base import Task, TaskRow
+from safefly.tasks.recovery import RecoveryConfig, recovery_row
 
 #: Hard-row violation accepted from a QP layer [m/s].
 HARD_TOL = 1e-4
@@ -34,6 +36,8 @@ POINT_SLOTS = 4
 #: Scans whose attitudes count for the blind-zone coverage (2 s at 20 Hz).
 ATTITUDE_MEMORY = 40
 _AXES = ("x", "y", "z")
+#: ``(v clipped to the box, max hard violation, binding row indices)``
+_Checked = tuple[np.ndarray, float, list[int]]
 _ZERO3 = np.zeros(3)
 _NEG_INF3 = np.full(3, -np.inf)
 _POS_INF3 = np.full(3, np.inf)
@@ -48,7 +52,13 @@ class _Layout:
     hot path uses instead of per-tick Python work: row names, row → sensor names.
     """
 
-    def __init__(self, scan: RadarScan, cfg: FilterConfig, make: Callable[[], QPSolver]) -> None:
+    def __init__(
+        self,
+        scan: RadarScan,
+        cfg: FilterConfig,
+        make: Callable[[], QPSolver],
+        user: tuple[tuple[str, int], ...] = (),
+    ) -> None:
         self.sensors = scan.sensors
         self.key = _layout_key(scan)
         self.names = tuple(s.name for s in scan.sensors)
@@ -84,7 +94,10 @@ class _Layout:
                 ),
             )
         self.mp = 4 * POINT_SLOTS if self.points is not None and self.mz else 0
-        self.m_brake = self.mb + self.mt + self.mz + self.mp
+        self.mu = 2 * sum(m for _, m in user)  # user rows, each as two one-sided rows
+        self.r_points = self.mb + self.mt + self.mz  # first point row, then the user rows
+        self.r_user = self.r_points + self.mp
+        self.m_brake = self.r_user + self.mu
         self.m_hard = self.m_brake + 3
         self.row_kind = np.array(["braking"] * self.mb + ["target"] * self.mt)
         sensor_of = [self.names[j] for j in self.braking.sensor_index]
@@ -94,11 +107,23 @@ class _Layout:
             tuple(f"{kind}:{name}" for kind, name in zip(self.row_kind, sensor_of, strict=False))
             + ("blind",) * self.mz
             + ("point",) * self.mp
+            + tuple(kind for kind, m in user for _ in range(2 * m))
             + tuple(f"speed:{a}" for a in _AXES)
         )
-        self.row_sensor_names = tuple(sensor_of) + (None,) * (self.mz + self.mp + 3)
+        self.row_sensor_names = tuple(sensor_of) + (None,) * (self.mz + self.mp + self.mu + 3)
+        # integer ids of each row's name and sensor, numbered in order of first appearance
+        # so that np.unique over binding rows lists them as the rows come
+        self.name_list, self.name_id = _first_ids(self.row_names)
+        self.sensor_list, self.sensor_id = _first_ids(self.row_sensor_names)
+        self.recovery = (
+            RecoveryConfig(cfg.recovery_gain, cfg.recovery_speed)
+            if cfg.recovery and scan.mode != "boolean"
+            else None
+        )
+        self.boresights = np.array([s.boresight for s in scan.sensors], dtype=float)
+        n_tasks = cfg.max_tasks + (self.recovery is not None)  # recovery has its own slot
         self.cascade = Cascade(
-            make(), self.m_hard, cfg.max_tasks, np.array(cfg.weights), cfg.slack_weight
+            make(), self.m_hard, n_tasks, np.array(cfg.weights), cfg.slack_weight
         )
         self.cascade.hard_A[self.m_brake :, :] = np.eye(3)
         self.fallback = MinViolation(make(), self.m_brake, cfg.v_max)
@@ -118,7 +143,7 @@ class _Layout:
         """Rows for the point memory's nearest points outside every sensor's view."""
         assert self.points is not None
         d, t, ang = self.points.blind_points(POINT_SLOTS)
-        rows = slice(self.m_brake - self.mp, self.m_brake)
+        rows = slice(self.r_points, self.r_user)
         ub = self.ub[rows]
         ub[:] = np.inf
         if len(d):
@@ -146,7 +171,7 @@ class _Layout:
         speed = math.sqrt(float(d_world @ d_world))
         j = self.home_att
         if speed > 1e-6:
-            depth = cov.depths(np.einsum("rci,c->ri", Rs, d_world / speed))
+            depth = cov.depths((d_world / speed) @ Rs)  # the command in each body frame
             j, self.home = cov.home(depth, self.home)
             blind = stop_blind and not bool(depth.max() >= -1e-9)
         else:
@@ -184,11 +209,19 @@ class SafetyFilter:
     solver_factory : callable, optional
         Returns a fresh :class:`~safefly.solvers.base.QPSolver`; default builds
         ``config.backend``. Used by tests to inject failing backends.
+    constraints : sequence of Constraint, optional
+        User constraints (:class:`~safefly.constraints.Constraint`): hard rows added to
+        the radar's every tick (docs/extending.md).
+    tasks : sequence of Task, optional
+        Standing level-2 tasks, solved every tick after the ones passed to
+        :meth:`filter`.
 
     Raises
     ------
     SolverError
         Unknown or unavailable backend.
+    ConfigError
+        A constraint without a ``kind``, a row count ``m >= 1`` or a ``rows`` method.
 
     Examples
     --------
@@ -201,9 +234,15 @@ class SafetyFilter:
         self,
         config: FilterConfig | None = None,
         solver_factory: Callable[[], QPSolver] | None = None,
+        *,
+        constraints: Sequence[Constraint] = (),
+        tasks: Sequence[Task] = (),
     ) -> None:
         self.config = config if config is not None else FilterConfig()
         cfg = self.config
+        self.constraints = tuple(constraints)
+        self._user = tuple(check_constraint(c) for c in self.constraints)
+        self.tasks = tuple(tasks)
         if solver_factory is None:
             make_solver(cfg.backend, cfg.eps)  # fail early on a bad backend name
 
@@ -235,7 +274,7 @@ class SafetyFilter:
         ):
             return lay
         if lay is None or lay.key != _layout_key(scan):
-            lay = _Layout(scan, self.config, self._make)
+            lay = _Layout(scan, self.config, self._make, self._user)
             self._layout = lay
         lay.sensors = scan.sensors
         return lay
@@ -332,52 +371,57 @@ class SafetyFilter:
             soft_lb, soft_ub = v_now - reach, v_now + reach
         else:
             soft_lb, soft_ub = _NEG_INF3, _POS_INF3
+        if self.tasks:
+            tasks = (*tasks, *self.tasks)
         task_rows = _task_rows(tasks, radar, state) if tasks else ()
+        back = None
+        if lay.recovery is not None:
+            back = self._recovery(lay, radar, np.where(chk.fault, np.inf, ranges), R)
+            if back is not None:
+                task_rows = [*task_rows, back]
+        if lay.mu:
+            self._user_rows(lay, FilterTick(float(radar.t), radar, R, state, v_p))
         if lay.mp:
             if position is not None:
                 lay.point_rows(cfg)
             else:
-                ub[lay.m_brake - lay.mp : lay.m_brake] = np.inf
+                ub[lay.r_points : lay.r_user] = np.inf
         if lay.mz:
             rows = slice(lay.mb + lay.mt, lay.mb + lay.mt + lay.mz)
             lay.remember_attitude(R)
-            wanted = v_p if max(map(abs, v_p.tolist())) > 1e-6 else _task_velocity(task_rows)
+            if back is not None:  # the retreat leads: the home is the sensor it flies into
+                wanted = back.J * back.target
+            elif max(map(abs, v_p.tolist())) > 1e-6:
+                wanted = v_p
+            else:
+                wanted = _task_velocity(task_rows)
             lay.blind_rows(wanted, blind == "stop" and wanted is v_p, hard_A[rows], ub[rows])
         lam = cfg.smoothing if constrained else 0.0
         v_prev = self._v_prev if self._v_prev is not None else v_p
-        slack = _ZERO3
-        status = FilterStatus.FALLBACK_STOP
-        cas = lay.cascade.solve(lay.lb, ub, soft_lb, soft_ub, v_p, v_prev, lam, task_rows)
-        levels = cas.levels
-        check = self._check(lay, cas.v) if cas.ok else None
-        if check is not None:
-            slack, status = cas.slack, FilterStatus.CONSTRAINED
+        # A pilot command that meets every hard row passes unchanged when nothing pulls
+        # elsewhere (no task, no smoothing towards another previous output): the soft
+        # reachable-velocity rows shape a command only where a hard row binds, leaving
+        # acceleration limits to the reference filter and the low-level loop.
+        check = (
+            self._check(lay, v_p)
+            if not task_rows and (lam == 0.0 or v_prev.tolist() == v_p.tolist())
+            else None
+        )
+        if check is not None and check[1] == 0.0:
+            levels: tuple[LevelInfo, ...] = ()
+            slack, status = _ZERO3, FilterStatus.CONSTRAINED
         else:
-            cas = lay.cascade.solve(lay.lb, ub, _NEG_INF3, _POS_INF3, v_p, v_prev, lam, ())
-            levels += cas.levels
-            check = self._check(lay, cas.v) if cas.ok else None
-            if check is not None:
-                status = FilterStatus.FALLBACK_NO_SOFT
-            else:
-                sol = lay.fallback.solve(hard_A[: lay.m_brake], ub[: lay.m_brake], v_p)
-                levels += (
-                    LevelInfo("min_violation", sol.ok, sol.status, sol.solve_us, float("nan")),
-                )
-                # v = 0 satisfies every braking row (all bounds are >= 0), so an answer
-                # that violates them is worse than stopping and is rejected.
-                check = self._check(lay, sol.x[:3]) if sol.ok else None
-                if check is not None:
-                    status = FilterStatus.FALLBACK_MIN_VIOLATION
-        if check is None:
-            check = self._check(lay, np.zeros(3), accept_any=True)
-        assert check is not None
+            check, levels, slack, status = self._solve(
+                lay, v_p, v_prev, lam, soft_lb, soft_ub, task_rows
+            )
         v, viol, active_idx = check
-        solve_us = sum(lv.solve_us for lv in levels) if len(levels) > 1 else levels[0].solve_us
+        solve_us = sum(lv.solve_us for lv in levels) if len(levels) != 1 else levels[0].solve_us
         if active_idx:
-            rn, rs = lay.row_names, lay.row_sensor_names
-            active = tuple(dict.fromkeys(rn[i] for i in active_idx))
+            active = tuple(lay.name_list[k] for k in np.unique(lay.name_id[active_idx]).tolist())
             act_sensors = tuple(
-                dict.fromkeys(rs[i] for i in active_idx if i < lay.m_brake and rs[i] is not None)
+                lay.sensor_list[k]
+                for k in np.unique(lay.sensor_id[active_idx]).tolist()
+                if lay.sensor_list[k] is not None
             )
         else:
             active = act_sensors = ()
@@ -430,11 +474,76 @@ class SafetyFilter:
             solve_us=solve_us,
             total_us=(time.perf_counter() - t0) * 1e6,
             levels=levels,
+            rows=HardRows(lay.row_names, hard_A.copy(), ub.copy()),
         )
 
-    def _check(
-        self, lay: _Layout, v: np.ndarray, accept_any: bool = False
-    ) -> tuple[np.ndarray, float, list[int]] | None:
+    def _solve(
+        self,
+        lay: _Layout,
+        v_p: np.ndarray,
+        v_prev: np.ndarray,
+        lam: float,
+        soft_lb: np.ndarray,
+        soft_ub: np.ndarray,
+        task_rows: Sequence[TaskRow],
+    ) -> tuple[
+        tuple[np.ndarray, float, list[int]], tuple[LevelInfo, ...], np.ndarray, FilterStatus
+    ]:
+        """The cascade, then its fallbacks: ``(check, levels, slack, status)``."""
+        ub = lay.ub
+        cas = lay.cascade.solve(lay.lb, ub, soft_lb, soft_ub, v_p, v_prev, lam, task_rows)
+        levels = cas.levels
+        check = self._check(lay, cas.v) if cas.ok else None
+        if check is not None:
+            return check, levels, cas.slack, FilterStatus.CONSTRAINED
+        cas = lay.cascade.solve(lay.lb, ub, _NEG_INF3, _POS_INF3, v_p, v_prev, lam, ())
+        levels += cas.levels
+        check = self._check(lay, cas.v) if cas.ok else None
+        if check is not None:
+            return check, levels, _ZERO3, FilterStatus.FALLBACK_NO_SOFT
+        sol = lay.fallback.solve(lay.cascade.hard_A[: lay.m_brake], ub[: lay.m_brake], v_p)
+        levels += (LevelInfo("min_violation", sol.ok, sol.status, sol.solve_us, float("nan")),)
+        # v = 0 satisfies every braking row (all bounds are >= 0), so an answer that
+        # violates them is worse than stopping and is rejected.
+        check = self._check(lay, sol.x[:3]) if sol.ok else None
+        if check is not None:
+            return check, levels, _ZERO3, FilterStatus.FALLBACK_MIN_VIOLATION
+        stop = self._check(lay, np.zeros(3), accept_any=True)
+        assert stop is not None
+        return stop, levels, _ZERO3, FilterStatus.FALLBACK_STOP
+
+    def _recovery(
+        self, lay: _Layout, radar: RadarScan, ranges: np.ndarray, R: np.ndarray
+    ) -> TaskRow | None:
+        """The retreat row when a reading is inside the margin (:mod:`~safefly.tasks.recovery`).
+
+        Directions: the sensors' boresights, or in ``targets`` mode the nearest target's
+        bearing.
+        """
+        cfg = self.config
+        margin = cfg.margin + cfg.radius
+        if not min(ranges.tolist()) < margin - lay.recovery.deadband:
+            return None
+        dirs = lay.boresights.copy()
+        if radar.mode == "targets":
+            for i, tg in enumerate(radar.targets):
+                if len(tg):
+                    tg = np.asarray(tg, dtype=float)
+                    k = int(np.argmin(tg[:, 0]))
+                    dirs[i] = tg[k, 1:] / np.linalg.norm(tg[k, 1:])
+                    ranges[i] = min(ranges[i], float(tg[k, 0]))
+        return recovery_row(ranges, dirs @ R.T, margin, lay.recovery)
+
+    def _user_rows(self, lay: _Layout, tick: FilterTick) -> None:
+        """Write the user constraints' rows, each as two one-sided rows (module doc)."""
+        k = lay.r_user
+        for c, (kind, m) in zip(self.constraints, self._user, strict=True):
+            G, h = one_sided(c.rows(tick), kind, m)
+            lay.cascade.hard_A[k : k + 2 * m] = G
+            lay.ub[k : k + 2 * m] = h
+            k += 2 * m
+
+    def _check(self, lay: _Layout, v: np.ndarray, accept_any: bool = False) -> _Checked | None:
         """``(v clipped to the box, max hard violation, binding row indices)`` or None.
 
         None when ``v`` is not finite, leaves the box, or violates a hard row by more
@@ -463,6 +572,13 @@ class SafetyFilter:
             return None
         active = (margin < ACTIVE_TOL).nonzero()[0].tolist()
         return v, viol, active
+
+
+def _first_ids(names: tuple) -> tuple[tuple, np.ndarray]:
+    """``(distinct names in order of first appearance, id of each entry)``."""
+    distinct = tuple(dict.fromkeys(names))
+    index = {n: k for k, n in enumerate(distinct)}
+    return distinct, np.array([index[n] for n in names], dtype=np.int64)
 
 
 def _task_rows(

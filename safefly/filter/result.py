@@ -26,6 +26,35 @@ class FilterStatus(Enum):
 
 
 @dataclass(frozen=True)
+class HardRows:
+    """The hard rows ``A·v ≤ ub`` of one tick (rows not in use have ``ub = inf``).
+
+    The speed box is the last three rows, ``|v_i| ≤ ub_i`` (two-sided).
+
+    Attributes
+    ----------
+    names : tuple of str, length m
+        Row names as in :attr:`FilterResult.active` (``"braking:s1"``, ``"point"``, a
+        user constraint's ``kind``, ``"speed:x"``, ...).
+    A : ndarray, shape (m, 3)
+        Row directions, world frame [-].
+    ub : ndarray, shape (m,)
+        Bounds [m/s].
+    """
+
+    names: tuple[str, ...]
+    A: np.ndarray
+    ub: np.ndarray
+
+    def margin(self, v: np.ndarray) -> np.ndarray:
+        """``ub − A·v`` per row (two-sided for the box) [m/s], shape (m,); ≥ 0 satisfied."""
+        Av = self.A @ np.asarray(v, dtype=float)
+        out = self.ub - Av
+        out[-3:] = self.ub[-3:] - np.abs(Av[-3:])
+        return out
+
+
+@dataclass(frozen=True)
 class FilterResult:
     """Outcome of one filter tick.
 
@@ -75,6 +104,8 @@ class FilterResult:
         Wall time of the whole ``filter()`` call [µs].
     levels : tuple of LevelInfo
         Per-level info of the QPs solved.
+    rows : HardRows or None
+        The hard rows this tick solved against (None from code paths without a scan).
     """
 
     velocity: np.ndarray
@@ -96,3 +127,4 @@ class FilterResult:
     held_sensors: tuple[str, ...] = ()
     folded_sensors: tuple[str, ...] = ()
     home_sensor: str | None = None
+    rows: HardRows | None = None

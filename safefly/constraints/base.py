@@ -1,0 +1,100 @@
+"""User constraints: rows a caller adds to :class:`~safefly.SafetyFilter`'s hard block.
+
+A constraint is set up once with a fixed row count ``m`` and asked for its rows every
+tick (build separately from solve: the filter assembles and solves). The filter treats
+its rows like the radar's braking rows: hard, checked after every QP layer, kept by the
+fallbacks. Stopping must stay allowed: every row must admit ``v = 0``
+(``lb ≤ 0 ≤ ub``), so the filter widens a bound that excludes it to 0 (a constraint
+cannot demand motion); a NaN bound is a programmer error.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+
+import numpy as np
+
+from safefly.constraints.rows import RowBlock
+from safefly.errors import ConfigError, InputError
+from safefly.radar.scan import RadarScan
+from safefly.state import VehicleState
+
+
+@dataclass(frozen=True)
+class FilterTick:
+    """What a constraint may look at in one filter tick.
+
+    Attributes
+    ----------
+    t : float
+        Scan time [s].
+    scan : RadarScan
+        The scan being filtered.
+    rotation : ndarray, shape (3, 3)
+        Checked body-to-world rotation of the scan.
+    state : VehicleState or None
+        The vehicle state, when the caller gave one.
+    pilot : ndarray, shape (3,)
+        The pilot's world velocity command [m/s].
+    """
+
+    t: float
+    scan: RadarScan
+    rotation: np.ndarray
+    state: VehicleState | None
+    pilot: np.ndarray
+
+
+class Constraint(ABC):
+    """Base class of a user constraint: ``m`` hard rows ``lb ≤ A·v ≤ ub`` on the velocity.
+
+    Subclasses set :attr:`kind` (the name binding rows get in
+    :attr:`~safefly.FilterResult.active`) and :attr:`m`, and implement :meth:`rows`.
+    """
+
+    kind: str = "user"
+    m: int = 1
+
+    @abstractmethod
+    def rows(self, tick: FilterTick) -> RowBlock:
+        """This tick's rows: ``A`` (m, 3), ``lb``/``ub`` (m,) [m/s]; ``±inf`` = unused."""
+
+
+def check_constraint(c: object) -> tuple[str, int]:
+    """``(kind, m)`` of a user constraint, or :class:`ConfigError` naming what is wrong."""
+    kind = getattr(c, "kind", None)
+    m = getattr(c, "m", None)
+    if not isinstance(kind, str) or not kind:
+        raise ConfigError(f"constraint {c!r}: kind must be a non-empty string, got {kind!r}")
+    if isinstance(m, bool) or not isinstance(m, int | np.integer) or m < 1:
+        raise ConfigError(f"constraint {kind!r}: m must be an integer >= 1, got {m!r}")
+    if not callable(getattr(c, "rows", None)):
+        raise ConfigError(f"constraint {kind!r} has no rows(tick) method")
+    return kind, int(m)
+
+
+def one_sided(block: object, kind: str, m: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(G (2m, 3), h (2m,))`` with ``G·v ≤ h`` equivalent to the block, ``h ≥ 0``.
+
+    Raises
+    ------
+    InputError
+        The block is not a :class:`RowBlock` of ``m`` rows, or has a NaN or non-finite
+        row direction.
+    """
+    if not isinstance(block, RowBlock):
+        raise InputError(f"constraint {kind!r}: rows() must return a RowBlock, got {block!r}")
+    A = np.asarray(block.A, dtype=float)
+    lb = np.asarray(block.lb, dtype=float)
+    ub = np.asarray(block.ub, dtype=float)
+    if A.shape != (m, 3) or lb.shape != (m,) or ub.shape != (m,):
+        raise InputError(
+            f"constraint {kind!r}: rows() gave A {A.shape}, lb {lb.shape}, ub {ub.shape}; "
+            f"expected ({m}, 3), ({m},), ({m},)"
+        )
+    if not np.isfinite(A).all() or np.isnan(lb).any() or np.isnan(ub).any():
+        raise InputError(f"constraint {kind!r}: rows() gave a non-finite A or a NaN bound")
+    G = np.concatenate([A, -A])
+    h = np.maximum(np.concatenate([ub, -lb]), 0.0)
+    return G, h

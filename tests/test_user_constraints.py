@@ -1,0 +1,138 @@
+"""User constraints and standing tasks: defined here, outside the package, and flown."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from safefly import FilterConfig, SafetyFilter
+from safefly.constraints import Constraint, FilterTick, RowBlock, stopping_speed
+from safefly.errors import ConfigError, InputError
+from safefly.filter.controller import SafetyController
+from safefly.radar import RadarConfig, RadarScan, sensor_specs
+from safefly.scenarios import load_scenario
+from safefly.sim.loop import simulate
+from safefly.tasks import TaskRow
+
+D_SAFE = 1.0
+
+
+class NoGoBox(Constraint):
+    """Stay ``d_safe`` out of the box ``[lo, hi]``: brake along the nearest-point normal."""
+
+    kind = "no_go"
+    m = 1
+
+    def __init__(self, lo: np.ndarray, hi: np.ndarray, config: FilterConfig) -> None:
+        self.lo, self.hi, self.cfg = np.asarray(lo, float), np.asarray(hi, float), config
+
+    def distance(self, p: np.ndarray) -> np.ndarray:
+        """Centre-to-box distance of points ``p`` (k, 3) [m]."""
+        return np.linalg.norm(np.clip(p, self.lo, self.hi) - p, axis=-1)
+
+    def rows(self, tick: FilterTick) -> RowBlock:
+        A, ub = np.zeros((1, 3)), np.array([np.inf])
+        if tick.state is not None:
+            p = np.asarray(tick.state.position, dtype=float)
+            gap = np.clip(p, self.lo, self.hi) - p
+            D = float(np.linalg.norm(gap))
+            c = self.cfg
+            A[0] = gap / D
+            ub[0] = stopping_speed(D, c.d_safe, c.radius, c.a_brake, c.t_delay)
+        return RowBlock(self.kind, A, np.array([-np.inf]), ub, np.array([-1]))
+
+
+class Rows(Constraint):
+    """Returns whatever block it was given (to test the contract)."""
+
+    kind = "given"
+
+    def __init__(self, block: object, m: int = 1) -> None:
+        self.block, self.m = block, m
+
+    def rows(self, tick: FilterTick) -> object:
+        return self.block
+
+
+def _open_scan() -> RadarScan:
+    """Six sectors and up/down, nothing within range, level."""
+    sensors = sensor_specs(RadarConfig(up_down=True))
+    n = len(sensors)
+    return RadarScan(
+        0.0,
+        "range",
+        sensors,
+        np.eye(3),
+        np.zeros(n, bool),
+        np.full(n, np.inf),
+        np.zeros(n),
+        np.ones(n, bool),
+    )
+
+
+def _row(A, lb, ub) -> RowBlock:
+    return RowBlock(
+        "given", np.array([A], float), np.array([lb], float), np.array([ub], float), np.array([-1])
+    )
+
+
+def test_no_go_box_is_kept_d_safe_away_under_full_stick_in_flight() -> None:
+    """valve-push (3 m/s at a valve 10 m ahead) with a no-go box 4 m ahead of the start."""
+    scenario = load_scenario("valve-push")
+    ctl = SafetyController(scenario)
+    box = NoGoBox(np.array([8.0, 6.0, 0.0]), np.array([12.0, 7.0, 20.0]), ctl.config)
+    ctl = SafetyController(scenario, constraints=[box])
+    log = simulate(scenario, controller=ctl, duration=8.0)
+    clearance = box.distance(np.asarray(log.position)) - ctl.config.radius  # true body gap
+    assert clearance.min() >= D_SAFE - 0.02
+    assert clearance[-1] <= D_SAFE + 0.1  # it flew up to the margin: not frozen far away
+    assert not np.asarray(log.clearance).min() < D_SAFE - 0.02  # nor into anything else
+
+
+def test_user_rows_change_the_answer_and_name_their_kind() -> None:
+    scan = _open_scan()
+    f = SafetyFilter(constraints=[Rows(_row([0.0, 0.0, 1.0], -0.4, 0.4))])
+    res = f.filter(np.array([0.0, 0.0, 2.0]), scan)
+    assert res.velocity[2] == pytest.approx(0.4, abs=1e-6) and res.active == ("given",)
+    assert SafetyFilter().filter(np.array([0.0, 0.0, 2.0]), scan).velocity[2] == pytest.approx(2)
+    # the rows the tick solved, including the user's two one-sided rows
+    names = res.rows.names
+    k = names.index("given")
+    assert names[k : k + 2] == ("given", "given")
+    assert res.rows.margin(res.velocity).min() >= -1e-6
+
+
+def test_a_bound_that_excludes_stopping_is_widened_to_zero() -> None:
+    f = SafetyFilter(constraints=[Rows(_row([0.0, 0.0, 1.0], 0.5, 1.0))])  # "climb ≥ 0.5"
+    res = f.filter(np.array([0.0, 0.0, 0.0]), _open_scan())
+    assert np.allclose(res.velocity, 0.0)
+
+
+@pytest.mark.parametrize(
+    ("block", "m", "error", "match"),
+    [
+        (None, 1, InputError, "RowBlock"),
+        ("rows", 2, InputError, "expected \\(2, 3\\)"),
+        ("nan", 1, InputError, "NaN"),
+        ("rows", 0, ConfigError, "m must be"),
+    ],
+)
+def test_bad_constraints_are_programmer_errors(block, m, error, match) -> None:
+    if block == "rows":
+        block = _row([0.0, 0.0, 1.0], -1.0, 1.0)
+    elif block == "nan":
+        block = _row([0.0, 0.0, 1.0], -1.0, np.nan)
+    with pytest.raises(error, match=match):
+        SafetyFilter(constraints=[Rows(block, m)]).filter(np.zeros(3), _open_scan())
+
+
+def test_standing_tasks_run_every_tick() -> None:
+    class Sink:
+        name = "sink"
+
+        def row(self, scan, state) -> TaskRow:
+            return TaskRow("sink", np.array([0.0, 0.0, 1.0]), -0.2)
+
+    res = SafetyFilter(tasks=[Sink()]).filter(np.array([1.0, 0.0, 0.0]), _open_scan())
+    assert res.velocity[2] == pytest.approx(-0.2, abs=1e-4)
+    assert res.velocity[0] == pytest.approx(1.0, abs=1e-4)

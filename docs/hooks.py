@@ -3,7 +3,8 @@
 The site is the pages of ``docs/`` plus four things that live elsewhere in the repository:
 
 * the README as the home page (``index.md``; its ``docs/`` links rewritten to site pages);
-* ``CHANGELOG.md`` as ``changelog.md``;
+* ``CHANGELOG.md`` as ``changelog.md`` (a page's ``../CHANGELOG.md`` and ``../README.md``
+  links, right on GitHub, point at ``changelog.md`` and ``index.md`` on the site);
 * the notebooks of ``notebooks/`` (rendered by mkdocs-jupyter). They are executed during
   the build, unless ``SAFEFLY_DOCS_NOTEBOOKS`` names a folder of the same notebooks already
   executed, in a folder called ``notebooks`` (the test suite executes them once and builds
@@ -24,6 +25,7 @@ from mkdocs.config.defaults import MkDocsConfig
 from mkdocs.exceptions import PluginError
 from mkdocs.plugins import event_priority
 from mkdocs.structure.files import File, Files
+from mkdocs.structure.pages import Page
 
 ROOT = Path(__file__).resolve().parents[1]
 NOTEBOOKS_ENV = "SAFEFLY_DOCS_NOTEBOOKS"
@@ -56,6 +58,8 @@ API_GROUPS: dict[str, tuple[str, ...]] = {
 
 #: README links that do not point into docs/, rewritten for the site.
 _README_LINKS = {"notebooks/": "notebooks/01_quickstart.ipynb"}
+#: Repository files outside docs/ that are site pages: file -> page.
+_REPO_PAGES = {"CHANGELOG.md": "changelog.md", "README.md": "index.md"}
 _LINK = re.compile(r"\]\(([^)#\s]+)")
 
 
@@ -124,6 +128,16 @@ def _readme_page() -> str:
         raise PluginError(f"README.md: no site page for the link {target!r}")
 
     return _LINK.sub(fix, (ROOT / "README.md").read_text(encoding="utf-8"))
+
+
+def on_page_markdown(markdown: str, page: Page, **kwargs: object) -> str:
+    """Links of a ``docs/`` page to the repository's README and changelog → their site pages."""
+    if page.file.src_uri.count("/") or page.file.generated_by:
+        return markdown
+    for name, site in _REPO_PAGES.items():
+        markdown = markdown.replace(f"](../{name})", f"]({site})")
+        markdown = markdown.replace(f"](../{name}#", f"]({site}#")
+    return markdown
 
 
 @event_priority(100)  # before mkdocs-jupyter turns the notebooks into pages

@@ -79,6 +79,15 @@ class PointMemoryConfig:
                 raise ConfigError(f"point memory {name} must be an integer >= 1, got {v!r}")
 
 
+#: Weights that pack a voxel's (i, j, k), each within ±2²⁰, into one int64 key.
+_KEY_DIGITS = np.array([1 << 42, 1 << 21, 1], dtype=np.int64)
+_NO_KEY = np.iinfo(np.int64).min
+#: No blind points (read-only).
+_NO_POINTS = (np.zeros(0), np.zeros((0, 3)), np.zeros(0))
+for _a in _NO_POINTS:
+    _a.flags.writeable = False
+
+
 class PointMemory:
     """World-frame points of recent detections (see the module doc).
 
@@ -102,7 +111,8 @@ class PointMemory:
     ) -> None:
         self.config = PointMemoryConfig() if config is None else config
         self._normals = np.asarray(normals, dtype=float)
-        self._normals_t = np.ascontiguousarray(self._normals.reshape(-1, 3).T)  # (3, n·4)
+        # (4·n, 3), face-major: row f·n + s is face f of sensor s
+        self._faces = np.ascontiguousarray(self._normals.transpose(1, 0, 2).reshape(-1, 3))
         self._grids = np.asarray(grids, dtype=float)
         self._angles = np.asarray(angles, dtype=float)
         self.reset()
@@ -115,7 +125,8 @@ class PointMemory:
         self._ang = np.zeros(0)  # radius ρ of each point's ball [m]
         self._clear = np.zeros(0, dtype=np.int64)
         self._owner = np.zeros(0, dtype=np.int64)  # sensor of a range sample, -1 a target
-        self._blind = (np.zeros(0), np.zeros((0, 3)), np.zeros(0))  # out of view, last scan
+        self._sorted: np.ndarray | None = None  # ``_keys`` sorted (None: to be made)
+        self._blind = _NO_POINTS  # out of view, last scan
         self._last_t = -math.inf
 
     def update(
@@ -158,76 +169,122 @@ class PointMemory:
         held : ndarray of bool, shape (n,)
             Sensors whose reading was not believed.
         """
-        cfg = self.config
         if t < self._last_t:
             self.reset()
         self._last_t = t
         p = np.asarray(position, dtype=float)
         R = np.asarray(rotation, dtype=float)
         r = np.asarray(ranges, dtype=float)
+        n = len(r)
         out = r.copy()
-        held = np.zeros(len(r), dtype=bool)
-        self._blind = (np.zeros(0), np.zeros((0, 3)), np.zeros(0))
+        held = np.zeros(n, dtype=bool)
+        self._blind = _NO_POINTS
         if len(self._q):
-            rel = self._q - p
-            dist = np.sqrt((rel * rel).sum(axis=1))
-            # only points the sensors can reach, or near enough to matter out of view
-            near_idx = np.flatnonzero(dist <= float(max_range.max()) + cfg.reach_margin)
-            d_n, rel_n = dist[near_idx], rel[near_idx]
-            side = (rel_n @ R) @ self._normals_t  # (k, n·4) body-frame face tests
-            inside = (side.reshape(len(near_idx), len(r), 4) <= 0.0).all(axis=2)  # (k, n)
-            look = inside & usable[None, :] & (d_n[:, None] <= max_range[None, :])
-            owner = self._owner[near_idx, None]
-            own = (owner < 0) | (owner == np.arange(len(r)))
-            near = np.where(look & own, d_n[:, None], np.inf).min(axis=0, initial=np.inf)
-            held = usable & ~(r <= near + cfg.tolerance)  # a miss (inf) or far beyond
-            out[held] = near[held]
-            fin = r[None, :]
-            beyond = (look & (fin > d_n[:, None] + cfg.tolerance)).any(axis=1)
-            seen = (look & (np.abs(fin - d_n[:, None]) <= cfg.tolerance)).any(axis=1)
-            clear = self._clear[near_idx]
-            self._clear[near_idx] = np.where(seen, 0, np.where(beyond, clear + 1, clear))
-            self._t[near_idx[seen]] = t
-            out_of_view = np.zeros(len(dist), dtype=bool)
-            out_of_view[near_idx] = ~inside.any(axis=1) & (d_n > 1e-9)
-            keep = (self._clear < cfg.clear_scans) & (t - self._t <= cfg.ttl)
-            self._q, self._t = self._q[keep], self._t[keep]
-            self._ang, self._clear = self._ang[keep], self._clear[keep]
-            self._owner, self._keys = self._owner[keep], self._keys[keep]
-            b = out_of_view[keep]  # new points come from readings: in view
-            d_k, rel_k = dist[keep][b], rel[keep][b]
-            self._blind = (d_k, rel_k / d_k[:, None], self._ang[b])
-        new_q, new_a, new_o = [], [], []
-        for i in np.flatnonzero(usable & np.isfinite(r) & (r < max_range)):
-            if targets and len(targets[i]):
-                tg = np.asarray(targets[i], dtype=float)
-                u = tg[:, 1:] / np.linalg.norm(tg[:, 1:], axis=1, keepdims=True)
-                new_q.append(p + (tg[:, :1] * u) @ R.T)
-                new_a.append(tg[:, 0] * math.sin(target_angle))
-                new_o.append(np.full(len(tg), -1))
-            elif not targets:
-                new_q.append(p + r[i] * (self._grids[i] @ R.T))
-                new_a.append(np.full(len(self._grids[i]), r[i] * self._angles[i]))
-                new_o.append(np.full(len(self._grids[i]), i))
-        if new_q:
-            self._add(np.concatenate(new_q), np.concatenate(new_a), np.concatenate(new_o), t)
+            self._judge(t, p, R, r, usable, max_range, out, held)
+        read = np.flatnonzero(usable & np.isfinite(r) & (r < max_range))
+        if len(read):
+            if targets:
+                tg = [np.asarray(targets[i], dtype=float) for i in read if len(targets[i])]
+                if tg:
+                    g = np.concatenate(tg)
+                    u = g[:, 1:] / np.linalg.norm(g[:, 1:], axis=1, keepdims=True)
+                    q = p + (g[:, :1] * u) @ R.T
+                    a = g[:, 0] * math.sin(target_angle)
+                    self._add(q, a, np.full(len(g), -1), t)
+            else:
+                m = self._grids.shape[1]
+                ri = r[read]
+                q = p + (ri[:, None, None] * self._grids[read]).reshape(-1, 3) @ R.T
+                self._add(q, np.repeat(ri * self._angles[read], m), np.repeat(read, m), t)
         return out, held
+
+    def _judge(
+        self,
+        t: float,
+        p: np.ndarray,
+        R: np.ndarray,
+        r: np.ndarray,
+        usable: np.ndarray,
+        max_range: np.ndarray,
+        out: np.ndarray,
+        held: np.ndarray,
+    ) -> None:
+        """Hold the readings, count the contradictions, drop the cleared points and find
+        the points out of every view (writes ``out``, ``held`` and the blind points)."""
+        cfg = self.config
+        n = len(r)
+        rel = self._q - p
+        body_t = R.T @ rel.T  # (3, N) body frame
+        d2 = np.einsum("ij,ij->j", body_t, body_t)
+        side = self._faces @ body_t  # (4·n, N) face tests, face-major rows
+        worst = np.maximum(side[:n], side[n : 2 * n])
+        np.maximum(worst, side[2 * n : 3 * n], out=worst)
+        np.maximum(worst, side[3 * n :], out=worst)
+        si, pi = np.nonzero(worst <= 0.0)  # (sensor, point) pairs: a point is in few views
+        # out of every view, and near enough to matter (new points come from readings)
+        reach = float(max_range.max()) + cfg.reach_margin
+        blind = (d2 <= reach * reach) & (d2 > 1e-18)
+        blind[pi] = False
+        dp = np.sqrt(d2[pi])
+        look = np.flatnonzero(usable[si] & (dp <= max_range[si]))
+        if len(look):
+            si, pi, dp = si[look], pi[look], dp[look]
+            po = self._owner[pi]
+            own = (po < 0) | (po == si)
+            near = np.full(n, np.inf)
+            np.minimum.at(near, si[own], dp[own])
+            held[:] = usable & ~(r <= near + cfg.tolerance)  # a miss (inf) or far beyond
+            out[held] = near[held]
+            gap = r[si] - dp  # reading minus the point's distance, per pair
+            self._clear[pi[gap > cfg.tolerance]] += 1  # beyond: one contradiction per scan
+            seen = pi[np.abs(gap) <= cfg.tolerance]
+            self._clear[seen] = 0
+            self._t[seen] = t
+        else:
+            held[:] = usable & ~(r <= np.inf)
+            out[held] = np.inf
+        gone = (self._clear >= cfg.clear_scans) | (t - self._t > cfg.ttl)
+        any_gone = bool(gone.any())
+        if any_gone:
+            blind &= ~gone
+        b = np.flatnonzero(blind)
+        if len(b):
+            d_k = np.sqrt(d2[b])
+            self._blind = (d_k, rel[b] / d_k[:, None], self._ang[b])
+        if any_gone:
+            self._select(np.flatnonzero(~gone))
+
+    def _select(self, keep: np.ndarray) -> None:
+        """Keep only the points ``keep`` (indices, increasing: insertion order stays)."""
+        self._q, self._t = self._q[keep], self._t[keep]
+        self._ang, self._clear = self._ang[keep], self._clear[keep]
+        self._owner, self._keys = self._owner[keep], self._keys[keep]
+        self._sorted = None
 
     def _add(self, q: np.ndarray, ang: np.ndarray, owner: np.ndarray, t: float) -> None:
         """Add points; one falling in the voxel of a remembered point is that point."""
         cfg = self.config
-        v = np.floor(q / cfg.voxel).astype(np.int64) + (1 << 20)  # >= 0 inside ±157 km
-        keys = (v[:, 0] << 42) | (v[:, 1] << 21) | v[:, 2]
-        _, first = np.unique(keys, return_index=True)
-        first = first[~np.isin(keys[first], self._keys)]
-        new = np.sort(first)
-        zero = np.zeros(len(new), dtype=np.int64)
-        m = cfg.max_points
+        # voxel indices as digits of base 2²¹ (one key per voxel inside ±500 km)
+        keys = np.floor(q * (1.0 / cfg.voxel)).astype(np.int64) @ _KEY_DIGITS
+        known = self._sorted  # the keys sorted, then a sentinel no key equals
+        if known is None:
+            known = self._sorted = np.append(np.sort(self._keys), _NO_KEY)
+        pos = np.searchsorted(known[:-1], keys)
+        fresh = np.flatnonzero(known[pos] != keys)
+        if not len(fresh):
+            return
+        ukeys, first = np.unique(keys[fresh], return_index=True)
+        new = fresh[np.sort(first)]
+        k, m = len(new), cfg.max_points
+        if len(self._keys) + k <= m:  # the sorted keys stay valid with the new ones in
+            self._sorted = np.insert(known, pos[fresh[first]], ukeys)
+        else:
+            self._sorted = None
         self._q = np.concatenate([self._q, q[new]])[-m:]
         self._keys = np.concatenate([self._keys, keys[new]])[-m:]
         self._ang = np.concatenate([self._ang, ang[new]])[-m:]
-        self._t = np.concatenate([self._t, np.full(len(new), t)])[-m:]
-        self._clear = np.concatenate([self._clear, zero])[-m:]
+        self._t = np.concatenate([self._t, np.full(k, t)])[-m:]
+        self._clear = np.concatenate([self._clear, np.zeros(k, dtype=np.int64)])[-m:]
         self._owner = np.concatenate([self._owner, owner[new]])[-m:]
 
     def blind_points(self, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -119,7 +119,7 @@ class PointMemory:
 
     def reset(self) -> None:
         """Forget every point."""
-        self._q = np.zeros((0, 3))
+        self._qt = np.zeros((3, 0))  # the points, one per column, world frame [m]
         self._keys = np.zeros(0, dtype=np.int64)  # voxel key of each point
         self._t = np.zeros(0)
         self._ang = np.zeros(0)  # radius ρ of each point's ball [m]
@@ -179,7 +179,7 @@ class PointMemory:
         out = r.copy()
         held = np.zeros(n, dtype=bool)
         self._blind = _NO_POINTS
-        if len(self._q):
+        if self._qt.shape[1]:
             self._judge(t, p, R, r, usable, max_range, out, held)
         read = np.flatnonzero(usable & np.isfinite(r) & (r < max_range))
         if len(read):
@@ -213,14 +213,14 @@ class PointMemory:
         the points out of every view (writes ``out``, ``held`` and the blind points)."""
         cfg = self.config
         n = len(r)
-        rel = self._q - p
-        body_t = R.T @ rel.T  # (3, N) body frame
+        body_t = R.T @ self._qt - (R.T @ p)[:, None]  # (3, N) body frame
         d2 = np.einsum("ij,ij->j", body_t, body_t)
         side = self._faces @ body_t  # (4·n, N) face tests, face-major rows
         worst = np.maximum(side[:n], side[n : 2 * n])
         np.maximum(worst, side[2 * n : 3 * n], out=worst)
         np.maximum(worst, side[3 * n :], out=worst)
-        si, pi = np.nonzero(worst <= 0.0)  # (sensor, point) pairs: a point is in few views
+        pair = np.flatnonzero(worst <= 0.0)  # (sensor, point) pairs: a point is in few views
+        si, pi = np.divmod(pair, len(d2))
         # out of every view, and near enough to matter (new points come from readings)
         reach = float(max_range.max()) + cfg.reach_margin
         blind = (d2 <= reach * reach) & (d2 > 1e-18)
@@ -250,13 +250,13 @@ class PointMemory:
         b = np.flatnonzero(blind)
         if len(b):
             d_k = np.sqrt(d2[b])
-            self._blind = (d_k, rel[b] / d_k[:, None], self._ang[b])
+            self._blind = (d_k, (self._qt[:, b].T - p) / d_k[:, None], self._ang[b])
         if any_gone:
             self._select(np.flatnonzero(~gone))
 
     def _select(self, keep: np.ndarray) -> None:
         """Keep only the points ``keep`` (indices, increasing: insertion order stays)."""
-        self._q, self._t = self._q[keep], self._t[keep]
+        self._qt, self._t = self._qt[:, keep], self._t[keep]
         self._ang, self._clear = self._ang[keep], self._clear[keep]
         self._owner, self._keys = self._owner[keep], self._keys[keep]
         self._sorted = None
@@ -280,7 +280,7 @@ class PointMemory:
             self._sorted = np.insert(known, pos[fresh[first]], ukeys)
         else:
             self._sorted = None
-        self._q = np.concatenate([self._q, q[new]])[-m:]
+        self._qt = np.concatenate([self._qt, q[new].T], axis=1)[:, -m:]
         self._keys = np.concatenate([self._keys, keys[new]])[-m:]
         self._ang = np.concatenate([self._ang, ang[new]])[-m:]
         self._t = np.concatenate([self._t, np.full(k, t)])[-m:]

@@ -180,3 +180,75 @@ def test_dead_or_stale_sensor_ahead_stops_the_push(fault: str) -> None:
     assert not m["collided"] and m["min_clearance"] >= D_SAFE - TOL
     limit = 0.05 if fault == "dead" else 0.25
     assert float(log.position[:, 0].max() - log.position[0, 0]) <= limit
+
+
+# ---------------------------------------------------------------- the memory itself
+def _memory() -> Any:
+    from safefly.constraints.coverage import face_normals, sample_grid
+    from safefly.radar import RadarConfig, sensor_specs
+    from safefly.radar.persistence import PointMemory
+
+    sensors = sensor_specs(RadarConfig())
+    grids = [sample_grid(s) for s in sensors]
+    mem = PointMemory(
+        np.array([face_normals(s) for s in sensors]),
+        np.array([g for g, _ in grids]),
+        np.array([a for _, a in grids]),
+    )
+    return mem, np.array([s.max_range for s in sensors])
+
+
+def _points(mem: Any) -> int:
+    return int(mem._keys.shape[0])
+
+
+def test_memory_adds_a_reading_once_and_holds_a_miss_at_it() -> None:
+    """A wall read at 3 m by the forward sector: one patch of samples (one per 0.5 m
+    voxel). 0.1 m to the side the same reading is explained by them and adds nothing
+    (three of its own samples would fall in new voxels); a reading 0.5 m nearer adds a new patch; a
+    miss is held at the nearest remembered sample."""
+    mem, rmax = _memory()
+    n = len(rmax)
+    usable = np.ones(n, dtype=bool)
+    p, R = np.array([10.0, 10.0, 10.0]), np.eye(3)
+    r = np.full(n, np.inf)
+    r[0] = 3.0
+    mem.update(0.0, r, usable, rmax, p, R)
+    first = _points(mem)
+    assert 10 <= first <= 45
+    mem.update(0.05, r, usable, rmax, p + [0.0, 0.1, 0.0], R)
+    assert _points(mem) == first
+    r[0] = 2.5
+    mem.update(0.1, r, usable, rmax, p, R)
+    assert _points(mem) > first
+    r[0] = np.inf
+    out, held = mem.update(0.15, r, usable, rmax, p, R)
+    assert held[0] and not held[1:].any()
+    assert 2.5 - 0.3 <= out[0] <= 2.5 + 0.3
+
+
+def test_memory_voxel_lookup_matches_a_list_of_keys() -> None:
+    """Batches of points (repeats within and across batches) with drops in between, a
+    small ``max_points``: the memory keeps exactly the voxels a plain insertion-ordered
+    list keeps (one point per voxel, the first sample of a voxel wins, oldest evicted)."""
+    from safefly.radar.persistence import _KEY_DIGITS, PointMemoryConfig
+
+    mem, _ = _memory()
+    mem.config = PointMemoryConfig(max_points=200)
+    rng = np.random.default_rng(3)
+    ref: list[int] = []
+    for k in range(80):
+        q = rng.uniform(0.0, 6.0, (60, 3))
+        q[30:] = q[:30] + rng.uniform(-0.2, 0.2, (30, 3))  # near repeats
+        keys = (np.floor(q / mem.config.voxel).astype(np.int64) @ _KEY_DIGITS).tolist()
+        mem._add(q, np.full(60, 0.1), np.zeros(60, dtype=np.int64), 0.1 * k)
+        for key in keys:
+            if key not in ref:
+                ref.append(key)
+        ref = ref[-200:]
+        assert mem._keys.tolist() == ref
+        if k % 3 == 2:  # drop some points, as cleared or expired ones are
+            keep = np.flatnonzero(rng.random(len(ref)) < 0.8)
+            mem._select(keep)
+            ref = [ref[i] for i in keep]
+        assert mem._sorted is None or np.array_equal(mem._sorted[:-1], np.sort(mem._keys))

@@ -25,10 +25,22 @@ Each scan, before the new points go in:
   them as of a target;
 * points are forgotten ``ttl`` after they were last seen.
 
+New points then come from the fresh, finite readings; a range reading that lies within
+``tolerance`` of a remembered point of its own sensor in its view is already explained
+by that point and adds no samples (the drone's motion brings the next ones once the
+reading moves ``tolerance`` away from all of them).
+
 Assumptions: static obstacles; the pose is known (odometry drift over ``ttl`` must stay
 below ``tolerance``); a surface read in range mode is represented by its patch's samples,
 so the memory may hold a sector whose obstacle has only moved to the edge of its view
-(until ``clear_scans`` readings beyond it).
+(until ``clear_scans`` readings beyond it); a second surface at the same range (within
+``tolerance``) as a remembered one of the same sensor gets samples only once the
+readings move on.
+
+The work per scan is a few numpy passes over the points: face tests of every point
+against every pyramid, then the hold / seen / beyond logic over the (sensor, point)
+pairs inside a view only (a point is in one or two views), and voxel look-ups in a
+sorted copy of the keys kept between scans.
 """
 
 from __future__ import annotations
@@ -179,9 +191,13 @@ class PointMemory:
         out = r.copy()
         held = np.zeros(n, dtype=bool)
         self._blind = _NO_POINTS
+        explained = np.zeros(n, dtype=bool)
         if self._qt.shape[1]:
-            self._judge(t, p, R, r, usable, max_range, out, held)
-        read = np.flatnonzero(usable & np.isfinite(r) & (r < max_range))
+            self._judge(t, p, R, r, usable, max_range, out, held, explained)
+        read = usable & np.isfinite(r) & (r < max_range)
+        if not targets:  # a range reading that its own points explain adds no samples
+            read &= ~explained
+        read = np.flatnonzero(read)
         if len(read):
             if targets:
                 tg = [np.asarray(targets[i], dtype=float) for i in read if len(targets[i])]
@@ -208,9 +224,12 @@ class PointMemory:
         max_range: np.ndarray,
         out: np.ndarray,
         held: np.ndarray,
+        explained: np.ndarray,
     ) -> None:
         """Hold the readings, count the contradictions, drop the cleared points and find
-        the points out of every view (writes ``out``, ``held`` and the blind points)."""
+        the points out of every view (writes ``out``, ``held``, the blind points, and
+        ``explained``: sensors whose reading lies within ``tolerance`` of a point in view
+        that holds them)."""
         cfg = self.config
         n = len(r)
         body_t = R.T @ self._qt - (R.T @ p)[:, None]  # (3, N) body frame
@@ -237,7 +256,9 @@ class PointMemory:
             out[held] = near[held]
             gap = r[si] - dp  # reading minus the point's distance, per pair
             self._clear[pi[gap > cfg.tolerance]] += 1  # beyond: one contradiction per scan
-            seen = pi[np.abs(gap) <= cfg.tolerance]
+            match = np.abs(gap) <= cfg.tolerance
+            seen = pi[match]
+            explained[si[match & own]] = True
             self._clear[seen] = 0
             self._t[seen] = t
         else:

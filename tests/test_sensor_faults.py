@@ -183,10 +183,10 @@ def test_dead_or_stale_sensor_ahead_stops_the_push(fault: str) -> None:
 
 
 # ---------------------------------------------------------------- the memory itself
-def _memory() -> Any:
+def _memory(skip_explained: bool = False) -> Any:
     from safefly.constraints.coverage import face_normals, sample_grid
     from safefly.radar import RadarConfig, sensor_specs
-    from safefly.radar.persistence import PointMemory
+    from safefly.radar.persistence import PointMemory, PointMemoryConfig
 
     sensors = sensor_specs(RadarConfig())
     grids = [sample_grid(s) for s in sensors]
@@ -194,6 +194,7 @@ def _memory() -> Any:
         np.array([face_normals(s) for s in sensors]),
         np.array([g for g, _ in grids]),
         np.array([a for _, a in grids]),
+        PointMemoryConfig(skip_explained=skip_explained),
     )
     return mem, np.array([s.max_range for s in sensors])
 
@@ -202,12 +203,13 @@ def _points(mem: Any) -> int:
     return int(mem._keys.shape[0])
 
 
-def test_memory_adds_a_reading_once_and_holds_a_miss_at_it() -> None:
+@pytest.mark.parametrize("skip_explained", [False, True])
+def test_memory_adds_a_reading_once_and_holds_a_miss_at_it(skip_explained: bool) -> None:
     """A wall read at 3 m by the forward sector: one patch of samples (one per 0.5 m
-    voxel). 0.1 m to the side the same reading is explained by them and adds nothing
-    (three of its own samples would fall in new voxels); a reading 0.5 m nearer adds a new patch; a
-    miss is held at the nearest remembered sample."""
-    mem, rmax = _memory()
+    voxel). 0.1 m to the side the same reading puts three samples in new voxels, unless
+    ``skip_explained`` (the remembered samples explain it: nothing added); a reading 0.5 m
+    nearer adds a new patch; a miss is held at the nearest remembered sample."""
+    mem, rmax = _memory(skip_explained)
     n = len(rmax)
     usable = np.ones(n, dtype=bool)
     p, R = np.array([10.0, 10.0, 10.0]), np.eye(3)
@@ -216,8 +218,8 @@ def test_memory_adds_a_reading_once_and_holds_a_miss_at_it() -> None:
     mem.update(0.0, r, usable, rmax, p, R)
     first = _points(mem)
     assert 10 <= first <= 45
-    mem.update(0.05, r, usable, rmax, p + [0.0, 0.1, 0.0], R)
-    assert _points(mem) == first
+    mem.update(0.05, r, usable, rmax, p + np.array([0.0, 0.1, 0.0]), R)
+    assert _points(mem) == first + (0 if skip_explained else 3)
     r[0] = 2.5
     mem.update(0.1, r, usable, rmax, p, R)
     assert _points(mem) > first

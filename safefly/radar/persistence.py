@@ -25,17 +25,14 @@ Each scan, before the new points go in:
   them as of a target;
 * points are forgotten ``ttl`` after they were last seen.
 
-New points then come from the fresh, finite readings; a range reading that lies within
-``tolerance`` of a remembered point of its own sensor in its view is already explained
-by that point and adds no samples (the drone's motion brings the next ones once the
-reading moves ``tolerance`` away from all of them).
+New points then come from the fresh, finite readings (with ``skip_explained``, not from a
+range reading that lies within ``tolerance`` of a remembered point of its own sensor in
+its view: that point already explains it).
 
 Assumptions: static obstacles; the pose is known (odometry drift over ``ttl`` must stay
 below ``tolerance``); a surface read in range mode is represented by its patch's samples,
 so the memory may hold a sector whose obstacle has only moved to the edge of its view
-(until ``clear_scans`` readings beyond it); a second surface at the same range (within
-``tolerance``) as a remembered one of the same sensor gets samples only once the
-readings move on.
+(until ``clear_scans`` readings beyond it).
 
 The work per scan is a few numpy passes over the points: face tests of every point
 against every pyramid, then the hold / seen / beyond logic over the (sensor, point)
@@ -74,6 +71,11 @@ class PointMemoryConfig:
     reach_margin : float
         Points farther than the sensors' range plus this are left alone in a scan [m]
         (>= 0): beyond ``5 + 1.5`` m a point's rows cannot bind at 3 m/s.
+    skip_explained : bool
+        A range reading within ``tolerance`` of a remembered point of its own sensor in
+        its view adds no samples (that point already puts a surface at that range; the
+        next samples come once the reading moves on). About a third of the update's
+        time, but fewer samples change what the drone does (see ``docs/safety.md``).
     """
 
     ttl: float = 30.0
@@ -82,9 +84,14 @@ class PointMemoryConfig:
     voxel: float = 0.5
     max_points: int = 3000
     reach_margin: float = 1.5
+    skip_explained: bool = False
 
     def __post_init__(self) -> None:
         check_numbers(self, "point memory", ("ttl", "voxel"), ("tolerance", "reach_margin"))
+        if not isinstance(self.skip_explained, bool):
+            raise ConfigError(
+                f"point memory skip_explained must be true or false, got {self.skip_explained!r}"
+            )
         for name in ("clear_scans", "max_points"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < 1:
@@ -195,8 +202,8 @@ class PointMemory:
         if self._qt.shape[1]:
             self._judge(t, p, R, r, usable, max_range, out, held, explained)
         read = usable & np.isfinite(r) & (r < max_range)
-        if not targets:  # a range reading that its own points explain adds no samples
-            read &= ~explained
+        if self.config.skip_explained and not targets:
+            read &= ~explained  # a range reading that its own points explain adds no samples
         read = np.flatnonzero(read)
         if len(read):
             if targets:

@@ -1,10 +1,12 @@
 """safefly: a safety filter for inspection multirotors flying in confined steel structures."""
 
+from safefly.braking_law import BrakingLaw
 from safefly.errors import ConfigError, InputError, SafeflyError, ScenarioError, SolverError
 from safefly.filter import FilterConfig, FilterResult, FilterStatus, SafetyFilter
 from safefly.radar.scan import RadarScan, SensorSpec
 
 __all__ = [
+    "BrakingLaw",
     "ConfigError",
     "FilterConfig",
     "FilterResult",

@@ -10,11 +10,9 @@ from typing import Any
 
 import numpy as np
 
+from safefly.defaults import RADIUS
 from safefly.errors import ConfigError, InputError
 from safefly.sim.protocol import Observation
-
-V_MAX = 3.0
-"""Velocity saturation of every thesis baseline [m/s] (thesis §5.1)."""
 
 
 def saturate(v: np.ndarray, v_max: float) -> np.ndarray:
@@ -102,7 +100,7 @@ def filter_value(scenario: Any, key: str, default: float) -> float:
     return positive(f"filter.{key}", table.get(key, default))
 
 
-def drone_radius(scenario: Any, default: float = 0.3) -> float:
+def drone_radius(scenario: Any, default: float = RADIUS) -> float:
     """Body radius of the scenario's vehicle preset [m] (``default`` without a scenario)."""
     quad = getattr(scenario, "quad", None)
     if quad is None:

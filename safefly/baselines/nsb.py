@@ -38,13 +38,13 @@ from typing import Any, Literal
 import numpy as np
 
 from safefly.baselines._common import (
-    V_MAX,
     as_vector,
     heading,
     positive,
     saturate,
     table_options,
 )
+from safefly.defaults import V_MAX
 from safefly.errors import ConfigError, InputError
 from safefly.sim.protocol import Command, Observation
 

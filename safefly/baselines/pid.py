@@ -9,8 +9,9 @@ scenario's ``[filter]`` table sets ``d_safe``, the wall override of §5.2.1 is o
   side, so the drone stops with its body at least ``d_safe`` from the walls;
 * a stick velocity component pointing at a wall is limited to the speed ``v``
   that can still stop before that shrunk box after the low-level lag:
-  ``v t_lag + v² / (2 a_brake) = gap``, i.e.
-  ``v = sqrt(2 a_brake gap + (a_brake t_lag)²) − a_brake t_lag``.
+  ``v t_lag + v² / (2 a_brake) = gap`` (:class:`~safefly.braking_law.BrakingLaw` with
+  the override's own :data:`~safefly.defaults.PID_A_BRAKE` and
+  :data:`~safefly.defaults.PID_T_LAG`, gentler than the safety filter's).
 
 Only the tank walls are considered (the thesis' override knows nothing else).
 """
@@ -23,14 +24,10 @@ from typing import Any
 
 import numpy as np
 
+from safefly.braking_law import BrakingLaw
+from safefly.defaults import PID_A_BRAKE, PID_T_LAG
 from safefly.errors import ConfigError
 from safefly.sim.protocol import Command, Observation
-
-DEFAULT_A_BRAKE = 1.5
-"""Deceleration the velocity-mode override assumes [m/s²]."""
-
-T_LAG = 1.5
-"""Lag of the reference filter + position loop the velocity override allows for [s]."""
 
 
 def _positive(table: Mapping[str, Any], key: str, default: float | None) -> float | None:
@@ -62,7 +59,7 @@ class PidController:
         tank_size: np.ndarray,
         radius: float,
         d_safe: float | None = None,
-        a_brake: float = DEFAULT_A_BRAKE,
+        a_brake: float = PID_A_BRAKE,
     ) -> None:
         size = np.asarray(tank_size, dtype=float).reshape(3)
         if d_safe is not None:
@@ -77,7 +74,7 @@ class PidController:
             self._lo = self._hi = None
         if not (math.isfinite(a_brake) and a_brake > 0):
             raise ConfigError(f"pid: a_brake must be positive, got {a_brake!r}")
-        self._a_brake = float(a_brake)
+        self._law = BrakingLaw(0.0, 0.0, float(a_brake), PID_T_LAG)
         self._hold: np.ndarray | None = None
 
     @classmethod
@@ -87,9 +84,9 @@ class PidController:
 
         table = scenario.filter
         d_safe = _positive(table, "d_safe", None)
-        a_brake = _positive(table, "a_brake", DEFAULT_A_BRAKE)
+        a_brake = _positive(table, "a_brake", PID_A_BRAKE)
         radius = QuadParams.preset(scenario.quad).radius
-        return cls(scenario.world.tank.size, radius, d_safe, a_brake or DEFAULT_A_BRAKE)
+        return cls(scenario.world.tank.size, radius, d_safe, a_brake or PID_A_BRAKE)
 
     @property
     def override_enabled(self) -> bool:
@@ -103,9 +100,9 @@ class PidController:
         return self._lo.copy(), self._hi.copy()
 
     def _stop_speed(self, gap: np.ndarray) -> np.ndarray:
-        """Largest speed (3,) [m/s] that stops within ``gap`` (3,) [m] after :data:`T_LAG`."""
-        a, t = self._a_brake, T_LAG
-        return np.sqrt(2.0 * a * np.maximum(gap, 0.0) + (a * t) ** 2) - a * t
+        """Largest speed (3,) [m/s] that stops within ``gap`` (3,) [m] after
+        :data:`~safefly.defaults.PID_T_LAG`."""
+        return self._law.speed(gap)
 
     def reset(self) -> None:
         """Forget the held position."""

@@ -38,7 +38,6 @@ from typing import Any
 import numpy as np
 
 from safefly.baselines._common import (
-    V_MAX,
     drone_radius,
     filter_value,
     heading,
@@ -47,6 +46,7 @@ from safefly.baselines._common import (
     saturate,
     table_options,
 )
+from safefly.defaults import V_MAX
 from safefly.errors import ConfigError, InputError
 from safefly.radar.scan import RadarScan
 from safefly.sim.protocol import Command, Observation

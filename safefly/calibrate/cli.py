@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from safefly.calibrate.pipeline import calibrate, report
+from safefly.defaults import V_MAX
 from safefly.errors import InputError
 
 
@@ -49,7 +50,7 @@ def add_parser(sub: Any) -> None:
     p.add_argument("log", metavar="LOG", help="PX4 .ulg, ArduPilot .bin/.log, safefly .npz/.csv")
     p.add_argument("--axis", action="append", choices=("x", "y", "z"), help="axes (default all)")
     p.add_argument("--rate", type=float, default=20.0, help="filter rate [Hz] (20)")
-    p.add_argument("--v-max", type=float, default=3.0, help="fastest approach [m/s] (3)")
+    p.add_argument("--v-max", type=float, default=V_MAX, help=f"fastest approach [m/s] ({V_MAX:g})")
     p.add_argument("--plot", metavar="OUT.png", help="write fit vs data")
     p.add_argument("--json", metavar="OUT", help="write the fits and values as JSON")
     p.set_defaults(func=cmd_calibrate)

@@ -8,6 +8,7 @@ from pathlib import Path
 
 from safefly.calibrate.recommend import Recommendation
 from safefly.calibrate.response import AxisData, ResponseFit
+from safefly.defaults import V_MAX
 from safefly.errors import InputError
 
 
@@ -40,7 +41,7 @@ def calibrate(
     path: str | Path,
     axes: tuple[str, ...] = ("x", "y", "z"),
     rate: float = 20.0,
-    v_max: float = 3.0,
+    v_max: float = V_MAX,
 ) -> Calibration:
     """Read ``path``, fit each axis in ``axes`` whose set-point moves, recommend filter values.
 

@@ -24,8 +24,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from safefly.braking_law import BrakingLaw
 from safefly.calibrate.response import ResponseFit, integrate
-from safefly.constraints.stopping import stopping_speed
+from safefly.defaults import V_MAX
 from safefly.errors import InputError
 from safefly.filter.braking_model import BrakingSample, fit_braking
 
@@ -102,6 +103,7 @@ def approach_overshoot(
 ) -> float:
     """``max travel − gap`` [m] of the braking-row approach (see the module doc)."""
     veh = _Vehicle(fit, accel)
+    law = BrakingLaw(0.0, 0.0, a_brake, t_delay)
     per_tick = max(1, round(1.0 / (rate * DT_SIM)))
     n = round(duration / DT_SIM)
     queue = [speed] * (veh.delay_steps + 1)  # commands still in the dead time
@@ -109,7 +111,7 @@ def approach_overshoot(
     for i in range(n):
         if i % per_tick == 0:
             d = max(gap - x, 0.0)
-            cmd = min(speed, float(stopping_speed(d, 0.0, 0.0, a_brake, t_delay)))
+            cmd = min(speed, law.speed_at(d))
         queue.append(cmd)
         u = queue.pop(0)
         dv = veh.k * (u - v)
@@ -123,7 +125,7 @@ def approach_overshoot(
 def recommend(
     fits: Sequence[ResponseFit],
     rate: float = 20.0,
-    v_max: float = 3.0,
+    v_max: float = V_MAX,
     tolerance: float = 0.01,
 ) -> Recommendation:
     """``a_brake`` and ``t_delay`` for the vehicle of ``fits`` (see the module doc).

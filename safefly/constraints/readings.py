@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from safefly.braking_law import BrakingLaw
 from safefly.errors import InputError
 from safefly.radar.scan import RADAR_MODES, RadarScan
 
@@ -283,11 +284,10 @@ def read_scan(
     n = len(scan.sensors)
     mode = scan.mode
     # Per-sensor work on Python floats: for n ≈ 8 this is several times cheaper than a
-    # dozen numpy calls on tiny arrays (same formulas as :func:`stopping_speed`).
+    # dozen numpy calls on tiny arrays.
     fault_l = chk.fault.tolist()
-    d_block = d_safe + radius
-    at = a_brake * t_delay
-    at2, two_a = at * at, 2.0 * a_brake
+    law = BrakingLaw(d_safe, radius, a_brake, t_delay)
+    d_block = law.standoff
     if mode == "boolean":
         det_l = np.asarray(scan.detected, dtype=bool).tolist()
         blocked = [d or f for d, f in zip(det_l, fault_l, strict=True)]
@@ -301,8 +301,7 @@ def read_scan(
                 stop_l.append(0.0)
                 continue
             eff_l.append(r)
-            room = r - d_block
-            stop_l.append(max(math.sqrt(at2 + two_a * room) - at, 0.0) if room > 0 else 0.0)
+            stop_l.append(law.speed_at(r))
     folded = np.zeros(n, dtype=bool)
     if mode == "targets":
         counts = [0 if f else len(tg) for tg, f in zip(scan.targets, fault_l, strict=True)]
@@ -314,8 +313,7 @@ def read_scan(
                     far = np.sort(np.asarray(scan.targets[i], dtype=float)[:, 0])[max_targets]
                     if not keep[i] or far < eff_l[i]:
                         eff_l[i] = float(far)
-                        room = far - d_block
-                        stop_l[i] = max(math.sqrt(at2 + two_a * room) - at, 0.0) if room > 0 else 0
+                        stop_l[i] = law.speed_at(float(far))
                     folded[i] = True
         for i in np.flatnonzero(use_targets & ~keep & ~folded):
             stop_l[i] = math.inf

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from safefly.braking_law import BrakingLaw
 from safefly.constraints.cone import MAX_HALF_ANGLE
 from safefly.constraints.rows import RowBlock
-from safefly.constraints.stopping import stopping_speed
 from safefly.radar.scan import RadarScan
 
 _SIGNS = np.array([[1.0, 1.0], [1.0, -1.0], [-1.0, 1.0], [-1.0, -1.0]])
@@ -54,7 +54,7 @@ def point_rows(
     )
     corners /= np.linalg.norm(corners, axis=2, keepdims=True)
     factor = 1.0 / np.sqrt(1.0 + 2.0 * ta**2)
-    stop = stopping_speed(d, d_safe, radius, a_brake, t_delay)
+    stop = BrakingLaw(d_safe, radius, a_brake, t_delay).speed(d)
     return corners.reshape(-1, 3), np.repeat(stop * factor, 4)
 
 

@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from safefly.defaults import V_MAX
 from safefly.errors import ConfigError
 
 POSITION_FORMS: tuple[str, ...] = ("trajectory", "hover")
@@ -64,7 +65,7 @@ class PositionGains:
     kp: np.ndarray = field(default_factory=lambda: np.array([15.0, 15.0, 30.0]))
     kd: np.ndarray = field(default_factory=lambda: np.array([17.0, 12.0, 10.0]))
     form: str = "trajectory"
-    v_max: float = 3.0
+    v_max: float = V_MAX
     tilt_max: float = float(np.deg2rad(35.0))
     v_blend: float = 0.3
     yaw_rate_max: float = float(np.deg2rad(90.0))

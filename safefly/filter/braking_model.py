@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from safefly.braking_law import BrakingLaw
 from safefly.errors import InputError
 
 DEFAULT_SPEEDS: tuple[float, ...] = tuple(np.round(np.arange(0.2, 3.0001, 0.2), 10))
@@ -69,14 +70,14 @@ class BrakingFit:
     rel_margin: float
     worst_excess: float
 
+    @property
+    def law(self) -> BrakingLaw:
+        """The fitted model as a :class:`~safefly.braking_law.BrakingLaw` (no margins)."""
+        return BrakingLaw(0.0, 0.0, self.a_brake, self.t_delay)
+
     def distance(self, speed: np.ndarray | float) -> np.ndarray:
         """Model stopping distance [m] for ``speed`` [m/s] (any shape)."""
-        v = np.asarray(speed, dtype=float)
-        return v * self.t_delay + v * v / (2.0 * self.a_brake)
-
-    def as_filter_values(self) -> dict[str, float]:
-        """``{"a_brake": ..., "t_delay": ...}`` for a ``[filter]`` table."""
-        return {"a_brake": self.a_brake, "t_delay": self.t_delay}
+        return self.law.distance(speed)
 
 
 def _speeds(speeds: Iterable[float]) -> np.ndarray:
@@ -215,15 +216,12 @@ def fit_braking(
     if grid.size == 0 or np.any(~np.isfinite(grid)) or np.any(grid <= 0):
         raise InputError(f"a_grid must hold positive decelerations [m/s²], got {grid}")
     need = d * (1.0 + rel_margin) + margin
-    # t_delay(a) for each candidate a: (n_a,)
-    t = np.max((need[None, :] - v[None, :] ** 2 / (2.0 * grid[:, None])) / v[None, :], axis=1)
     if not np.isfinite(min_t_delay) or min_t_delay < 0.0:
         raise InputError(f"min_t_delay must be a finite number >= 0 s, got {min_t_delay!r}")
-    t = np.maximum(t, float(min_t_delay))
-    model = v[None, :] * t[:, None] + v[None, :] ** 2 / (2.0 * grid[:, None])
-    best = int(np.argmin(np.sum(model - d[None, :], axis=1)))
-    worst = float(np.min(model[best] - d))
-    return BrakingFit(float(grid[best]), float(t[best]), float(margin), float(rel_margin), worst)
+    laws = [BrakingLaw.covering(float(a), v, need, float(min_t_delay)) for a in grid]
+    best = laws[int(np.argmin([np.sum(law.distance(v) - d) for law in laws]))]
+    worst = float(np.min(best.distance(v) - d))
+    return BrakingFit(best.a_brake, best.t_delay, float(margin), float(rel_margin), worst)
 
 
 def approach_overshoot(
@@ -247,11 +245,11 @@ def approach_overshoot(
     float
         ``max travel − gap`` [m]: > 0 when the vehicle passed the margin.
     """
-    from safefly.constraints.stopping import stopping_speed
     from safefly.model import hover_trim
 
     if not (a_brake > 0 and t_delay >= 0 and speed > 0 and gap > 0 and duration > 0):
         raise InputError("approach_overshoot: a_brake, speed, gap, duration > 0, t_delay >= 0")
+    law = BrakingLaw(0.0, 0.0, float(a_brake), float(t_delay))
     u = np.asarray(direction, dtype=float).reshape(-1)
     u = u / np.linalg.norm(u)
     yaw = float(np.arctan2(u[1], u[0])) if np.hypot(u[0], u[1]) > 1e-9 else 0.0
@@ -264,7 +262,7 @@ def approach_overshoot(
     worst = 0.0
     for _ in range(round(duration / stack.dt)):
         remaining = gap - float((x[0:3] - p0) @ u)
-        v_cmd = min(speed, float(stopping_speed(max(remaining, 0.0), 0.0, 0.0, a_brake, t_delay)))
+        v_cmd = min(speed, law.speed_at(remaining))
         res = stack.tick(x, xr, "velocity", v_cmd * u, yaw)
         x, xr = res.x, res.xr
         worst = max(worst, float(np.max((res.xs[0:3].T - p0) @ u)))

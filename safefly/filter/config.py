@@ -8,6 +8,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
+from safefly.defaults import A_BRAKE, D_SAFE, RADIUS, T_DELAY, V_MAX
 from safefly.errors import ConfigError
 from safefly.validation import check_numbers
 
@@ -119,11 +120,11 @@ class FilterConfig:
         Largest retreat speed [m/s].
     """
 
-    d_safe: float = 1.0
-    radius: float = 0.3
-    a_brake: float = 3.0
-    t_delay: float = 1.0
-    v_max: float = 3.0
+    d_safe: float = D_SAFE
+    radius: float = RADIUS
+    a_brake: float = A_BRAKE
+    t_delay: float = T_DELAY
+    v_max: float = V_MAX
     a_max: float = 10.0
     dt: float = 0.05
     weights: tuple[float, float, float] = (1.0, 1.0, 1.0)

@@ -10,6 +10,7 @@ from typing import Any
 import numpy as np
 
 from safefly.constraints.base import Constraint
+from safefly.defaults import RADIUS
 from safefly.errors import ConfigError
 from safefly.filter.config import FilterConfig
 from safefly.filter.core import SafetyFilter
@@ -21,7 +22,6 @@ from safefly.tasks.base import Task, TaskRow
 from safefly.tasks.wall import WallDistance
 from safefly.tasks.wallfollow import LaneConfig, WallFollow
 
-DEFAULT_RADIUS = 0.3
 WALL_FOLLOW_TASK_SLOTS = 3
 """Task slots a wall-follow needs (band, progress, exact distance)."""
 
@@ -29,13 +29,13 @@ WALL_FOLLOW_TASK_SLOTS = 3
 def _preset_radius(quad: object) -> float:
     """Body radius of a quad preset name; the default when the preset is unknown."""
     if not isinstance(quad, str) or not quad:
-        return DEFAULT_RADIUS
+        return RADIUS
     try:
         from safefly.model import QuadParams  # type: ignore[attr-defined]
 
         return float(QuadParams.preset(quad).radius)
     except Exception:  # preset module missing or unknown name: keep the default
-        return DEFAULT_RADIUS
+        return RADIUS
 
 
 def scenario_filter_table(scenario: Any) -> dict[str, Any]:

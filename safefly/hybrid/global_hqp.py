@@ -10,22 +10,23 @@ the braking half-plane ::
 
 where ``c_i`` is the body clearance to primitive ``i`` [m], ``n_i`` the unit normal
 pointing away from it, ``v_brake(s)`` the speed from which the drone stops within ``s``
-after a reaction delay ``t_delay`` at deceleration ``a_brake`` (exact root of
-``v·t_delay + v²/(2·a_brake) = s``), and ``k_c`` a linear cap that makes the approach to the
-boundary smooth. Inside the margin (``c_i < d_safe``) the bound is negative, i.e. the drone
+after a reaction delay ``t_delay`` at deceleration ``a_brake``
+(:class:`~safefly.braking_law.BrakingLaw`), and ``k_c`` a linear cap that makes the approach
+to the boundary smooth. Inside the margin (``c_i < d_safe``) the bound is negative, i.e. the drone
 backs out at up to ``recover_speed``.
 
 Point rows (the local radar map: unmapped obstacles the radar sees) use a different law,
 ``v_ok = v_brake'(c_i − d_safe)`` with the radar filter's own braking model
-(``point_a_brake``, ``point_t_delay``, default 3 m/s² and 1.0 s as in
-:class:`safefly.filter.FilterConfig`) and *no* linear cap: the radar filter brakes for the
-same obstacles with the same model underneath, so a stricter cascade row only throttles a
-pass (with ``k_c`` it allowed 0.2 m/s of approach at 1.5 m clearance). A point row limits
+(``point_a_brake``, ``point_t_delay``, by default :data:`~safefly.defaults.A_BRAKE` and
+:data:`~safefly.defaults.T_DELAY` as in :class:`safefly.filter.FilterConfig`) and *no*
+linear cap: the radar filter brakes for the same obstacles with the same model underneath,
+so a stricter cascade row would only throttle a pass (with ``k_c`` a point at 1.5 m
+clearance would allow 0.2 m/s of approach). A point row limits
 the approach speed toward the point to what the drone can still stop from; the tangential
 speed is free. Inside the margin points back off like every other row.
 
-These rows are level 1 (hard) of :class:`safefly.hqp.Cascade`; optional level-2 tasks
-follow; the reach-goal task ``v = v_goal`` is the lowest level. An inactive set task has no
+These rows are level 1 (hard) of :class:`safefly.hqp.Cascade`; the reach-goal task
+``v = v_goal`` is its objective. An inactive set task has no
 effect at all (no activation rule), and the goal task slides along a binding one, so there
 is no "lock" unless the goal pulls exactly into the obstacle normal (then the planner in
 :mod:`safefly.hybrid.planner` supplies an intermediate waypoint).
@@ -33,16 +34,15 @@ is no "lock" unless the goal pulls exactly into the obstacle normal (then the pl
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
-from safefly.constraints.stopping import stopping_speed
+from safefly.braking_law import BrakingLaw
+from safefly.defaults import A_BRAKE, D_SAFE, MAP_A_BRAKE, RADIUS, T_DELAY, V_MAX
 from safefly.errors import ConfigError, InputError
 from safefly.hqp.cascade import Cascade
 from safefly.solvers.registry import make_solver
-from safefly.tasks.base import TaskRow
 from safefly.validation import check_numbers
 
 _FD_STEP = 1e-4
@@ -60,7 +60,8 @@ class GlobalHQPConfig:
     radius : float
         Body radius [m].
     a_brake : float
-        Deceleration assumed for stopping [m/s²].
+        Deceleration assumed for stopping on the map rows [m/s²]
+        (:data:`~safefly.defaults.MAP_A_BRAKE`, gentler than the radar filter's).
     t_delay : float
         Reaction delay before braking [s].
     k_clear : float
@@ -82,26 +83,23 @@ class GlobalHQPConfig:
         Reaction delay of the point rows' braking law [s] (the radar filter's default).
     n_points : int
         Row slots for extra point obstacles (the local radar map).
-    n_tasks : int
-        Level-2 task slots.
     backend : str
         QP backend name for :func:`safefly.solvers.registry.make_solver`.
     """
 
-    d_safe: float = 1.0
-    radius: float = 0.3
-    a_brake: float = 1.5
-    t_delay: float = 1.0
+    d_safe: float = D_SAFE
+    radius: float = RADIUS
+    a_brake: float = MAP_A_BRAKE
+    t_delay: float = T_DELAY
     k_clear: float = 0.4
     recover_speed: float = 0.5
-    v_max: float = 3.0
+    v_max: float = V_MAX
     a_max: float = 10.0
     dt: float = 0.05
     influence: float = 6.0
-    point_a_brake: float = 3.0
-    point_t_delay: float = 1.0
+    point_a_brake: float = A_BRAKE
+    point_t_delay: float = T_DELAY
     n_points: int = 8
-    n_tasks: int = 2
     backend: str = "daqp"
 
     def __post_init__(self) -> None:
@@ -109,10 +107,19 @@ class GlobalHQPConfig:
         positive += ("point_a_brake",)
         nonneg = ("d_safe", "t_delay", "recover_speed", "point_t_delay")
         check_numbers(self, "hybrid", positive, nonneg)
-        for name in ("n_points", "n_tasks"):
-            val = getattr(self, name)
-            if isinstance(val, bool) or not isinstance(val, int) or not 0 <= val <= 64:
-                raise ConfigError(f"hybrid.{name} must be an integer in [0, 64], got {val!r}")
+        val = self.n_points
+        if isinstance(val, bool) or not isinstance(val, int) or not 0 <= val <= 64:
+            raise ConfigError(f"hybrid.n_points must be an integer in [0, 64], got {val!r}")
+
+    @property
+    def map_law(self) -> BrakingLaw:
+        """Braking law of the map rows (``a_brake``, ``t_delay``) on spare clearance."""
+        return BrakingLaw(0.0, 0.0, self.a_brake, self.t_delay)
+
+    @property
+    def point_law(self) -> BrakingLaw:
+        """Braking law of the point rows (``point_a_brake``, ``point_t_delay``)."""
+        return BrakingLaw(0.0, 0.0, self.point_a_brake, self.point_t_delay)
 
 
 @dataclass(frozen=True)
@@ -151,7 +158,7 @@ def approach_limit(clearance: np.ndarray, cfg: GlobalHQPConfig) -> np.ndarray:
     ``max(k_c·s, −recover_speed)`` (a back-off request).
     """
     s = np.asarray(clearance, dtype=float) - cfg.d_safe
-    v_brake = stopping_speed(s, 0.0, 0.0, cfg.a_brake, cfg.t_delay)
+    v_brake = cfg.map_law.speed(s)
     inside = np.maximum(cfg.k_clear * s, -cfg.recover_speed)
     return np.where(s >= 0.0, np.minimum(v_brake, cfg.k_clear * s), inside)
 
@@ -164,7 +171,7 @@ def point_approach_limit(clearance: np.ndarray, cfg: GlobalHQPConfig) -> np.ndar
     request as :func:`approach_limit`.
     """
     s = np.asarray(clearance, dtype=float) - cfg.d_safe
-    v_brake = stopping_speed(s, 0.0, 0.0, cfg.point_a_brake, cfg.point_t_delay)
+    v_brake = cfg.point_law.speed(s)
     inside = np.maximum(cfg.k_clear * s, -cfg.recover_speed)
     return np.where(s >= 0.0, v_brake, inside)
 
@@ -202,7 +209,7 @@ class GlobalHQP:
         except Exception as exc:  # any backend failure becomes a ConfigError naming it
             raise ConfigError(f"hybrid.backend: {exc}") from None
         tol = 1e-7 if cfg.backend == "daqp" else 1e-4
-        self.cascade = Cascade(solver, self.m_hard, cfg.n_tasks, np.ones(3), 1e3, freeze_tol=tol)
+        self.cascade = Cascade(solver, self.m_hard, 0, np.ones(3), 1e3, freeze_tol=tol)
         self.cascade.hard_A[self.m_obst :, :] = np.eye(3)
         self.lb = np.full(self.m_hard, -np.inf)
         self.ub = np.full(self.m_hard, np.inf)
@@ -265,7 +272,6 @@ class GlobalHQP:
         velocity: np.ndarray,
         v_goal: np.ndarray,
         points: np.ndarray | None = None,
-        tasks: Sequence[TaskRow] = (),
         ignore_floor: bool = False,
     ) -> GlobalStep:
         """One tick of the cascade.
@@ -278,8 +284,6 @@ class GlobalHQP:
             Reach-goal velocity (lowest-priority task) [m/s].
         points : ndarray, shape (k, 3), optional
             Extra point obstacles (local radar map), world frame [m].
-        tasks : sequence of TaskRow
-            Level-2 tasks (e.g. altitude hold).
         ignore_floor : bool
             Drop the floor row (take-off and landing).
 
@@ -305,16 +309,16 @@ class GlobalHQP:
         self.lb[: self.m_obst] = -np.inf
         reach = cfg.a_max * cfg.dt
         soft_lb, soft_ub = v_now - reach, v_now + reach
-        if not tasks and self._admissible(vg, soft_lb, soft_ub):
+        if self._admissible(vg, soft_lb, soft_ub):
             # the goal velocity keeps every row: it is the cascade's answer, no solve needed
             return self._step(vg.copy(), True, "free", c, use, ignore_floor, 0.0)
-        res = self.cascade.solve(self.lb, self.ub, soft_lb, soft_ub, vg, v_now, 0.0, tasks)
+        res = self.cascade.solve(self.lb, self.ub, soft_lb, soft_ub, vg, v_now, 0.0)
         status = "free"
         ok = res.ok
         if not res.ok:
             # corner between back-off requests: keep position instead of pushing away
             self.ub[: self.m_obst] = np.where(use, np.maximum(vok, 0.0), np.inf)
-            res = self.cascade.solve(self.lb, self.ub, soft_lb, soft_ub, vg, v_now, 0.0, tasks)
+            res = self.cascade.solve(self.lb, self.ub, soft_lb, soft_ub, vg, v_now, 0.0)
             status = "relaxed"
         us = float(sum(lv.solve_us for lv in res.levels))
         if not res.ok or not np.all(np.isfinite(res.v)):

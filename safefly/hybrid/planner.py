@@ -32,6 +32,7 @@ from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 from scipy.spatial import cKDTree
 
+from safefly.defaults import RADIUS
 from safefly.errors import InputError
 from safefly.validation import check_numbers
 
@@ -93,7 +94,7 @@ class PlannerConfig:
     """
 
     clearance: float = 1.5
-    radius: float = 0.3
+    radius: float = RADIUS
     cell: float = 0.5
     slab: float = 2.0
     step: float = 0.1

@@ -22,6 +22,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from safefly.defaults import RADIUS
 from safefly.errors import ConfigError
 
 _RPM_TO_RAD_S = 2.0 * np.pi / 60.0
@@ -70,7 +71,7 @@ class QuadParams:
     f_min: float
     f_max: float
     g: float = 9.81
-    radius: float = 0.3
+    radius: float = RADIUS
     name: str = field(default="custom", compare=False)
 
     def __post_init__(self) -> None:

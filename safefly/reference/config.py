@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from safefly.defaults import V_MAX
 from safefly.errors import ConfigError
 
 VELOCITY_OMEGA0 = 10.0
@@ -62,7 +63,7 @@ class ReferenceConfig:
     limits stay well inside the 35° tilt limit (g·tan 35° ≈ 6.9 m/s²).
     """
 
-    v_max: float = 3.0
+    v_max: float = V_MAX
     a_max: float = 2.0
     j_max: float = 4.0
     zeta: float = 1.0

@@ -8,9 +8,10 @@ from typing import Any
 
 import numpy as np
 
+from safefly.defaults import D_SAFE
 from safefly.sim.pilots import PilotSpec
 
-DEFAULT_D_SAFE = 1.0
+DEFAULT_D_SAFE = D_SAFE
 """Clearance the filter keeps when the scenario does not say [m] (docs/guide.md)."""
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from safefly.defaults import RADIUS
 from safefly.errors import ConfigError
 from safefly.radar.scan import RadarScan
 from safefly.state import VehicleState
@@ -39,7 +40,12 @@ class WallDistance:
     """
 
     def __init__(
-        self, side: str, distance: float, gain: float = 0.8, v_max: float = 1.0, radius: float = 0.3
+        self,
+        side: str,
+        distance: float,
+        gain: float = 0.8,
+        v_max: float = 1.0,
+        radius: float = RADIUS,
     ) -> None:
         if side not in _SIDES:
             raise ConfigError(f"wall side must be 'left' or 'right', got {side!r}")

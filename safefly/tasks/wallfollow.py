@@ -22,6 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from safefly.defaults import D_SAFE, RADIUS
 from safefly.errors import InputError
 from safefly.radar.scan import RadarScan
 from safefly.state import VehicleState
@@ -54,7 +55,7 @@ class LaneConfig:
         ... and down to this far behind (so the detour holds while alongside) [m].
     """
 
-    d_safe: float = 1.0
+    d_safe: float = D_SAFE
     band: float = 0.5
     margin: float = 0.1
     max_detour: float = 1.9
@@ -96,7 +97,7 @@ class WallFollow:
         distance: float,
         gain: float = 0.8,
         v_max: float = 1.0,
-        radius: float = 0.3,
+        radius: float = RADIUS,
         lane: LaneConfig | None = None,
     ) -> None:
         self.wall = WallDistance(side, distance, gain, v_max, radius)

@@ -1,0 +1,132 @@
+"""The braking law: how fast the drone may approach a surface and still stop short of it.
+
+From speed ``v`` the drone travels ``v·t_delay`` before braking starts and ``v²/(2·a_brake)``
+while braking. Facing a surface at range ``d`` (from the drone's centre) it must stop with
+its body (a sphere of ``radius``) at least ``d_safe`` short of it::
+
+    v·t_delay + v²/(2·a_brake) = D,    D = max(d − d_safe − radius, 0)
+
+whose positive root is the *stopping speed* ``v_stop(d) = sqrt((a·t)² + 2·a·D) − a·t``
+(``a = a_brake``, ``t = t_delay``). The filter's braking rows, the target rows, the global
+layer's rows, the PID wall override and the braking-model fit all use :class:`BrakingLaw`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from safefly.defaults import A_BRAKE, D_SAFE, RADIUS, T_DELAY
+from safefly.validation import check_numbers
+
+
+def _root(two_a_room: Any, at: float, sqrt: Callable[[Any], Any]) -> Any:
+    """Positive root of ``v·t + v²/(2a) = D`` from ``2·a·D`` and ``a·t`` (float or array)."""
+    return sqrt(at * at + two_a_room) - at
+
+
+@dataclass(frozen=True)
+class BrakingLaw:
+    """The stopping law ``v·t_delay + v²/(2·a_brake) = d − d_safe − radius``.
+
+    Attributes
+    ----------
+    d_safe : float
+        Clearance to keep [m], ≥ 0.
+    radius : float
+        Body radius [m], ≥ 0 (0 when ``d`` is already a body clearance).
+    a_brake : float
+        Deceleration the vehicle can be trusted to achieve [m/s²], > 0.
+    t_delay : float
+        Reaction time before braking starts (sensor period + control lag) [s], ≥ 0.
+
+    Raises
+    ------
+    ConfigError
+        A value that is not a finite number of the right sign, named
+        (``"braking.a_brake must be > 0, got 0"``).
+    """
+
+    d_safe: float = D_SAFE
+    radius: float = RADIUS
+    a_brake: float = A_BRAKE
+    t_delay: float = T_DELAY
+
+    def __post_init__(self) -> None:
+        check_numbers(self, "braking", ("a_brake",), ("d_safe", "radius", "t_delay"))
+
+    @property
+    def standoff(self) -> float:
+        """Range at which the stopping speed reaches 0: ``d_safe + radius`` [m]."""
+        return self.d_safe + self.radius
+
+    def speed(self, d: np.ndarray | float) -> np.ndarray:
+        """Stopping speed ``v_stop(d)`` [m/s] for ranges ``d`` [m] (any shape).
+
+        0 where ``d ≤ d_safe + radius``, ``inf`` where ``d`` is ``inf``, ``nan`` where ``d``
+        is ``nan``. A scalar ``d`` gives a numpy scalar.
+        """
+        room = np.array(d, dtype=float)  # a copy, worked on in place
+        room -= self.standoff
+        np.maximum(room, 0.0, out=room)
+        room *= 2.0 * self.a_brake
+        return np.maximum(_root(room, self.a_brake * self.t_delay, np.sqrt), 0.0)  # inf stays
+
+    def speed_at(self, d: float) -> float:
+        """:meth:`speed` of one range ``d`` [m] as a Python float [m/s] (no numpy: cheaper
+        per call; ``nan`` gives 0)."""
+        room = d - self.standoff
+        if not room > 0.0:
+            return 0.0
+        return max(_root(2.0 * self.a_brake * room, self.a_brake * self.t_delay, math.sqrt), 0.0)
+
+    def distance(self, speed: np.ndarray | float) -> np.ndarray:
+        """Travel until standstill ``v·t_delay + v²/(2·a_brake)`` [m] from ``speed`` [m/s]
+        (any shape); :meth:`speed` inverts ``standoff + distance``."""
+        v = np.asarray(speed, dtype=float)
+        return v * self.t_delay + v * v / (2.0 * self.a_brake)
+
+    @classmethod
+    def covering(
+        cls,
+        a_brake: float,
+        speeds: np.ndarray,
+        distances: np.ndarray,
+        min_t_delay: float = 0.0,
+    ) -> BrakingLaw:
+        """The law of deceleration ``a_brake`` with the smallest ``t_delay ≥ min_t_delay``
+        whose :meth:`distance` covers every ``distances[i]`` from ``speeds[i]``.
+
+        Parameters
+        ----------
+        a_brake : float
+            Deceleration [m/s²], > 0.
+        speeds : ndarray, shape (k,)
+            Speeds [m/s], > 0.
+        distances : ndarray, shape (k,)
+            Distances to cover from them [m].
+        min_t_delay : float
+            Lower bound on ``t_delay`` [s], ≥ 0.
+
+        Returns
+        -------
+        BrakingLaw
+            ``d_safe = radius = 0``; ``t_delay = max(min_t_delay, max_i (distances_i −
+            speeds_i²/(2·a_brake)) / speeds_i)``.
+        """
+        v = np.asarray(speeds, dtype=float)
+        need = np.asarray(distances, dtype=float)
+        t = float(np.max((need - v**2 / (2.0 * a_brake)) / v))
+        return cls(0.0, 0.0, float(a_brake), max(t, float(min_t_delay)))
+
+
+def stopping_speed(
+    d: np.ndarray | float, d_safe: float, radius: float, a_brake: float, t_delay: float
+) -> np.ndarray:
+    """``BrakingLaw(d_safe, radius, a_brake, t_delay).speed(d)``: the stopping speed [m/s]
+    for ranges ``d`` [m] (see :meth:`BrakingLaw.speed`)."""
+    return BrakingLaw(d_safe, radius, a_brake, t_delay).speed(d)

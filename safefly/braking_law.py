@@ -14,8 +14,9 @@ layer's rows, the PID wall override and the braking-model fit all use :class:`Br
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
@@ -76,19 +77,30 @@ class BrakingLaw:
         room *= 2.0 * self.a_brake
         return np.maximum(_root(room, self.a_brake * self.t_delay, np.sqrt), 0.0)  # inf stays
 
+    def speeds_at(self, ranges: Iterable[float]) -> list[float]:
+        """:meth:`speed` of each range [m] as Python floats [m/s] (no numpy: for a handful
+        of sensors several times cheaper; ``nan`` gives 0)."""
+        off, two_a, at = self.d_safe + self.radius, 2.0 * self.a_brake, self.a_brake * self.t_delay
+        sqrt = math.sqrt
+        # d > off: the root is >= a·t (sqrt is correctly rounded and sqrt(fl(x²)) = |x|)
+        return [_root(two_a * (d - off), at, sqrt) if d > off else 0.0 for d in ranges]
+
     def speed_at(self, d: float) -> float:
-        """:meth:`speed` of one range ``d`` [m] as a Python float [m/s] (no numpy: cheaper
-        per call; ``nan`` gives 0)."""
-        room = d - self.standoff
-        if not room > 0.0:
-            return 0.0
-        return max(_root(2.0 * self.a_brake * room, self.a_brake * self.t_delay, math.sqrt), 0.0)
+        """:meth:`speeds_at` of one range ``d`` [m]."""
+        return self.speeds_at((d,))[0]
 
     def distance(self, speed: np.ndarray | float) -> np.ndarray:
         """Travel until standstill ``v·t_delay + v²/(2·a_brake)`` [m] from ``speed`` [m/s]
         (any shape); :meth:`speed` inverts ``standoff + distance``."""
         v = np.asarray(speed, dtype=float)
         return v * self.t_delay + v * v / (2.0 * self.a_brake)
+
+    @classmethod
+    @lru_cache(maxsize=32)
+    def shared(cls, d_safe: float, radius: float, a_brake: float, t_delay: float) -> BrakingLaw:
+        """``BrakingLaw(d_safe, radius, a_brake, t_delay)``, one object per set of values
+        (a law is a value; the per-tick callers reuse it instead of checking it again)."""
+        return cls(d_safe, radius, a_brake, t_delay)
 
     @classmethod
     def covering(
@@ -129,4 +141,4 @@ def stopping_speed(
 ) -> np.ndarray:
     """``BrakingLaw(d_safe, radius, a_brake, t_delay).speed(d)``: the stopping speed [m/s]
     for ranges ``d`` [m] (see :meth:`BrakingLaw.speed`)."""
-    return BrakingLaw(d_safe, radius, a_brake, t_delay).speed(d)
+    return BrakingLaw.shared(d_safe, radius, a_brake, t_delay).speed(d)

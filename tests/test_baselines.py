@@ -11,25 +11,11 @@ from hypothesis import strategies as st
 
 from safefly.baselines import nsb, reactive, vo
 from safefly.errors import ConfigError, InputError
-from safefly.radar.scan import RadarScan, SensorSpec
+from safefly.radar.scan import RadarScan, default_sensors
 from safefly.sim.protocol import Observation, PilotInput
 from safefly.state import VehicleState, rotation_zxy
 
 DEG = np.pi / 180.0
-
-
-def six_sensors() -> tuple[SensorSpec, ...]:
-    """The thesis array: sensor k looks along body azimuth k·60°."""
-    return tuple(
-        SensorSpec(
-            f"s{k + 1}",
-            np.array([np.cos(k * np.pi / 3), np.sin(k * np.pi / 3), 0.0]),
-            np.pi / 6,
-            15 * DEG,
-            5.0,
-        )
-        for k in range(6)
-    )
 
 
 def make_scan(
@@ -39,31 +25,15 @@ def make_scan(
     targets: dict[int, list[list[float]]] | None = None,
     healthy: np.ndarray | None = None,
 ) -> RadarScan:
-    """Scan with radar sensor index -> range (inf elsewhere)."""
-    detected = detected or {}
-    sensors = six_sensors()
-    det = np.array([k in detected for k in range(6)])
-    ranges = np.array([detected.get(k, np.inf) for k in range(6)], dtype=float)
+    """Scan of the thesis' six sectors with sensor index -> range (inf elsewhere)."""
+    ranges = {f"s{k + 1}": r for k, r in (detected or {}).items()}
+    kw = {"rotation": rotation_zxy(np.array([0.0, 0.0, yaw])), "healthy": healthy}
     if mode == "boolean":
-        ranges = np.full(6, np.nan)
-    tg: tuple[np.ndarray, ...] = ()
+        return RadarScan.from_boolean(dict.fromkeys(ranges, True), **kw)
     if mode == "targets":
-        targets = targets or {}
-        tg = tuple(
-            np.asarray(targets.get(k, np.zeros((0, 4))), dtype=float).reshape(-1, 4)
-            for k in range(6)
-        )
-    return RadarScan(
-        t=0.0,
-        mode=mode,
-        sensors=sensors,
-        rotation=rotation_zxy(np.array([0.0, 0.0, yaw])),
-        detected=det,
-        ranges=ranges,
-        stamps=np.zeros(6),
-        healthy=np.ones(6, dtype=bool) if healthy is None else healthy,
-        targets=tg,
-    )
+        tg = {f"s{k + 1}": v for k, v in (targets or {}).items()}
+        return RadarScan.from_targets(tg, ranges=ranges, **kw)
+    return RadarScan.from_ranges(ranges, **kw)
 
 
 def make_obs(
@@ -97,7 +67,7 @@ def angle_of(v: np.ndarray) -> float:
 
 
 def test_sector_mapping_is_k_plus_one_and_ignores_vertical():
-    for k, spec in enumerate(six_sensors()):
+    for k, spec in enumerate(default_sensors()):
         assert reactive.thesis_sector(spec.boresight) == k + 1
     assert reactive.thesis_sector(np.array([0.0, 0.0, 1.0])) is None
 

@@ -39,6 +39,15 @@ def test_speed_at_is_speed_for_one_float() -> None:
     assert LAW.speed_at(math.nan) == 0.0  # the per-sensor path blocks a NaN
 
 
+def test_speeds_at_and_shared() -> None:
+    d = [0.5, 1.3, 2.0, math.inf, math.nan]
+    assert LAW.speeds_at(d) == [LAW.speed_at(x) for x in d]
+    shared = BrakingLaw.shared(1.0, 0.3, 2.5, 0.15)
+    assert shared == LAW and shared is BrakingLaw.shared(1.0, 0.3, 2.5, 0.15)
+    with pytest.raises(ConfigError, match=r"braking\.a_brake"):
+        BrakingLaw.shared(1.0, 0.3, -2.5, 0.15)
+
+
 def test_stopping_speed_is_the_law() -> None:
     d = np.array([1.0, 2.0, np.inf])
     np.testing.assert_array_equal(stopping_speed(d, 1.0, 0.3, 2.5, 0.15), LAW.speed(d))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -18,32 +19,9 @@ from safefly.constraints import (
     stopping_speed,
 )
 from safefly.errors import ConfigError, InputError
-from safefly.radar import RadarConfig, sensor_specs
-from safefly.radar.scan import RadarScan, SensorSpec
+from safefly.radar.scan import RadarScan
 
 D_SAFE, RADIUS, A_BRAKE, T_DELAY = 1.0, 0.3, 2.5, 0.15
-
-
-def ring(up_down: bool = True) -> tuple[SensorSpec, ...]:
-    """The thesis ring (six 60° sectors, ±15°, 5 m), with 20° up/down pyramids if asked."""
-    return sensor_specs(RadarConfig(up_down=up_down, up_down_half_angle=math.radians(20)))
-
-
-def scan_of(ranges, mode="range", healthy=None, stamps=None, R=None, targets=(), t=0.0):
-    s = ring()
-    r = np.asarray(ranges, dtype=float)
-    n = len(s)
-    return RadarScan(
-        t,
-        mode,
-        s,
-        np.eye(3) if R is None else R,
-        np.isfinite(r) if mode != "boolean" else np.asarray(ranges, dtype=bool),
-        r if mode != "boolean" else np.full(n, np.nan),
-        np.zeros(n) if stamps is None else np.asarray(stamps, float),
-        np.ones(n, bool) if healthy is None else np.asarray(healthy, bool),
-        targets,
-    )
 
 
 def readings(scan):
@@ -71,7 +49,7 @@ def test_stopping_speed_solves_the_braking_equation():
     assert stopping_speed(3.0, 1.0, 0.0, 2.0, 0.0) == pytest.approx(math.sqrt(8.0))
 
 
-def test_wall_ahead_allows_exactly_v_stop_forward():
+def test_wall_ahead_allows_exactly_v_stop_forward(scan_of):
     ranges = np.full(8, np.inf)
     ranges[0] = 3.0
     sc = scan_of(ranges)
@@ -87,12 +65,12 @@ def test_wall_ahead_allows_exactly_v_stop_forward():
     assert np.all(np.isinf(rows.ub[rows.sensor != 0]))
 
 
-def test_wall_ahead_rotated_by_yaw():
+def test_wall_ahead_rotated_by_yaw(scan_of):
     yaw = 0.7
     R = np.array([[math.cos(yaw), -math.sin(yaw), 0], [math.sin(yaw), math.cos(yaw), 0], [0, 0, 1]])
     ranges = np.full(8, np.inf)
     ranges[0] = 3.0
-    sc = scan_of(ranges, R=R)
+    sc = scan_of(ranges, rotation=R)
     rows = BrakingCone(sc.sensors, RADIUS, 5, 3).rows(readings(sc), R)
     vmax, _ = max_along(rows.A, rows.ub, R[:, 0])
     assert vmax == pytest.approx(stopping_speed(3.0, D_SAFE, RADIUS, A_BRAKE, T_DELAY), abs=1e-9)
@@ -100,7 +78,7 @@ def test_wall_ahead_rotated_by_yaw():
 
 @pytest.mark.parametrize("samples", [(2, 2), (3, 2), (5, 3), (7, 4)])
 @pytest.mark.parametrize("d", [1.5, 2.2, 4.0])
-def test_sampling_margin_keeps_polytope_inside_exact_set(samples, d):
+def test_sampling_margin_keeps_polytope_inside_exact_set(scan_of, samples, d):
     """For random unit u in the widened cone, the worst v allowed by the rows has u·v ≤ v_stop."""
     rng = np.random.default_rng(int(d * 10) + samples[0])
     ranges = np.full(8, np.inf)
@@ -108,7 +86,7 @@ def test_sampling_margin_keeps_polytope_inside_exact_set(samples, d):
     ranges[6] = d  # the up sensor too
     R = np.linalg.qr(rng.normal(size=(3, 3)))[0]
     R *= np.sign(np.linalg.det(R))
-    sc = scan_of(ranges, R=R)
+    sc = scan_of(ranges, rotation=R)
     cone = BrakingCone(sc.sensors, RADIUS, *samples)
     rows = cone.rows(readings(sc), R)
     s = float(stopping_speed(d, D_SAFE, RADIUS, A_BRAKE, T_DELAY))
@@ -126,17 +104,17 @@ def test_sampling_margin_keeps_polytope_inside_exact_set(samples, d):
             assert worst <= s + 1e-9
 
 
-def test_boolean_detection_blocks_sector_but_allows_moving_away():
+def test_boolean_detection_blocks_sector_but_allows_moving_away(scan_of):
     det = np.zeros(8, bool)
     det[0] = True
-    sc = scan_of(det, mode="boolean")
+    sc = scan_of(det, "boolean")
     rows = BrakingCone(sc.sensors, RADIUS, 5, 3).rows(readings(sc), sc.rotation)
     assert np.all(rows.ub[rows.sensor == 0] == 0.0)
     assert max_along(rows.A, rows.ub, np.array([1.0, 0, 0]))[0] == pytest.approx(0.0, abs=1e-12)
     assert max_along(rows.A, rows.ub, np.array([-1.0, 0, 0]))[0] == pytest.approx(10.0)
 
 
-def test_dead_and_stale_sensors_are_blocked_and_flagged():
+def test_dead_and_stale_sensors_are_blocked_and_flagged(scan_of):
     ranges = np.full(8, np.inf)
     healthy = np.ones(8, bool)
     healthy[2] = False
@@ -152,7 +130,7 @@ def test_dead_and_stale_sensors_are_blocked_and_flagged():
     assert max_along(rows.A, rows.ub, -bore)[0] > 1.0
 
 
-def test_nan_range_makes_the_sensor_faulty_never_raises():
+def test_nan_range_makes_the_sensor_faulty_never_raises(scan_of):
     ranges = np.full(8, np.inf)
     ranges[4] = np.nan
     rd = readings(scan_of(ranges))
@@ -164,7 +142,7 @@ def test_nan_range_makes_the_sensor_faulty_never_raises():
     assert rd.fault[4] and rd.reasons[4] == "dead"
 
 
-def test_bad_scans_raise_input_error_naming_the_problem():
+def test_bad_scans_raise_input_error_naming_the_problem(scan_of):
     sc = scan_of(np.full(8, np.inf))
     with pytest.raises(InputError, match="ranges"):
         readings(
@@ -182,17 +160,17 @@ def test_bad_scans_raise_input_error_naming_the_problem():
             )
         )
     with pytest.raises(InputError, match="targets"):
-        readings(scan_of(np.full(8, np.inf), mode="targets", targets=()))
+        readings(dataclasses.replace(sc, mode="targets"))  # no targets tuple
 
 
-def test_target_rows_limit_speed_toward_target():
+def test_target_rows_limit_speed_toward_target(scan_of):
     d = 2.5
     u_body = np.array([math.cos(0.2), math.sin(0.2), 0.0])
     targets = tuple(np.zeros((0, 4)) for _ in range(8))
     targets = (np.array([[d, *u_body]]), *targets[1:])
     ranges = np.full(8, np.inf)
     ranges[0] = d
-    sc = scan_of(ranges, mode="targets", targets=targets)
+    sc = scan_of(ranges, "targets", targets=targets)
     rd = readings(sc)
     assert rd.use_targets[0] and np.isinf(rd.stop[0])
     tc = TargetCones(8, 3, math.radians(5), RADIUS, D_SAFE, A_BRAKE, T_DELAY)
@@ -226,6 +204,6 @@ def test_speed_box_and_reachable_rows():
     assert box.violation(np.array([3.5, 0, -4.0])).tolist() == pytest.approx([0.5, 0, 1.0])
 
 
-def test_bad_cone_samples():
+def test_bad_cone_samples(ring):
     with pytest.raises(ConfigError, match="cone_samples"):
-        BrakingCone(ring(), RADIUS, 1, 3)
+        BrakingCone(ring, RADIUS, 1, 3)

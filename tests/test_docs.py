@@ -31,6 +31,15 @@ def test_block_extraction_finds_python_blocks_only():
     assert [line for line, _ in blocks] == [3, 9]
 
 
+def test_the_readme_starts_with_the_one_call_in_five_lines():
+    """The first example: imports, then at most five lines that filter one scan."""
+    _, code = python_blocks((ROOT / "README.md").read_text())[0]
+    lines = [ln for ln in code.splitlines() if ln.strip()]
+    body = [ln for ln in lines if not ln.startswith(("import ", "from "))]
+    assert lines[: len(lines) - len(body)] == [ln for ln in lines if ln not in body]
+    assert len(body) <= 5 and any(".filter(" in ln for ln in body), body
+
+
 def test_there_are_docs_with_code():
     found = [p for p in DOC_FILES if p.is_file() and python_blocks(p.read_text())]
     assert len(found) >= 4, found

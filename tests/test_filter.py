@@ -11,57 +11,25 @@ import pytest
 from safefly import FilterConfig, FilterResult, FilterStatus, SafetyFilter
 from safefly.constraints import stopping_speed
 from safefly.errors import ConfigError, InputError, SolverError
-from safefly.radar import RadarConfig, sensor_specs
-from safefly.radar.scan import RadarScan
 from safefly.sim.protocol import Observation, PilotInput
 from safefly.solvers import DaqpSolver, QPSolution
 from safefly.state import VehicleState
 from safefly.tasks import HoldAltitude, WallDistance
-
-#: The thesis ring: six 60° sectors, ±15° high, 5 m range.
-RING = sensor_specs(RadarConfig())
-#: The ring with 20° up/down pyramids.
-SENSORS = sensor_specs(RadarConfig(up_down=True, up_down_half_angle=math.radians(20)))
-
 
 #: (d_safe, radius, a_brake, t_delay) of the default config, for ``stopping_speed``.
 _D = FilterConfig()
 BRAKE = (_D.d_safe, _D.radius, _D.a_brake, _D.t_delay)
 
 
-def scan(ranges=None, mode="range", healthy=None, stamps=None, R=None, t=0.0, targets=()):
-    r = np.full(8, np.inf) if ranges is None else np.asarray(ranges, float)
-    det = np.isfinite(r)
-    if mode == "boolean":
-        det, r = np.asarray(ranges, bool), np.full(8, np.nan)
-    return RadarScan(
-        t,
-        mode,
-        SENSORS,
-        np.eye(3) if R is None else R,
-        det,
-        r,
-        np.zeros(8) if stamps is None else np.asarray(stamps, float),
-        np.ones(8, bool) if healthy is None else np.asarray(healthy, bool),
-        targets,
-    )
-
-
-def wall_ahead(d):
-    r = np.full(8, np.inf)
-    r[0] = d
-    return scan(r)
-
-
 @pytest.mark.parametrize("backend", ["osqp", "daqp", "qpsolvers:quadprog"])
-def test_open_space_passes_pilot_and_wall_limits_forward_speed(backend):
+def test_open_space_passes_pilot_and_wall_limits_forward_speed(scan_of, backend):
     f = SafetyFilter(FilterConfig(backend=backend))
-    res = f.filter(np.array([1.0, -0.5, 0.2]), scan())
+    res = f.filter(np.array([1.0, -0.5, 0.2]), scan_of())
     assert isinstance(res, FilterResult)
     np.testing.assert_allclose(res.velocity, [1.0, -0.5, 0.2], atol=1e-4)
     assert res.status is FilterStatus.NOMINAL and res.intervention < 1e-4
     f.reset()
-    res = f.filter(np.array([3.0, 0.0, 0.0]), wall_ahead(3.0))
+    res = f.filter(np.array([3.0, 0.0, 0.0]), scan_of({"s1": 3.0}))
     v_stop = float(stopping_speed(3.0, *BRAKE))
     assert res.velocity[0] == pytest.approx(v_stop, abs=1e-3)
     assert res.status is FilterStatus.CONSTRAINED
@@ -69,83 +37,83 @@ def test_open_space_passes_pilot_and_wall_limits_forward_speed(backend):
     assert res.intervention == pytest.approx(3.0 - v_stop, abs=1e-3)
 
 
-def test_speed_box_clips_pilot():
-    res = SafetyFilter().filter(np.array([5.0, -4.0, 0.5]), scan())
+def test_speed_box_clips_pilot(scan_of):
+    res = SafetyFilter().filter(np.array([5.0, -4.0, 0.5]), scan_of())
     np.testing.assert_allclose(res.velocity, [3.0, -3.0, 0.5], atol=1e-4)
     assert "speed:x" in res.active and "speed:y" in res.active
 
 
-def test_slide_along_wall_keeps_tangential_speed():
+def test_slide_along_wall_keeps_tangential_speed(scan_of):
     """A wall 2 m to the left: slow approach allowed, the slide along it survives."""
     r = np.full(8, np.inf)
     r[1] = r[2] = 2.0  # s2 (60°) and s3 (120°) see the wall on the left at its foot
     r[0] = r[3] = 4.0  # s1 / s4 see it obliquely (2 / sin 30°)
-    res = SafetyFilter().filter(np.array([1.5, 2.0, 0.0]), scan(r))
+    res = SafetyFilter().filter(np.array([1.5, 2.0, 0.0]), scan_of(r))
     assert 0.05 < res.velocity[1] <= float(stopping_speed(2.0, *BRAKE)) + 1e-4
     # s2's cone (widened to ~21° off the nose) caps the slide near v_stop(2 m) ≈ 0.6 m/s
     assert res.velocity[0] > 0.3
     # at 1.2 m (inside d_safe + r) nothing may move left, moving right is free
     r[1] = r[2] = 1.2
-    res = SafetyFilter().filter(np.array([0.0, 1.0, 0.0]), scan(r))
+    res = SafetyFilter().filter(np.array([0.0, 1.0, 0.0]), scan_of(r))
     assert res.velocity[1] <= 1e-4
-    res = SafetyFilter().filter(np.array([0.0, -1.0, 0.0]), scan(r))
+    res = SafetyFilter().filter(np.array([0.0, -1.0, 0.0]), scan_of(r))
     assert res.velocity[1] == pytest.approx(-1.0, abs=1e-3)
 
 
-def test_backing_away_from_close_obstacle_is_allowed():
-    res = SafetyFilter().filter(np.array([-2.0, 0.0, 0.0]), wall_ahead(1.0))
+def test_backing_away_from_close_obstacle_is_allowed(scan_of):
+    res = SafetyFilter().filter(np.array([-2.0, 0.0, 0.0]), scan_of({"s1": 1.0}))
     np.testing.assert_allclose(res.velocity, [-2.0, 0.0, 0.0], atol=1e-4)
-    res = SafetyFilter().filter(np.array([2.0, 0.0, 0.0]), wall_ahead(1.0))
+    res = SafetyFilter().filter(np.array([2.0, 0.0, 0.0]), scan_of({"s1": 1.0}))
     assert res.velocity[0] <= 1e-4
 
 
-def test_floor_and_roof_rows():
+def test_floor_and_roof_rows(scan_of):
     r = np.full(8, np.inf)
     r[7] = 1.1  # floor 1.1 m below
-    res = SafetyFilter().filter(np.array([0.0, 0.0, -1.0]), scan(r))
+    res = SafetyFilter().filter(np.array([0.0, 0.0, -1.0]), scan_of(r))
     assert res.velocity[2] >= -1e-4
     r = np.full(8, np.inf)
     r[6] = 2.5
-    res = SafetyFilter().filter(np.array([0.0, 0.0, 3.0]), scan(r))
+    res = SafetyFilter().filter(np.array([0.0, 0.0, 3.0]), scan_of(r))
     assert res.velocity[2] == pytest.approx(float(stopping_speed(2.5, *BRAKE)), abs=1e-3)
 
 
-def test_boolean_mode_blocks_detected_sector_only():
+def test_boolean_mode_blocks_detected_sector_only(scan_of):
     det = np.zeros(8, bool)
     det[0] = True
-    res = SafetyFilter().filter(np.array([1.0, 1.0, 0.0]), scan(det, mode="boolean"))
+    res = SafetyFilter().filter(np.array([1.0, 1.0, 0.0]), scan_of(det, "boolean"))
     assert res.velocity[0] <= 1e-4
     # the blocked cone is ±(30° + asin(0.3/1.3)); a retreat 138° off the boresight is free
-    res = SafetyFilter().filter(np.array([-1.0, 0.9, 0.0]), scan(det, mode="boolean"))
+    res = SafetyFilter().filter(np.array([-1.0, 0.9, 0.0]), scan_of(det, "boolean"))
     np.testing.assert_allclose(res.velocity, [-1.0, 0.9, 0.0], atol=1e-4)
 
 
-def test_dead_and_stale_sensor_flagged_and_blocked_but_can_move_away():
+def test_dead_and_stale_sensor_flagged_and_blocked_but_can_move_away(scan_of):
     healthy = np.ones(8, bool)
     healthy[0] = False
     f = SafetyFilter()
-    res = f.filter(np.array([1.0, 0.0, 0.0]), scan(healthy=healthy))
+    res = f.filter(np.array([1.0, 0.0, 0.0]), scan_of(healthy=healthy))
     assert res.sensor_fault and res.fault_sensors == ("s1",)
     assert res.velocity[0] <= 1e-4
     f.reset()
-    res = f.filter(np.array([-1.0, 0.0, 0.0]), scan(healthy=healthy))
+    res = f.filter(np.array([-1.0, 0.0, 0.0]), scan_of(healthy=healthy))
     assert res.velocity[0] == pytest.approx(-1.0, abs=1e-3)
     stamps = np.zeros(8)
     stamps[3] = -5.0
-    res = SafetyFilter().filter(np.array([-1.0, 0.0, 0.0]), scan(stamps=stamps))
+    res = SafetyFilter().filter(np.array([-1.0, 0.0, 0.0]), scan_of(stamps=stamps))
     assert res.fault_sensors == ("s4",) and res.velocity[0] >= -1e-4
     # the other directions stay free (PX4 blocks everything on stale data; we do not)
-    res = SafetyFilter().filter(np.array([1.0, 0.5, 0.2]), scan(stamps=stamps))
+    res = SafetyFilter().filter(np.array([1.0, 0.5, 0.2]), scan_of(stamps=stamps))
     np.testing.assert_allclose(res.velocity, [1.0, 0.5, 0.2], atol=1e-4)
 
 
-def test_targets_mode_limits_only_near_bearing():
+def test_targets_mode_limits_only_near_bearing(scan_of):
     tg = [np.zeros((0, 4)) for _ in range(8)]
     tg[0] = np.array([[2.0, 1.0, 0.0, 0.0]])
     r = np.full(8, np.inf)
     r[0] = 2.0
     f = SafetyFilter()
-    res = f.filter(np.array([2.0, 0.0, 0.0]), scan(r, mode="targets", targets=tuple(tg)))
+    res = f.filter(np.array([2.0, 0.0, 0.0]), scan_of(r, "targets", targets=tg))
     assert res.velocity[0] == pytest.approx(float(stopping_speed(2.0, *BRAKE)), abs=1e-3)
     assert "target:s1" in res.active
     # a target at a 75° bearing limits forward motion far less than a range reading of
@@ -154,39 +122,37 @@ def test_targets_mode_limits_only_near_bearing():
     tg[1] = np.array([[2.0, math.cos(1.31), math.sin(1.31), 0.0]])
     r = np.full(8, np.inf)
     r[1] = 2.0
-    res_t = SafetyFilter().filter(
-        np.array([3.0, 0.0, 0.0]), scan(r, mode="targets", targets=tuple(tg))
-    )
-    res_r = SafetyFilter().filter(np.array([3.0, 0.0, 0.0]), scan(r))
+    res_t = SafetyFilter().filter(np.array([3.0, 0.0, 0.0]), scan_of(r, "targets", targets=tg))
+    res_r = SafetyFilter().filter(np.array([3.0, 0.0, 0.0]), scan_of(r))
     assert res_t.velocity[0] > res_r.velocity[0] + 0.5
 
 
-def test_reachable_rows_soft_with_state():
+def test_reachable_rows_soft_with_state(scan_of):
     st = VehicleState(0.0, np.zeros(3), np.array([0.0, 0, 0]), np.zeros(3), np.zeros(3))
     f = SafetyFilter(FilterConfig(a_max=4.0, dt=0.05))
     # a command that meets every hard row passes untouched: the stick step is the
     # reference filter's to shape, not the reachable-velocity rows'
-    res = f.filter(np.array([2.0, 0, 0]), scan(), st)
+    res = f.filter(np.array([2.0, 0, 0]), scan_of(), st)
     assert res.velocity.tolist() == [2.0, 0.0, 0.0] and res.levels == ()
     assert res.status is FilterStatus.NOMINAL
     # where a braking row binds, the soft rows shape the answer: a_max·dt from v_now
-    res = f.filter(np.array([2.0, 0, 0]), wall_ahead(1.6), st)
+    res = f.filter(np.array([2.0, 0, 0]), scan_of({"s1": 1.6}), st)
     assert res.velocity[0] == pytest.approx(0.2, abs=5e-3)  # slack ~ 0
     assert res.status is FilterStatus.CONSTRAINED
     # moving fast toward a close wall: the reachable set conflicts with braking -> slack used
     st = VehicleState(0.0, np.zeros(3), np.array([2.5, 0, 0]), np.zeros(3), np.zeros(3))
-    res = SafetyFilter().filter(np.array([2.5, 0, 0]), wall_ahead(1.2), st)
+    res = SafetyFilter().filter(np.array([2.5, 0, 0]), scan_of({"s1": 1.2}), st)
     assert res.velocity[0] <= 1e-4 and np.linalg.norm(res.slack) > 1.0
 
 
-def test_ttc_and_override():
+def test_ttc_and_override(scan_of):
     f = SafetyFilter(FilterConfig(t_safe=2.0))
-    res = f.filter(np.array([2.0, 0, 0]), wall_ahead(2.0))
+    res = f.filter(np.array([2.0, 0, 0]), scan_of({"s1": 2.0}))
     assert res.ttc == pytest.approx((2.0 - 0.3) / 2.0, rel=1e-6)
     assert res.override and res.intervention > 0.4
-    res = SafetyFilter().filter(np.array([0.2, 0, 0]), wall_ahead(4.5))
+    res = SafetyFilter().filter(np.array([0.2, 0, 0]), scan_of({"s1": 4.5}))
     assert res.ttc > 2.0 and not res.override
-    assert SafetyFilter().filter(np.array([-1.0, 0, 0]), wall_ahead(2.0)).ttc == math.inf
+    assert SafetyFilter().filter(np.array([-1.0, 0, 0]), scan_of({"s1": 2.0})).ttc == math.inf
 
 
 class FailingSolver:
@@ -217,7 +183,7 @@ class FailingSolver:
     ],
 )
 @pytest.mark.parametrize("garbage", [False, True])
-def test_fallback_layers_are_safe_and_named(n_fail, expected, garbage):
+def test_fallback_layers_are_safe_and_named(scan_of, n_fail, expected, garbage):
     budget = {"n": n_fail}
 
     def factory():
@@ -236,7 +202,7 @@ def test_fallback_layers_are_safe_and_named(n_fail, expected, garbage):
         return s
 
     f = SafetyFilter(solver_factory=factory)
-    res = f.filter(np.array([3.0, 1.0, 0.0]), wall_ahead(2.0))
+    res = f.filter(np.array([3.0, 1.0, 0.0]), scan_of({"s1": 2.0}))
     assert res.status is expected
     assert np.all(np.isfinite(res.velocity)) and np.all(np.abs(res.velocity) <= 3.0)
     assert res.max_violation <= 1e-4
@@ -245,38 +211,38 @@ def test_fallback_layers_are_safe_and_named(n_fail, expected, garbage):
         np.testing.assert_array_equal(res.velocity, 0.0)
 
 
-def test_wall_distance_task_pulls_toward_set_clearance():
+def test_wall_distance_task_pulls_toward_set_clearance(scan_of):
     r = np.full(8, np.inf)
     r[4] = r[5] = 3.3  # wall on the right (-y), clearance 3.0 m
     task = WallDistance("right", 2.0, gain=0.5)
-    res = SafetyFilter().filter(np.array([1.0, 0.0, 0.0]), scan(r), tasks=[task])
+    res = SafetyFilter().filter(np.array([1.0, 0.0, 0.0]), scan_of(r), tasks=[task])
     assert [lv.name for lv in res.levels] == ["safety", "tasks", "pilot"]
     assert res.velocity[1] == pytest.approx(-0.5, abs=1e-3)  # n·v = k (d - d*) toward the wall
     assert res.velocity[0] == pytest.approx(1.0, abs=1e-3)
     # no wall in range: task inactive, and the pilot's command passes without a QP
-    res = SafetyFilter().filter(np.array([1.0, 0.0, 0.0]), scan(), tasks=[task])
+    res = SafetyFilter().filter(np.array([1.0, 0.0, 0.0]), scan_of(), tasks=[task])
     assert res.levels == () and res.velocity.tolist() == [1.0, 0.0, 0.0]
 
 
-def test_hold_altitude_task_needs_state():
+def test_hold_altitude_task_needs_state(scan_of):
     st = VehicleState(
         0.0, np.array([1.0, 1, 5.0]), np.array([0.5, 0, 0.5]), np.zeros(3), np.zeros(3)
     )
     # a climb at 63°, between the sectors and the up cone: blind-zone rows off here
     res = SafetyFilter(FilterConfig(blind_zones=False)).filter(
-        np.array([0.5, 0, 1.0]), scan(), st, tasks=[HoldAltitude(6.0, gain=0.5)]
+        np.array([0.5, 0, 1.0]), scan_of(), st, tasks=[HoldAltitude(6.0, gain=0.5)]
     )
     assert res.velocity[2] == pytest.approx(0.5, abs=5e-3)
     with pytest.raises(InputError, match="state"):
-        SafetyFilter().filter(np.zeros(3), scan(), None, tasks=[HoldAltitude(6.0)])
+        SafetyFilter().filter(np.zeros(3), scan_of(), None, tasks=[HoldAltitude(6.0)])
 
 
 @pytest.mark.parametrize(
     "cmd", [np.zeros(2), np.array([np.nan, 0, 0]), np.array([np.inf, 0, 0]), "fast", None]
 )
-def test_bad_pilot_cmd(cmd):
+def test_bad_pilot_cmd(scan_of, cmd):
     with pytest.raises(InputError, match="pilot_cmd"):
-        SafetyFilter().filter(cmd, scan())
+        SafetyFilter().filter(cmd, scan_of())
 
 
 def test_bad_scan_and_config():
@@ -297,14 +263,14 @@ def test_bad_scan_and_config():
     assert cfg.target_angle_noise == pytest.approx(math.radians(3))
 
 
-def test_never_nan_with_degenerate_ranges():
+def test_never_nan_with_degenerate_ranges(scan_of):
     r = np.full(8, np.inf)
     r[:6] = [0.0, 0.1, 0.3, 5.0, 0.29, 1e-9]
-    res = SafetyFilter().filter(np.array([1.0, 1.0, 1.0]), scan(r))
+    res = SafetyFilter().filter(np.array([1.0, 1.0, 1.0]), scan_of(r))
     assert np.all(np.isfinite(res.velocity)) and res.max_violation <= 1e-4
 
 
-def test_safety_controller_velocity_goal_and_wall_follow():
+def test_safety_controller_velocity_goal_and_wall_follow(scan_of):
     from safefly.filter.controller import SafetyController
 
     sc = SimpleNamespace(
@@ -312,18 +278,20 @@ def test_safety_controller_velocity_goal_and_wall_follow():
     )
     ctl = SafetyController(sc)
     st = VehicleState(0.0, np.array([2.0, 2, 5]), np.zeros(3), np.zeros(3), np.zeros(3))
-    obs = Observation(0.0, st, wall_ahead(3.0), PilotInput(velocity=np.array([3.0, 0, 0])), 0.05)
+    obs = Observation(
+        0.0, st, scan_of({"s1": 3.0}), PilotInput(velocity=np.array([3.0, 0, 0])), 0.05
+    )
     cmd = ctl.update(obs)
     assert cmd.mode == "velocity" and cmd.target[0] <= float(stopping_speed(3.0, *BRAKE)) + 1e-3
     assert cmd.info["status"] in {"constrained", "nominal"} and cmd.info["solve_us"] > 0
     assert isinstance(cmd.info["override"], bool)
-    obs = Observation(0.0, st, scan(), PilotInput(goal=np.array([2.0, 2.0, 6.0])), 0.05)
+    obs = Observation(0.0, st, scan_of(), PilotInput(goal=np.array([2.0, 2.0, 6.0])), 0.05)
     cmd = ctl.update(obs)
     assert cmd.target[2] > 0 and np.linalg.norm(cmd.target) <= 3.0 * math.sqrt(3) + 1e-6
     r = np.full(8, np.inf)
     r[4] = r[5] = 3.3
     pil = PilotInput(velocity=np.array([1.0, 0, 0]), wall_side="right", wall_distance=2.0)
-    cmd = ctl.update(Observation(0.0, st, scan(r), pil, 0.05))
+    cmd = ctl.update(Observation(0.0, st, scan_of(r), pil, 0.05))
     assert cmd.target[1] < -0.1
     ctl.reset()
     cmd = ctl.update(Observation(0.0, st, None, PilotInput(velocity=np.array([1.0, 0, 0])), 0.05))

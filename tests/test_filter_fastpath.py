@@ -105,7 +105,7 @@ def test_filter_output_satisfies_the_exact_unrounded_cone(backend):
         R = rotation_zxy(np.array([*rng.uniform(-0.4, 0.4, 2), rng.uniform(-3, 3)]))
         d = rng.uniform(1.3, 5.0, N)
         d[rng.random(N) < 0.4] = np.inf
-        scan = RadarScan(0.0, "range", SENSORS, R, np.isfinite(d), d, np.zeros(N), np.ones(N, bool))
+        scan = RadarScan.from_ranges(d, SENSORS, rotation=R)
         v = f.filter(rng.uniform(-3, 3, 3), scan).velocity
         s = stopping_speed(d, 1.0, RADIUS, 2.5, 0.15)
         for i in np.flatnonzero(np.isfinite(d)):
@@ -127,7 +127,7 @@ def test_ttc_uses_all_grid_corners_of_the_widened_cone():
         R = rotation_zxy(np.array([*rng.uniform(-0.4, 0.4, 2), rng.uniform(-3, 3)]))
         d = rng.uniform(0.5, 5.0, N)
         d[rng.random(N) < 0.5] = np.inf
-        scan = RadarScan(0.0, "range", SENSORS, R, np.isfinite(d), d, np.zeros(N), np.ones(N, bool))
+        scan = RadarScan.from_ranges(d, SENSORS, rotation=R)
         vp = rng.uniform(-3, 3, 3)
         res = f.filter(vp, scan)
         used = cone.widening(d)

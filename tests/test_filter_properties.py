@@ -44,10 +44,7 @@ def scans(draw):
     R = rotation_zxy(np.array([roll, pitch, yaw]))
     ranges = np.where(dead & (np.arange(n) % 2 == 0), np.nan, ranges)  # dead may report NaN
     targets: tuple = ()
-    detected = np.isfinite(ranges)
-    if mode == "boolean":
-        ranges = np.full(n, np.nan)
-    elif mode == "targets":
+    if mode == "targets":
         tl = []
         for i, s in enumerate(SENSORS):
             if not np.isfinite(ranges[i]):
@@ -61,7 +58,17 @@ def scans(draw):
                 rows.append([ranges[i] + draw(st.floats(0, 2)), *(u / np.linalg.norm(u))])
             tl.append(np.array(rows).reshape(-1, 4))
         targets = tuple(tl)
-    return RadarScan(0.0, mode, SENSORS, R, detected, ranges, stamps, healthy, targets)
+    return scan_like(mode, ranges, R, stamps, healthy, targets)
+
+
+def scan_like(mode, ranges, R, stamps, healthy, targets=()):
+    """A scan of ``mode`` on :data:`SENSORS` (``boolean``: detected where ``ranges`` is finite)."""
+    kw = {"rotation": R, "stamps": stamps, "healthy": healthy}
+    if mode == "boolean":
+        return RadarScan.from_boolean(np.isfinite(ranges), SENSORS, **kw)
+    if mode == "targets":
+        return RadarScan.from_targets(targets, SENSORS, ranges=ranges, **kw)
+    return RadarScan.from_ranges(ranges, SENSORS, **kw)
 
 
 def hard_rows(scan):
@@ -111,7 +118,7 @@ def test_open_space_passes_pilot_command(v, angles):
     n = len(SENSORS)
     R = rotation_zxy(np.array([angles[0], angles[1], 0.3]))
     r = np.full(n, np.inf)
-    scan = RadarScan(0.0, "range", SENSORS, R, np.zeros(n, bool), r, np.zeros(n), np.ones(n, bool))
+    scan = RadarScan.from_ranges(r, SENSORS, rotation=R)
     speed = float(np.linalg.norm(v))
     # > 0: strictly inside some sensor's pyramid [m/s]
     depth = float((-(COVERAGE.normals @ (R.T @ v)).max(axis=1)).max())
@@ -157,17 +164,9 @@ def faulty_scans(draw):
         many = np.array([[1.5 + 0.2 * j, *u] for j in range(CFG.max_targets + 3)])
         targets = (many, *targets[1:])
         ranges[0] = 1.5
-    return RadarScan(
-        scan.t,
-        scan.mode,
-        SENSORS,
-        scan.rotation,
-        np.isfinite(ranges),
-        ranges,
-        stamps,
-        scan.healthy,
-        targets,
-    )
+    if scan.mode == "boolean":  # scan_like detects where the range is finite
+        ranges = np.where(scan.detected, 1.0, np.inf)
+    return scan_like(scan.mode, ranges, scan.rotation, stamps, scan.healthy, targets)
 
 
 @settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -220,9 +219,7 @@ def test_nan_range_from_a_healthy_sensor_gives_a_safe_command_and_a_flag():
     n = len(SENSORS)
     r = np.full(n, np.inf)
     r[0] = np.nan
-    scan = RadarScan(
-        0.0, "range", SENSORS, np.eye(3), np.zeros(n, bool), r, np.zeros(n), np.ones(n, bool)
-    )
+    scan = RadarScan.from_ranges(r, SENSORS)
     res = SafetyFilter().filter(np.array([3.0, 0.0, 0.0]), scan)
     assert np.isfinite(res.velocity).all() and res.velocity[0] <= 1e-4
     assert res.fault_sensors == ("s1",) and res.fault_reasons == ("bad range",)

@@ -4,8 +4,8 @@ Two kinds of bad data are told apart:
 
 * **programmer errors** raise :class:`~safefly.errors.InputError` naming the field: a
   value that is not a :class:`RadarScan`, an unknown mode, fields of the wrong shape, a
-  ``rotation`` that is not a rotation (orthonormal with determinant +1 within
-  :data:`ROTATION_TOL`), a non-finite scan time, target arrays not of shape (k, 4);
+  ``rotation`` that is not a rotation (:func:`~safefly.radar.scan.check_rotation`), a
+  non-finite scan time, target arrays not of shape (k, 4);
 * **sensor content in flight** never raises: a sensor that is dead (``healthy=False``),
   stale (``scan.t − stamp > stale_timeout``), stamped in the future or earlier than its
   previous reading, stamped NaN, or that reports a NaN or negative range or a non-finite
@@ -23,14 +23,10 @@ import numpy as np
 
 from safefly.braking_law import BrakingLaw
 from safefly.errors import InputError
-from safefly.radar.scan import RADAR_MODES, RadarScan
+from safefly.radar.scan import RADAR_MODES, RadarScan, check_rotation
 
-#: ``rotation`` must satisfy ``|RᵀR − I| ≤ ROTATION_TOL`` entry-wise and ``|det R − 1| ≤``
-#: the same.
-ROTATION_TOL = 1e-6
 #: A stamp up to this far after ``scan.t`` is not "in the future" (clock rounding) [s].
 FUTURE_TOL = 1e-6
-_EYE = np.eye(3)
 
 
 @dataclass(frozen=True)
@@ -93,29 +89,6 @@ class SensorReadings:
     use_targets: np.ndarray
     folded: np.ndarray
     reasons: tuple[str, ...]
-
-
-def check_rotation(R: object, what: str = "radar scan rotation") -> np.ndarray:
-    """``R`` as a float (3, 3) array, or :class:`InputError` if it is not a rotation.
-
-    A rotation is orthonormal with determinant +1, each within :data:`ROTATION_TOL`; a
-    zero, scaled or mirrored matrix is refused (it would turn the braking rows around).
-    """
-    if not (isinstance(R, np.ndarray) and R.dtype == np.float64):
-        try:
-            R = np.asarray(R, dtype=float)
-        except (TypeError, ValueError) as exc:
-            raise InputError(f"{what} must be a (3, 3) rotation matrix: {exc}") from exc
-    if R.shape != (3, 3):
-        raise InputError(f"{what} must be a (3, 3) rotation matrix, got shape {R.shape}")
-    err = float(np.abs(R.T @ R - _EYE).max())
-    if not err <= ROTATION_TOL:  # NaN fails too
-        raise InputError(f"{what} is not orthonormal (max |RᵀR − I| = {err:.3g})")
-    (a, b, c), (d, e, f), (g, h, i) = R.tolist()
-    det = a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
-    if not abs(det - 1.0) <= ROTATION_TOL:
-        raise InputError(f"{what} has determinant {det:.6g}, expected +1 (a mirror?)")
-    return R
 
 
 def _shape(arr: object) -> tuple[int, ...]:
@@ -286,7 +259,7 @@ def read_scan(
     # Per-sensor work on Python floats: for n ≈ 8 this is several times cheaper than a
     # dozen numpy calls on tiny arrays.
     fault_l = chk.fault.tolist()
-    law = BrakingLaw(d_safe, radius, a_brake, t_delay)
+    law = BrakingLaw.shared(d_safe, radius, a_brake, t_delay)
     d_block = law.standoff
     if mode == "boolean":
         det_l = np.asarray(scan.detected, dtype=bool).tolist()
@@ -294,14 +267,11 @@ def read_scan(
         eff_l = [d_block if b else math.inf for b in blocked]
         stop_l = [0.0 if b else math.inf for b in blocked]
     else:
-        eff_l, stop_l = [], []
-        for r, f in zip(rng.tolist(), fault_l, strict=True):
-            if f or not r >= 0.0:
-                eff_l.append(d_block)
-                stop_l.append(0.0)
-                continue
-            eff_l.append(r)
-            stop_l.append(law.speed_at(r))
+        eff_l = [
+            d_block if f or not r >= 0.0 else r  # faulty or NaN: blocked, speed 0
+            for r, f in zip(rng.tolist(), fault_l, strict=True)
+        ]
+        stop_l = law.speeds_at(eff_l)
     folded = np.zeros(n, dtype=bool)
     if mode == "targets":
         counts = [0 if f else len(tg) for tg, f in zip(scan.targets, fault_l, strict=True)]

@@ -54,7 +54,7 @@ def point_rows(
     )
     corners /= np.linalg.norm(corners, axis=2, keepdims=True)
     factor = 1.0 / np.sqrt(1.0 + 2.0 * ta**2)
-    stop = BrakingLaw(d_safe, radius, a_brake, t_delay).speed(d)
+    stop = BrakingLaw.shared(d_safe, radius, a_brake, t_delay).speed(d)
     return corners.reshape(-1, 3), np.repeat(stop * factor, 4)
 
 

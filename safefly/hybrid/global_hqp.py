@@ -114,12 +114,12 @@ class GlobalHQPConfig:
     @property
     def map_law(self) -> BrakingLaw:
         """Braking law of the map rows (``a_brake``, ``t_delay``) on spare clearance."""
-        return BrakingLaw(0.0, 0.0, self.a_brake, self.t_delay)
+        return BrakingLaw.shared(0.0, 0.0, self.a_brake, self.t_delay)
 
     @property
     def point_law(self) -> BrakingLaw:
         """Braking law of the point rows (``point_a_brake``, ``point_t_delay``)."""
-        return BrakingLaw(0.0, 0.0, self.point_a_brake, self.point_t_delay)
+        return BrakingLaw.shared(0.0, 0.0, self.point_a_brake, self.point_t_delay)
 
 
 @dataclass(frozen=True)

@@ -76,10 +76,6 @@ class VehicleState:
         x = np.asarray(x, dtype=float).reshape(STATE_SIZE)
         return cls(float(t), x[0:3].copy(), x[3:6].copy(), x[6:9].copy(), x[9:12].copy())
 
-    def to_vector(self) -> np.ndarray:
-        """Flat state vector, shape (12,)."""
-        return np.concatenate([self.position, self.velocity, self.euler, self.omega])
-
     @property
     def yaw(self) -> float:
         """Heading ``psi`` [rad]."""

@@ -88,17 +88,6 @@ class PidController:
         radius = QuadParams.preset(scenario.quad).radius
         return cls(scenario.world.tank.size, radius, d_safe, a_brake or PID_A_BRAKE)
 
-    @property
-    def override_enabled(self) -> bool:
-        """True when ``d_safe`` was given."""
-        return self._lo is not None
-
-    def safe_box(self) -> tuple[np.ndarray, np.ndarray] | None:
-        """Lower and upper corners (3,) of the box the centre must stay in [m], or None."""
-        if self._lo is None or self._hi is None:
-            return None
-        return self._lo.copy(), self._hi.copy()
-
     def _stop_speed(self, gap: np.ndarray) -> np.ndarray:
         """Largest speed (3,) [m/s] that stops within ``gap`` (3,) [m] after
         :data:`~safefly.defaults.PID_T_LAG`."""

@@ -5,7 +5,6 @@ from safefly.hybrid.controller import (
     HybridController,
     HybridOptions,
     make_global,
-    make_hybrid,
     make_safefly,
 )
 from safefly.hybrid.global_hqp import GlobalHQP, GlobalHQPConfig, GlobalStep, approach_limit
@@ -25,6 +24,5 @@ __all__ = [
     "PlannerConfig",
     "approach_limit",
     "make_global",
-    "make_hybrid",
     "make_safefly",
 ]

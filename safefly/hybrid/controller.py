@@ -304,11 +304,6 @@ class HybridController:
         return Command(mode="velocity", target=v, info=info)
 
 
-def make_hybrid(scenario: Any) -> HybridController:
-    """Registry factory of the hybrid controller."""
-    return HybridController(scenario)
-
-
 def make_global(scenario: Any) -> HybridController:
     """Registry factory of the pure NSB-as-HQP on the known map (``"safefly-global"``)."""
     return HybridController(scenario, global_only=True)

@@ -202,17 +202,6 @@ def orientation_boresight(orientation: int) -> np.ndarray | None:
     }.get(orientation)
 
 
-def boresight_orientation(boresight: np.ndarray) -> int | None:
-    """The ``MAV_SENSOR_ORIENTATION`` of a body-frame axis, or None if none matches (±1°)."""
-    b = np.asarray(boresight, dtype=float)
-    b = b / np.linalg.norm(b)
-    for ori in (*range(8), ROTATION_PITCH_180, ROTATION_PITCH_90, ROTATION_PITCH_270):
-        axis = orientation_boresight(ori)
-        if axis is not None and float(axis @ b) > math.cos(math.radians(1.0)):
-            return ori
-    return None
-
-
 def decode_distance_sensor(
     sensor_id: int,
     orientation: int,

@@ -80,6 +80,8 @@ def test_the_configurations_take_their_defaults_from_one_home() -> None:
         defaults.D_SAFE, defaults.RADIUS, defaults.A_BRAKE, defaults.T_DELAY, defaults.V_MAX,
     )  # fmt: skip
     assert BrakingLaw() == BrakingLaw(fc.d_safe, fc.radius, fc.a_brake, fc.t_delay)
+    assert fc.braking == BrakingLaw()
+    assert FilterConfig(noise_std=0.1).braking.d_safe == pytest.approx(1.3)  # the margin
     g = GlobalHQPConfig()
     assert (g.d_safe, g.radius, g.v_max, g.t_delay) == (fc.d_safe, fc.radius, fc.v_max, fc.t_delay)
     # the global layer's map rows brake more gently than the filter, on purpose; its point

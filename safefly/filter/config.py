@@ -8,6 +8,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
+from safefly.braking_law import BrakingLaw
 from safefly.defaults import A_BRAKE, D_SAFE, RADIUS, T_DELAY, V_MAX
 from safefly.errors import ConfigError
 from safefly.validation import check_numbers
@@ -158,6 +159,12 @@ class FilterConfig:
     def margin(self) -> float:
         """Clearance the rows keep from a reading: ``d_safe + 3·noise_std`` [m]."""
         return self.d_safe + NOISE_SIGMAS * self.noise_std
+
+    @property
+    def braking(self) -> BrakingLaw:
+        """The braking law of the filter's rows: ``BrakingLaw(margin, radius, a_brake,
+        t_delay)``."""
+        return BrakingLaw.shared(self.margin, self.radius, self.a_brake, self.t_delay)
 
     def __post_init__(self) -> None:
         self.validate()

@@ -9,12 +9,14 @@ from safefly import FilterConfig, SafetyFilter
 from safefly.constraints import Constraint, FilterTick, RowBlock, stopping_speed
 from safefly.errors import ConfigError, InputError
 from safefly.filter.controller import SafetyController
-from safefly.radar import RadarConfig, RadarScan, sensor_specs
+from safefly.radar import RadarConfig, RadarScan
 from safefly.scenarios import load_scenario
 from safefly.sim.loop import simulate
 from safefly.tasks import TaskRow
 
 D_SAFE = 1.0
+#: Six sectors and up/down, nothing within range, level.
+OPEN = RadarScan.from_ranges({}, RadarConfig(up_down=True))
 
 
 class NoGoBox(Constraint):
@@ -54,22 +56,6 @@ class Rows(Constraint):
         return self.block
 
 
-def _open_scan() -> RadarScan:
-    """Six sectors and up/down, nothing within range, level."""
-    sensors = sensor_specs(RadarConfig(up_down=True))
-    n = len(sensors)
-    return RadarScan(
-        0.0,
-        "range",
-        sensors,
-        np.eye(3),
-        np.zeros(n, bool),
-        np.full(n, np.inf),
-        np.zeros(n),
-        np.ones(n, bool),
-    )
-
-
 def _row(A, lb, ub) -> RowBlock:
     return RowBlock(
         "given", np.array([A], float), np.array([lb], float), np.array([ub], float), np.array([-1])
@@ -90,7 +76,7 @@ def test_no_go_box_is_kept_d_safe_away_under_full_stick_in_flight() -> None:
 
 
 def test_user_rows_change_the_answer_and_name_their_kind() -> None:
-    scan = _open_scan()
+    scan = OPEN
     f = SafetyFilter(constraints=[Rows(_row([0.0, 0.0, 1.0], -0.4, 0.4))])
     res = f.filter(np.array([0.0, 0.0, 2.0]), scan)
     assert res.velocity[2] == pytest.approx(0.4, abs=1e-6) and res.active == ("given",)
@@ -104,7 +90,7 @@ def test_user_rows_change_the_answer_and_name_their_kind() -> None:
 
 def test_a_bound_that_excludes_stopping_is_widened_to_zero() -> None:
     f = SafetyFilter(constraints=[Rows(_row([0.0, 0.0, 1.0], 0.5, 1.0))])  # "climb ≥ 0.5"
-    res = f.filter(np.array([0.0, 0.0, 0.0]), _open_scan())
+    res = f.filter(np.array([0.0, 0.0, 0.0]), OPEN)
     assert np.allclose(res.velocity, 0.0)
 
 
@@ -123,7 +109,7 @@ def test_bad_constraints_are_programmer_errors(block, m, error, match) -> None:
     elif block == "nan":
         block = _row([0.0, 0.0, 1.0], -1.0, np.nan)
     with pytest.raises(error, match=match):
-        SafetyFilter(constraints=[Rows(block, m)]).filter(np.zeros(3), _open_scan())
+        SafetyFilter(constraints=[Rows(block, m)]).filter(np.zeros(3), OPEN)
 
 
 def test_standing_tasks_run_every_tick() -> None:
@@ -133,6 +119,6 @@ def test_standing_tasks_run_every_tick() -> None:
         def row(self, scan, state) -> TaskRow:
             return TaskRow("sink", np.array([0.0, 0.0, 1.0]), -0.2)
 
-    res = SafetyFilter(tasks=[Sink()]).filter(np.array([1.0, 0.0, 0.0]), _open_scan())
+    res = SafetyFilter(tasks=[Sink()]).filter(np.array([1.0, 0.0, 0.0]), OPEN)
     assert res.velocity[2] == pytest.approx(-0.2, abs=1e-4)
     assert res.velocity[0] == pytest.approx(1.0, abs=1e-4)

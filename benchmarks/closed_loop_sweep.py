@@ -6,14 +6,11 @@ Usage: ``python benchmarks/closed_loop_sweep.py [N_FLIGHTS] [NOISE_STD_M]`` (def
 from __future__ import annotations
 
 import sys
-from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-from test_closed_loop_random import D_SAFE, random_scenario
-
-from safefly.sim.loop import simulate
+from safefly.scenarios import simulate
+from safefly.scenarios.random_push import D_SAFE, random_scenario
 from safefly.sim.metrics import metrics
 
 

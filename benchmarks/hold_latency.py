@@ -18,10 +18,10 @@ import time
 
 import numpy as np
 
+from safefly.controller import Command, Observation
 from safefly.filter.controller import SafetyController
 from safefly.scenarios import load_scenario
 from safefly.sim import Simulator
-from safefly.sim.protocol import Command, Observation
 
 
 class _Timed(SafetyController):
@@ -36,7 +36,7 @@ class _Timed(SafetyController):
         t0 = time.perf_counter()
         cmd = super().update(obs)
         self.times.append(time.perf_counter() - t0)
-        self.soft += bool(cmd.info.get("hold_soft_dropped"))
+        self.soft += bool(getattr(cmd.diagnostics, "hold_soft_dropped", False))
         return cmd
 
 
@@ -47,7 +47,7 @@ def run(hold: bool, runs: int) -> tuple[float, float, int, int]:
     ctl = _Timed(sc)
     for _ in range(runs):
         ctl.reset()
-        Simulator(sc, controller=ctl).run()
+        Simulator(sc, ctl).run()
     us = np.array(ctl.times) * 1e6
     return float(np.median(us)), float(np.percentile(us, 99)), len(us), ctl.soft
 

@@ -18,8 +18,7 @@ from collections import defaultdict
 from collections.abc import Callable
 from typing import Any
 
-from safefly.scenarios import load_scenario, scenario_names
-from safefly.sim.loop import Simulator
+from safefly.scenarios import load_scenario, scenario_names, simulator
 
 PARTS = ("loop", "radar", "stack", "hybrid", "filter")
 
@@ -49,7 +48,7 @@ def measure(spec: str) -> dict[str, float]:
     sc = load_scenario(name)
     if mode:
         sc = dataclasses.replace(sc, radar=dataclasses.replace(sc.radar, mode=mode))
-    sim = Simulator(sc)
+    sim = simulator(sc)
     spent: dict[str, float] = defaultdict(float)
     ctl = sim.controller
     ctl.update = _timed(spent, "controller", ctl.update)

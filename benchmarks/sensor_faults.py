@@ -13,8 +13,8 @@ from __future__ import annotations
 import argparse
 from concurrent.futures import ProcessPoolExecutor
 
+from safefly.scenarios import simulate
 from safefly.scenarios.faults import FAULT_CLASSES, PUSH_OBSTACLES, push_scenario
-from safefly.sim.loop import simulate
 from safefly.sim.metrics import metrics
 
 

@@ -18,11 +18,11 @@ import time
 import numpy as np
 
 from safefly.algorithms import make_controller
-from safefly.scenarios import load_scenario
+from safefly.controller import Observation
+from safefly.scenarios import load_scenario, simulator
 from safefly.sim.loop import Simulator
 from safefly.sim.metrics import metrics
 from safefly.sim.pilots import make_pilot
-from safefly.sim.protocol import Observation
 from safefly.state import VehicleState, rotation_zxy
 
 
@@ -58,7 +58,7 @@ def main() -> None:
     ap.add_argument("--scenario", default="pid-step")
     args = ap.parse_args()
     sc = load_scenario(args.scenario)
-    sim = Simulator(sc)
+    sim = simulator(sc)
     print(
         f"scenario {sc.name}: {sc.duration:.1f} s simulated, radar "
         f"{'on (' + sc.radar.mode + ')' if sc.radar is not None else 'off'}, "

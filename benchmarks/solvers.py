@@ -211,7 +211,7 @@ def record_flights(
     """
     from safefly.algorithms import make_controller
     from safefly.errors import ScenarioError
-    from safefly.sim import simulate
+    from safefly.scenarios import simulate
 
     rec = QPRecorder()
     for sc in scenarios:

@@ -207,8 +207,7 @@ def measure(log: Any, sc: Any, wall: float) -> Outcome:
 
 def run_job(job: Job) -> Outcome:
     """Fly one :class:`Job` and measure it (a run that raises is reported, not re-raised)."""
-    from safefly.scenarios import load_scenario
-    from safefly.sim import simulate
+    from safefly.scenarios import load_scenario, simulate
 
     sc = load_scenario(job.scenario)
     w0 = time.perf_counter()

@@ -2,7 +2,10 @@
 
 Factories are referenced by dotted path (``"module:attribute"``) and imported
 only when used, so a controller whose module is missing or broken does not stop
-the others from working.
+the others from working. This module wires scenarios to controllers (it sits with
+the scenarios and the CLI, above the simulation): the ``"safefly"`` factories below
+pick the controller from the scenario's pilot and give the hybrid controller its
+known-map radar predictor.
 """
 
 from __future__ import annotations
@@ -12,13 +15,13 @@ from collections.abc import Callable, Mapping
 from types import MappingProxyType
 from typing import Any
 
+from safefly.controller import HighLevelController
 from safefly.errors import ConfigError
-from safefly.sim.protocol import HighLevelController
 
 ALGORITHMS: Mapping[str, str] = MappingProxyType(
     {
-        "safefly": "safefly.hybrid.controller:make_safefly",
-        "safefly-global": "safefly.hybrid.controller:make_global",
+        "safefly": "safefly.algorithms:make_safefly",
+        "safefly-global": "safefly.algorithms:make_global",
         "pid": "safefly.baselines.pid:make_pid",
         "nsb": "safefly.baselines.nsb:make_nsb",
         "reactive": "safefly.baselines.reactive:make_reactive",
@@ -75,3 +78,32 @@ def make_controller(
     """
     factory = resolve(name, registry)
     return factory(scenario)
+
+
+def _hybrid(scenario: Any, global_only: bool) -> HighLevelController:
+    """A :class:`~safefly.hybrid.HybridController` with its known-map predictor."""
+    from safefly.hybrid.controller import HybridController
+
+    predictor = None
+    if getattr(scenario, "radar", None) is not None and not global_only:
+        from safefly.radar.array import RadarArray
+        from safefly.radar.config import RadarFaults
+
+        predictor = RadarArray(scenario.radar, RadarFaults(), scenario.world.known_only())
+    return HybridController(scenario, global_only=global_only, predictor=predictor)
+
+
+def make_safefly(scenario: Any) -> HighLevelController:
+    """Factory of ``"safefly"``: the hybrid controller for waypoint pilots, else the filter's."""
+    from safefly.sim.pilots import WaypointSpec
+
+    if isinstance(getattr(scenario, "pilot", None), WaypointSpec):
+        return _hybrid(scenario, global_only=False)
+    from safefly.filter.controller import SafetyController
+
+    return SafetyController(scenario)
+
+
+def make_global(scenario: Any) -> HighLevelController:
+    """Factory of ``"safefly-global"``: the pure NSB-as-HQP on the known map."""
+    return _hybrid(scenario, global_only=True)

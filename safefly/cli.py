@@ -49,7 +49,7 @@ def summary(m: dict[str, Any]) -> str:
 
 def _run_one(target: str, algorithm: str | None, duration: float | None) -> tuple[Any, Any, dict]:
     from safefly.scenarios import load_scenario
-    from safefly.sim.loop import simulate
+    from safefly.scenarios.run import simulate
     from safefly.sim.metrics import metrics
 
     scenario = load_scenario(target)

@@ -20,15 +20,14 @@ from typing import Any
 import numpy as np
 import pytest
 
+from safefly.controller import Command, Observation, PilotInput
 from safefly.errors import ConfigError, InputError
 from safefly.filter import FilterConfig
-from safefly.filter.controller import SafetyController
+from safefly.filter.controller import FilterTick, SafetyController
 from safefly.radar import RadarArray
-from safefly.scenarios import load_scenario
+from safefly.scenarios import load_scenario, simulate
 from safefly.sim.log import FlightLog
-from safefly.sim.loop import simulate
 from safefly.sim.pilots import StickSpec
-from safefly.sim.protocol import Command, Observation, PilotInput
 from safefly.state import VehicleState, rotation_zxy
 from safefly.tasks.altitude import AltitudeLatch
 
@@ -38,15 +37,16 @@ TOL = 0.05
 
 
 class Recording(SafetyController):
-    """SafetyController that keeps every tick's ``Command.info``."""
+    """SafetyController that keeps every tick's time and diagnostics."""
 
     def __init__(self, scenario: Any) -> None:
         super().__init__(scenario)
-        self.infos: list[dict[str, Any]] = []
+        self.ticks: list[tuple[float, FilterTick]] = []
 
     def update(self, obs: Observation) -> Command:
         cmd = super().update(obs)
-        self.infos.append({"t": obs.t, **cmd.info})
+        assert isinstance(cmd.diagnostics, FilterTick)
+        self.ticks.append((obs.t, cmd.diagnostics))
         return cmd
 
 
@@ -93,7 +93,7 @@ def test_valve_push_at_rest_holds_position_and_altitude(valve_push) -> None:
     rest = slice(_at(log, 10.0), len(log.t))
     drift = np.abs(log.position[rest] - log.position[rest][0]).max()
     assert drift < 0.01
-    z_held = [i["hold_z"] for i in ctrl.infos if i["t"] >= 10.0]
+    z_held = [i.hold_z for t, i in ctrl.ticks if t >= 10.0]
     assert np.allclose(z_held, log.position[0, 2], atol=1e-6)  # the start altitude
 
 
@@ -104,8 +104,8 @@ def test_hold_off_restores_the_old_climb() -> None:
     climb = log.position[:, 2].max() - log.position[0, 2]
     assert 0.15 < climb < 0.27  # measured 0.207 m
     assert log.clearance.min() >= D_SAFE - TOL
-    assert all(math.isnan(i["hold_z"]) for i in ctrl.infos)
-    assert not any(i["hold_soft_dropped"] for i in ctrl.infos)
+    assert all(math.isnan(i.hold_z) for _, i in ctrl.ticks)
+    assert not any(i.hold_soft_dropped for _, i in ctrl.ticks)
 
 
 def test_roof_pipe_full_stick_up_still_climbs_and_stops_below() -> None:
@@ -116,7 +116,7 @@ def test_roof_pipe_full_stick_up_still_climbs_and_stops_below() -> None:
     assert log.clearance.min() >= D_SAFE - TOL
     assert log.clearance[-1] <= D_SAFE + 0.3
     assert abs(log.velocity[-1, 2]) < 0.05
-    assert all(math.isnan(i["hold_z"]) for i in ctrl.infos)
+    assert all(math.isnan(i.hold_z) for _, i in ctrl.ticks)
 
 
 def test_vertical_stick_climb_release_descend_release() -> None:
@@ -143,9 +143,9 @@ def test_vertical_stick_climb_release_descend_release() -> None:
     assert abs(z[-1] - z[_at(log, 10.0)]) < 0.01
     assert z[-1] < z[_at(log, 6.0) - 1] - 2.0
     assert log.clearance.min() >= D_SAFE - TOL
-    held = [i["hold_z"] for i in ctrl.infos if 5.0 <= i["t"] < 6.0]
+    held = [i.hold_z for t, i in ctrl.ticks if 5.0 <= t < 6.0]
     assert np.allclose(held, held[0]) and abs(held[0] - z[_at(log, 5.5)]) < 0.01
-    assert all(math.isnan(i["hold_z"]) for i in ctrl.infos if 6.1 <= i["t"] < 8.0)
+    assert all(math.isnan(i.hold_z) for t, i in ctrl.ticks if 6.1 <= t < 8.0)
 
 
 def test_descent_to_the_floor_stops_at_d_safe() -> None:
@@ -165,7 +165,7 @@ def test_hover_with_stick_at_rest_holds_position() -> None:
     sc = _stick(load_scenario("valve-push"), [0.0], [[0.0, 0.0, 0.0]], 3.0)
     log, ctrl = _fly(sc)
     assert np.abs(log.position - log.position[0]).max() < 1e-3
-    assert all(abs(i["hold_z"] - log.position[0, 2]) < 1e-9 for i in ctrl.infos)
+    assert all(abs(i.hold_z - log.position[0, 2]) < 1e-9 for _, i in ctrl.ticks)
 
 
 def _obs(sc: Any, z: float, v_z: float, pilot: PilotInput) -> Observation:
@@ -186,7 +186,7 @@ def test_hold_never_overrides_safety_under_the_pipe() -> None:
     z_stop = 17.0 - 0.15 - D_SAFE - 0.3  # body at d_safe below the pipe
     ctrl.update(_obs(sc, z_stop + 1.0, 0.0, stick))  # latch 1 m higher
     cmd = ctrl.update(_obs(sc, z_stop, 0.0, stick))
-    assert cmd.info["hold_z"] == pytest.approx(z_stop + 1.0)
+    assert cmd.diagnostics.hold_z == pytest.approx(z_stop + 1.0)
     assert cmd.target[2] <= 1e-4  # the hold wanted +1 m/s
     free = ctrl.update(_obs(sc, 10.0, 0.0, stick))  # far below: the hold climbs
     assert free.target[2] == pytest.approx(1.0, abs=1e-3)  # saturated at hold_rate
@@ -196,13 +196,13 @@ def test_no_hold_for_wall_follow_goal_or_without_task_slots() -> None:
     sc = load_scenario("valve-push")
     ctrl = SafetyController(sc)
     goal = PilotInput(goal=np.array([10.0, 10.0, 15.0]))
-    assert math.isnan(ctrl.update(_obs(sc, 10.0, 0.0, goal)).info["hold_z"])
+    assert math.isnan(ctrl.update(_obs(sc, 10.0, 0.0, goal)).diagnostics.hold_z)
     wall = PilotInput(velocity=np.array([1.0, 0.0, 0.0]), wall_side="right", wall_distance=2.0)
-    assert math.isnan(ctrl.update(_obs(sc, 10.0, 0.0, wall)).info["hold_z"])
+    assert math.isnan(ctrl.update(_obs(sc, 10.0, 0.0, wall)).diagnostics.hold_z)
     stick = PilotInput(velocity=np.array([1.0, 0.0, 0.0]))
-    assert ctrl.update(_obs(sc, 10.0, 0.0, stick)).info["hold_z"] == pytest.approx(10.0)
+    assert ctrl.update(_obs(sc, 10.0, 0.0, stick)).diagnostics.hold_z == pytest.approx(10.0)
     no_slots = SafetyController(_with(sc, max_tasks=0))
-    assert math.isnan(no_slots.update(_obs(sc, 10.0, 0.0, stick)).info["hold_z"])
+    assert math.isnan(no_slots.update(_obs(sc, 10.0, 0.0, stick)).diagnostics.hold_z)
 
 
 def _state(z: float, v_z: float) -> VehicleState:

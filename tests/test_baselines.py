@@ -10,9 +10,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from safefly.baselines import nsb, reactive, vo
+from safefly.controller import Observation, PilotInput
 from safefly.errors import ConfigError, InputError
 from safefly.radar.scan import RadarScan, default_sensors
-from safefly.sim.protocol import Observation, PilotInput
 from safefly.state import VehicleState, rotation_zxy
 
 DEG = np.pi / 180.0
@@ -83,7 +83,7 @@ def test_algorithm1_rotates_by_sector_angle(radar_k, expected_deg):
     assert cmd.mode == "velocity"
     assert np.linalg.norm(cmd.target) == pytest.approx(1.0, abs=1e-12)
     assert angle_of(cmd.target) == pytest.approx(expected_deg * DEG, abs=1e-9)
-    assert cmd.info["active_sectors"] == (radar_k + 1,)
+    assert cmd.diagnostics.active_sectors == (radar_k + 1,)
 
 
 def test_rotation_is_about_world_z_independent_of_heading():
@@ -256,7 +256,7 @@ def test_vo_picks_velocity_outside_cone_on_edge_nearest_goal():
     v_des = vo.saturate(np.array([20.0, 1.5]), 3.0)
     edge = np.array([np.cos(half), np.sin(half)])
     np.testing.assert_allclose(v, (v_des @ edge) * edge, atol=0.1)
-    assert cmd.info["n_obstacles"] == 1 and not cmd.info["trapped"]
+    assert cmd.diagnostics.n_obstacles == 1 and not cmd.diagnostics.trapped
 
 
 def test_vo_free_path_keeps_desired_velocity_and_union_of_cones():
@@ -278,7 +278,7 @@ def test_vo_reachable_set_limits_the_step_and_trapped_flag():
     # obstacles all around at 0.5 m: every non-zero reachable velocity is blocked
     ring = make_scan({k: 0.5 for k in range(6)})
     cmd = ctl.update(make_obs(velocity=(0.05, 0.0, 0.0), goal=(20.0, 0.0, 10.0), scan=ring))
-    assert cmd.info["trapped"] or np.linalg.norm(cmd.target[:2]) < 0.2
+    assert cmd.diagnostics.trapped or np.linalg.norm(cmd.target[:2]) < 0.2
 
 
 def test_vo_bad_options():
@@ -340,14 +340,14 @@ def test_vo_circle_behind_makes_no_cone_with_a_front_view():
     obs = make_obs(position=(0.0, 0.0, 10.0), goal=(-20.0, 0.0, 10.0), scan=scan)
     all_round = fine_vo(view=np.pi).update(obs)
     front = fine_vo(view=60 * DEG).update(obs)
-    assert all_round.info["n_obstacles"] == 1 and front.info["n_obstacles"] == 0
+    assert all_round.diagnostics.n_obstacles == 1 and front.diagnostics.n_obstacles == 0
     np.testing.assert_allclose(front.target, [-3.0, 0.0, 0.0], atol=0.05)
     assert abs(angle_of(all_round.target[:2])) < np.pi - 10 * DEG  # off the straight line
     # the same obstacle ahead is seen by the front view
     ahead = fine_vo(view=60 * DEG).update(
         make_obs(goal=(20.0, 0.0, 10.0), scan=make_scan({0: 1.5}))
     )
-    assert ahead.info["n_obstacles"] == 1
+    assert ahead.diagnostics.n_obstacles == 1
 
 
 @pytest.mark.parametrize("bad", [0.0, -0.1, np.pi + 0.01, np.nan, "wide"])
@@ -427,7 +427,7 @@ def fly_kinematic(ctl: nsb.NSBController, start, goal, t_end: float, dt: float =
         p = p + v * dt
         min_dist = min(min_dist, np.linalg.norm(p[:2] - ctl.obstacles[0].center))
         if p[1] > ctl.obstacles[0].center[1] + 0.5:
-            passed_active.append(cmd.info["task1_active"])
+            passed_active.append(cmd.diagnostics.task1_active)
     return p, passed_active, min_dist
 
 
@@ -469,12 +469,12 @@ def test_nsb_with_angle_activation_reaches_goal(angle_velocity):
 def test_nsb_reset_releases_latch_and_bad_input():
     ctl = nsb.NSBController(activation="distance", obstacles=THESIS_OBSTACLE)
     cmd = ctl.update(make_obs(position=(1.0, 8.5, 18.0), goal=(2.0, 18.0, 18.0)))
-    assert cmd.info["task1_active"]
+    assert cmd.diagnostics.task1_active
     cmd = ctl.update(make_obs(position=(6.0, 10.0, 18.0), goal=(2.0, 18.0, 18.0)))
-    assert cmd.info["task1_active"]  # latched although outside the threshold
+    assert cmd.diagnostics.task1_active  # latched although outside the threshold
     ctl.reset()
     cmd = ctl.update(make_obs(position=(6.0, 10.0, 18.0), goal=(2.0, 18.0, 18.0)))
-    assert not cmd.info["task1_active"]
+    assert not cmd.diagnostics.task1_active
     with pytest.raises(InputError, match="goal"):
         ctl.update(make_obs(stick=(1.0, 0, 0)))
     with pytest.raises(ConfigError, match="activation"):
@@ -498,8 +498,7 @@ def test_nsb_obstacles_from_world_duck_typed():
 
 
 def _fly(name: str, controller=None):
-    from safefly.scenarios import load_scenario
-    from safefly.sim import simulate
+    from safefly.scenarios import load_scenario, simulate
     from safefly.sim.metrics import metrics
 
     sc = load_scenario(name)
@@ -570,8 +569,7 @@ def test_closed_loop_safefly_keeps_the_margin_where_the_baselines_fail(name):
     # the NSB lock, and the VO rows incl. the four-obstacle close call: safefly on the
     # same scenario reaches the goal without entering d_safe (reactive rows with the
     # boolean radar: tests/test_free_space.py)
-    from safefly.scenarios import load_scenario
-    from safefly.sim import simulate
+    from safefly.scenarios import load_scenario, simulate
     from safefly.sim.metrics import metrics
 
     sc = load_scenario(name)

@@ -87,7 +87,7 @@ def test_px4_log_prints_vertical_fit_and_filter_values(tmp_path, capsys):
 
 def test_own_simulated_log(tmp_path):
     """The simulator's vehicle: a ≈ 0.3 s lag; the values land near the measured defaults."""
-    from safefly.sim.loop import simulate
+    from safefly.scenarios import simulate
 
     path = simulate("filter-wall").save(tmp_path / "wall.npz")
     result = calibrate(path)

@@ -13,9 +13,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from safefly.scenarios import load_scenario
+from safefly.scenarios import load_scenario, simulate
 from safefly.sim.log import FlightLog
-from safefly.sim.loop import simulate
 from safefly.sim.metrics import metrics
 
 D_SAFE = 1.0

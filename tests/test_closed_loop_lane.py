@@ -11,9 +11,8 @@ import numpy as np
 import pytest
 
 from safefly.errors import ConfigError, InputError
-from safefly.scenarios import load_scenario
+from safefly.scenarios import load_scenario, simulate
 from safefly.sim.log import FlightLog
-from safefly.sim.loop import simulate
 from safefly.sim.metrics import metrics
 from safefly.tasks.wallfollow import LaneConfig, WallFollow
 

@@ -10,8 +10,8 @@ import pytest
 
 from safefly import FilterConfig, FilterResult, FilterStatus, SafetyFilter
 from safefly.constraints import stopping_speed
+from safefly.controller import Observation, PilotInput
 from safefly.errors import ConfigError, InputError, SolverError
-from safefly.sim.protocol import Observation, PilotInput
 from safefly.solvers import DaqpSolver, QPSolution
 from safefly.state import VehicleState
 from safefly.tasks import HoldAltitude, WallDistance
@@ -283,8 +283,8 @@ def test_safety_controller_velocity_goal_and_wall_follow(scan_of):
     )
     cmd = ctl.update(obs)
     assert cmd.mode == "velocity" and cmd.target[0] <= float(stopping_speed(3.0, *BRAKE)) + 1e-3
-    assert cmd.info["status"] in {"constrained", "nominal"} and cmd.info["solve_us"] > 0
-    assert isinstance(cmd.info["override"], bool)
+    assert cmd.diagnostics.status in {"constrained", "nominal"} and cmd.diagnostics.solve_us > 0
+    assert isinstance(cmd.diagnostics.override, bool)
     obs = Observation(0.0, st, scan_of(), PilotInput(goal=np.array([2.0, 2.0, 6.0])), 0.05)
     cmd = ctl.update(obs)
     assert cmd.target[2] > 0 and np.linalg.norm(cmd.target) <= 3.0 * math.sqrt(3) + 1e-6

@@ -11,6 +11,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from safefly.algorithms import make_controller
+from safefly.controller import Observation, PilotInput
 from safefly.errors import ConfigError, InputError
 from safefly.filter import FilterConfig, SafetyFilter
 from safefly.filter.controller import SafetyController
@@ -18,9 +19,8 @@ from safefly.hybrid import HybridController
 from safefly.radar import RadarArray, RadarConfig, RadarFaults
 from safefly.radar.free_space import FreeSpaceConfig, FreeSpaceMemory
 from safefly.radar.geometry import build_pyramids
-from safefly.scenarios import load_scenario
-from safefly.sim import metrics, simulate
-from safefly.sim.protocol import Observation, PilotInput
+from safefly.scenarios import load_scenario, simulate
+from safefly.sim import metrics
 from safefly.state import VehicleState, rotation_zxy
 from safefly.world import Box, Cylinder, Tank, World
 
@@ -339,4 +339,4 @@ def test_stick_pilot_at_wall_with_boolean_radar_stops_at_d_safe():
     radar = RadarArray(sc.radar, RadarFaults(), sc.world)
     scan = radar.scan(9.0, p_end, state.rotation)
     cmd = ctrl.update(Observation(9.0, state, scan, PilotInput(velocity=np.zeros(3)), 0.05))
-    assert cmd.info["derived_ranges"] and cmd.info["memory_us"] > 0.0
+    assert cmd.diagnostics.derived_ranges and cmd.diagnostics.memory_us > 0.0

@@ -23,8 +23,8 @@ from safefly.hybrid import (
 from safefly.hybrid.global_hqp import point_approach_limit
 from safefly.hybrid.local_map import mask_known
 from safefly.radar import RadarArray, RadarConfig, RadarFaults
-from safefly.scenarios import load_scenario
-from safefly.sim import metrics, simulate
+from safefly.scenarios import load_scenario, simulate
+from safefly.sim import metrics
 from safefly.state import rotation_zxy
 from safefly.world import Cylinder, Segment, Tank, World
 

@@ -18,9 +18,8 @@ import pytest
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from safefly.scenarios import load_scenario
+from safefly.scenarios import load_scenario, simulator
 from safefly.sim import metrics
-from safefly.sim.loop import Simulator
 
 GRID = 0.1  # reference grid spacing [m]
 SETTLE_S = 5.0  # the last seconds of the flight in which the drone must be at rest [s]
@@ -126,7 +125,7 @@ def fly(name: str, mode: str):
     """
     sc = load_scenario(name)
     sc = dataclasses.replace(sc, radar=dataclasses.replace(sc.radar, mode=mode))
-    sim = Simulator(sc)
+    sim = simulator(sc)
     ctl = sim.controller
     spent = {"update": 0.0, "filter": 0.0}
 

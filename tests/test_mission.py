@@ -13,8 +13,7 @@ from safefly.hybrid.mission import (
     mission_clearance,
     waypoints_match,
 )
-from safefly.scenarios import load_scenario
-from safefly.sim import simulate
+from safefly.scenarios import load_scenario, simulate
 from safefly.world import Cylinder, Tank, World
 
 

@@ -6,8 +6,7 @@ import dataclasses
 from pathlib import Path
 
 from safefly.plot import plot_run, plot_time_series, plot_top_view
-from safefly.scenarios import load_scenario
-from safefly.sim.loop import simulate
+from safefly.scenarios import load_scenario, simulate
 from safefly.world import Box, Cylinder, Segment, Tank, World
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"

@@ -21,9 +21,9 @@ from typing import Any
 import numpy as np
 import pytest
 
+from safefly.scenarios import simulate
 from safefly.scenarios.faults import FAULT_CLASSES, PUSH_OBSTACLES, push_scenario
 from safefly.scenarios.loader import parse_scenario
-from safefly.sim.loop import simulate
 from safefly.sim.metrics import metrics
 
 D_SAFE = 1.0

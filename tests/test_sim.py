@@ -10,13 +10,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from safefly.controller import Command, Observation
 from safefly.errors import ConfigError, InputError
-from safefly.scenarios import Scenario, load_scenario
+from safefly.scenarios import Scenario, load_scenario, simulate
 from safefly.sim.log import FlightLog
-from safefly.sim.loop import heading_setpoint, simulate
+from safefly.sim.loop import heading_setpoint
 from safefly.sim.metrics import metrics
 from safefly.sim.pilots import StickSpec, WaypointSpec
-from safefly.sim.protocol import Command, Observation
 
 THESIS_STEP_TIME = 8.65  # s, thesis §5.2
 

@@ -10,9 +10,9 @@ from typing import Any
 
 import numpy as np
 
+from safefly.controller import Observation
 from safefly.defaults import RADIUS
 from safefly.errors import ConfigError, InputError
-from safefly.sim.protocol import Observation
 
 
 def saturate(v: np.ndarray, v_max: float) -> np.ndarray:
@@ -101,13 +101,8 @@ def filter_value(scenario: Any, key: str, default: float) -> float:
 
 
 def drone_radius(scenario: Any, default: float = RADIUS) -> float:
-    """Body radius of the scenario's vehicle preset [m] (``default`` without a scenario)."""
-    quad = getattr(scenario, "quad", None)
-    if quad is None:
-        return default
-    from safefly.model.params import QuadParams
-
-    return float(QuadParams.preset(quad).radius)
+    """Body radius of the scenario's vehicle [m] (``default`` without one)."""
+    return float(getattr(scenario, "radius", default))
 
 
 def heading(v: np.ndarray, fallback: float) -> float:

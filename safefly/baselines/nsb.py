@@ -44,9 +44,9 @@ from safefly.baselines._common import (
     saturate,
     table_options,
 )
+from safefly.controller import Command, Observation, TickDiagnostics
 from safefly.defaults import V_MAX
 from safefly.errors import ConfigError, InputError
-from safefly.sim.protocol import Command, Observation
 
 ACTIVATIONS = ("distance", "angle")
 ANGLE_VELOCITIES = ("measured", "task2")
@@ -195,8 +195,27 @@ def obstacles_from_world(
     return out
 
 
+@dataclass(frozen=True)
+class NSBTick(TickDiagnostics):
+    """:class:`NSBController`'s diagnostics of one tick.
+
+    Attributes
+    ----------
+    task1_active : bool
+        The obstacle-avoidance task was active.
+    obstacle : int
+        Index of the obstacle the task avoided; -1 when none.
+    null_v2_norm : float
+        Norm of the goal velocity projected into the task's null space [m/s].
+    """
+
+    task1_active: bool = False
+    obstacle: int = -1
+    null_v2_norm: float = 0.0
+
+
 class NSBController:
-    """The thesis' NSB as a :class:`~safefly.sim.protocol.HighLevelController`.
+    """The thesis' NSB as a :class:`~safefly.controller.HighLevelController`.
 
     Parameters
     ----------
@@ -309,11 +328,11 @@ class NSBController:
             mode="velocity",
             target=v_cmd,
             yaw=heading(out.v2, obs.state.yaw),
-            info={
-                "task1_active": out.active,
-                "obstacle": -1 if k is None else k,
-                "null_v2_norm": float(np.linalg.norm(out.null_v2)),
-            },
+            diagnostics=NSBTick(
+                task1_active=bool(out.active),
+                obstacle=-1 if k is None else int(k),
+                null_v2_norm=float(np.linalg.norm(out.null_v2)),
+            ),
         )
 
 

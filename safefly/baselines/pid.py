@@ -25,9 +25,9 @@ from typing import Any
 import numpy as np
 
 from safefly.braking_law import BrakingLaw
+from safefly.controller import Command, Observation, TickDiagnostics
 from safefly.defaults import PID_A_BRAKE, PID_T_LAG
 from safefly.errors import ConfigError
-from safefly.sim.protocol import Command, Observation
 
 
 def _positive(table: Mapping[str, Any], key: str, default: float | None) -> float | None:
@@ -80,12 +80,10 @@ class PidController:
     @classmethod
     def from_scenario(cls, scenario: Any) -> PidController:
         """Registry factory helper (reads ``filter.d_safe`` and ``filter.a_brake``)."""
-        from safefly.model.params import QuadParams
-
         table = scenario.filter
         d_safe = _positive(table, "d_safe", None)
         a_brake = _positive(table, "a_brake", PID_A_BRAKE)
-        radius = QuadParams.preset(scenario.quad).radius
+        radius = scenario.radius
         return cls(scenario.world.tank.size, radius, d_safe, a_brake or PID_A_BRAKE)
 
     def _stop_speed(self, gap: np.ndarray) -> np.ndarray:
@@ -106,8 +104,9 @@ class PidController:
                 clamped = np.clip(goal, self._lo, self._hi)
                 changed = bool(np.any(clamped != goal))
                 status = "override" if changed else "pass"
-                return Command("position", clamped, None, {"status": status, "override": changed})
-            return Command("position", goal.copy(), None, {"status": "pass", "override": False})
+                diag = TickDiagnostics(status=status, override=changed)
+                return Command("position", clamped, None, diag)
+            return Command("position", goal.copy(), None, TickDiagnostics(status="pass"))
         if pilot.velocity is not None:
             v = np.asarray(pilot.velocity, dtype=float)
             cmd = v.copy()
@@ -117,15 +116,15 @@ class PidController:
                 down = -self._stop_speed(p - self._lo)
                 cmd = np.clip(cmd, down, up)
             changed = bool(np.any(cmd != v))
-            info = {
-                "status": "override" if changed else "pass",
-                "override": changed,
-                "intervention": float(np.linalg.norm(cmd - v)),
-            }
-            return Command("velocity", cmd, None, info)
+            diag = TickDiagnostics(
+                status="override" if changed else "pass",
+                intervention=float(np.linalg.norm(cmd - v)),
+                override=changed,
+            )
+            return Command("velocity", cmd, None, diag)
         if self._hold is None:
             self._hold = np.asarray(obs.state.position, dtype=float).copy()
-        return Command("position", self._hold.copy(), None, {"status": "hold", "override": False})
+        return Command("position", self._hold.copy(), None, TickDiagnostics(status="hold"))
 
 
 def make_pid(scenario: Any) -> PidController:

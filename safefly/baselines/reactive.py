@@ -34,6 +34,7 @@ are sensors flagged unhealthy (treated as "nothing seen").
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from types import MappingProxyType
 from typing import Any
 
@@ -47,10 +48,10 @@ from safefly.baselines._common import (
     saturate,
     table_options,
 )
+from safefly.controller import Command, Observation, TickDiagnostics
 from safefly.defaults import V_MAX
 from safefly.errors import ConfigError, InputError
 from safefly.radar.scan import RadarScan
-from safefly.sim.protocol import Command, Observation
 
 SECTOR_ROTATION = MappingProxyType(
     {1: -np.pi / 4, 2: -np.pi / 2, 3: 0.0, 4: 0.0, 5: np.pi / 2, 6: np.pi / 4}
@@ -163,8 +164,24 @@ def active_sectors(scan: RadarScan) -> dict[int, float]:
     return out
 
 
+@dataclass(frozen=True)
+class ReactiveTick(TickDiagnostics):
+    """:class:`ReactiveController`'s diagnostics of one tick.
+
+    Attributes
+    ----------
+    active_sectors : tuple of int
+        Thesis sector numbers that see something, sorted.
+    v_ref : ndarray, shape (3,), or None
+        The desired velocity before the reactive logic [m/s].
+    """
+
+    active_sectors: tuple[int, ...] = ()
+    v_ref: np.ndarray | None = None
+
+
 class ReactiveController:
-    """The thesis' reactive logic as a :class:`~safefly.sim.protocol.HighLevelController`.
+    """The thesis' reactive logic as a :class:`~safefly.controller.HighLevelController`.
 
     Parameters
     ----------
@@ -224,11 +241,11 @@ class ReactiveController:
             mode="velocity",
             target=v_cmd,
             yaw=heading(v_ref, obs.state.yaw),
-            info={
-                "active_sectors": tuple(sorted(active)),
-                "v_ref": v_ref,
-                "intervention": float(np.linalg.norm(v_cmd - v_ref)),
-            },
+            diagnostics=ReactiveTick(
+                intervention=float(np.linalg.norm(v_cmd - v_ref)),
+                active_sectors=tuple(sorted(active)),
+                v_ref=v_ref,
+            ),
         )
 
 

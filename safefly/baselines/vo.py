@@ -46,10 +46,10 @@ from safefly.baselines._common import (
     saturate,
     table_options,
 )
+from safefly.controller import Command, Observation, TickDiagnostics
 from safefly.defaults import V_MAX
 from safefly.errors import ConfigError, InputError
 from safefly.radar.scan import RadarScan
-from safefly.sim.protocol import Command, Observation
 
 RV_CENTERS = ("command", "measured")
 VIEW_BY = ("bearing", "sector")
@@ -234,14 +234,33 @@ def choose_velocity(
     return candidates[k].copy(), False
 
 
+@dataclass(frozen=True)
+class VOTick(TickDiagnostics):
+    """:class:`VOController`'s diagnostics of one tick.
+
+    Attributes
+    ----------
+    n_obstacles : int
+        Circles the velocity obstacle was built from.
+    trapped : bool
+        No sampled velocity was free; the slowest sample was returned.
+    v_ref : ndarray, shape (3,), or None
+        The desired velocity before the obstacle check [m/s].
+    """
+
+    n_obstacles: int = 0
+    trapped: bool = False
+    v_ref: np.ndarray | None = None
+
+
 class VOController:
-    """The thesis' velocity obstacle as a :class:`~safefly.sim.protocol.HighLevelController`.
+    """The thesis' velocity obstacle as a :class:`~safefly.controller.HighLevelController`.
 
     Parameters
     ----------
     scenario : Scenario or None
         ``scenario.filter["d_safe"]`` (default 1.0 m) is the default margin and
-        ``scenario.quad`` gives the drone radius (0.3 m without a scenario).
+        ``scenario.radius`` gives the drone radius (0.3 m without a scenario).
     time_horizon : float
         ``T_h`` of eq. 4.25 [s]; ``inf`` for plain cones.
     a_max : float
@@ -369,12 +388,12 @@ class VOController:
             mode="velocity",
             target=v_cmd,
             yaw=heading(v_des3, obs.state.yaw),
-            info={
-                "n_obstacles": len(circles),
-                "trapped": trapped,
-                "v_ref": v_des3,
-                "intervention": float(np.linalg.norm(v_cmd - v_des3)),
-            },
+            diagnostics=VOTick(
+                intervention=float(np.linalg.norm(v_cmd - v_des3)),
+                n_obstacles=len(circles),
+                trapped=bool(trapped),
+                v_ref=v_des3,
+            ),
         )
         if self.step is not None:
             self._held = cmd

@@ -91,7 +91,7 @@ def fly(flight: Flight, spec: CampaignSpec, stacks: dict[str, Any]) -> FlightRes
     stacks : dict
         Low-level stacks by preset name, reused across flights; filled on demand.
     """
-    from safefly.sim.loop import simulate
+    from safefly.scenarios.run import simulate
     from safefly.sim.metrics import metrics
 
     t0 = time.perf_counter()

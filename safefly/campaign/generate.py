@@ -21,6 +21,7 @@ import numpy as np
 from safefly.campaign.spec import CampaignSpec, RadarProfile
 from safefly.campaign.tomlwrite import dumps
 from safefly.errors import CampaignError, ScenarioError
+from safefly.scenarios.checks import obstacle_primitive
 
 MAX_ATTEMPTS = 50
 """Redraws of one flight before the generator gives up."""
@@ -199,21 +200,11 @@ KIND_BUILDERS: dict[str, Callable[[np.random.Generator, np.ndarray, np.ndarray],
 """Obstacle kind -> builder ``(rng, anchor (3,), tank size (3,)) -> [obstacle table or None]``."""
 
 
-def _primitive(o: Obstacle) -> Any:
-    from safefly.world import Box, Cylinder, Segment
-
-    if o["type"] == "cylinder":
-        return Cylinder(o["center"], o["radius"], o["z"])
-    if o["type"] == "segment":
-        return Segment(o["a"], o["b"], o["radius"])
-    return Box(o["min"], o["max"])
-
-
 def _clearance(o: Obstacle, p: np.ndarray) -> float:
     """Distance [m] from point ``p`` (3,) to the surface of obstacle table ``o``."""
     from safefly.world import Tank, World
 
-    return float(World(Tank((1e9, 1e9, 1e9)), (_primitive(o),)).obstacle_distances(p)[0, 1])
+    return float(World(Tank((1e9, 1e9, 1e9)), (obstacle_primitive(o),)).obstacle_distances(p)[0, 1])
 
 
 # ---------------------------------------------------------------------- one flight
@@ -280,7 +271,7 @@ class _Draw:
             o = self.obstacles[int(rng.integers(len(self.obstacles)))]
             from safefly.world import Tank, World
 
-            w = World(Tank((1e9, 1e9, 1e9)), (_primitive(o),))
+            w = World(Tank((1e9, 1e9, 1e9)), (obstacle_primitive(o),))
             target = w.nearest(self.start)[1][0] + rng.normal(scale=0.3, size=3)
         else:
             target = rng.uniform(0.0, self.size)  # a point on a random wall, floor or roof

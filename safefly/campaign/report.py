@@ -70,7 +70,7 @@ def _worst(df: Any, spec: CampaignSpec, path: Path, k: int) -> list[int]:
     import matplotlib.pyplot as plt
 
     from safefly.plot.figures import plot_top
-    from safefly.sim.loop import simulate
+    from safefly.scenarios.run import simulate
 
     worst = df.dropna(subset=["min_clearance"]).nsmallest(k, "min_clearance")
     ids = [int(i) for i in worst["flight"]]

@@ -1,22 +1,23 @@
-"""The filter as a :class:`~safefly.sim.protocol.HighLevelController` for the simulator."""
+"""The filter as a :class:`~safefly.controller.HighLevelController`: request → safe command."""
 
 from __future__ import annotations
 
 import math
 import time
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from safefly.constraints.base import Constraint
+from safefly.controller import Command, Observation, TickDiagnostics
 from safefly.defaults import RADIUS
 from safefly.errors import ConfigError
 from safefly.filter.config import FilterConfig
 from safefly.filter.core import SafetyFilter
 from safefly.radar.free_space import FreeSpaceConfig, FreeSpaceMemory
 from safefly.radar.scan import RadarScan
-from safefly.sim.protocol import Command, Observation
 from safefly.tasks.altitude import AltitudeLatch
 from safefly.tasks.base import Task, TaskRow
 from safefly.tasks.wall import WallDistance
@@ -26,20 +27,30 @@ WALL_FOLLOW_TASK_SLOTS = 3
 """Task slots a wall-follow needs (band, progress, exact distance)."""
 
 
-def _preset_radius(quad: object) -> float:
-    """Body radius of a quad preset name; the default when the preset is unknown."""
-    if not isinstance(quad, str) or not quad:
-        return RADIUS
-    try:
-        from safefly.model import QuadParams  # type: ignore[attr-defined]
+@dataclass(frozen=True)
+class FilterTick(TickDiagnostics):
+    """:class:`SafetyController`'s diagnostics of one tick.
 
-        return float(QuadParams.preset(quad).radius)
-    except Exception:  # preset module missing or unknown name: keep the default
-        return RADIUS
+    Attributes
+    ----------
+    derived_ranges : bool
+        The boolean scan reached the filter as the free-space memory's ranges.
+    memory_us : float or None
+        Time the free-space memory took [µs]; None when it did not run.
+    hold_z : float
+        Altitude held by the altitude-hold task [m]; NaN when none is held.
+    hold_soft_dropped : bool
+        The hold's level could not be met exactly and was solved with free slack.
+    """
+
+    derived_ranges: bool = False
+    memory_us: float | None = None
+    hold_z: float = math.nan
+    hold_soft_dropped: bool = False
 
 
 def scenario_filter_table(scenario: Any) -> dict[str, Any]:
-    """The scenario's ``[filter]`` scalars for :class:`FilterConfig`, radius from its preset.
+    """The scenario's ``[filter]`` scalars for :class:`FilterConfig`, radius from its vehicle.
 
     Sub-tables (``[filter.hybrid]``, ``[filter.reactive]``, …) belong to other
     controllers and are left out.
@@ -54,7 +65,7 @@ def scenario_filter_table(scenario: Any) -> dict[str, Any]:
         raise ConfigError(f"[filter] must be a table, got {type(raw).__name__}")
     table = {k: v for k, v in raw.items() if not isinstance(v, Mapping)}
     if "radius" not in table:
-        table["radius"] = _preset_radius(getattr(scenario, "quad", None))
+        table["radius"] = float(getattr(scenario, "radius", RADIUS))
     return table
 
 
@@ -62,18 +73,19 @@ class SafetyController:
     """Pilot velocity (or a goal) → safe velocity command, once per high-level tick.
 
     Reads only ``scenario.filter`` (raw ``[filter]`` mapping), ``scenario.radar.mode``,
-    ``scenario.quad`` (preset name; its body radius is used unless ``[filter]`` sets
-    ``radius``) and ``scenario.world.tank.size``; every other field defaults as in
-    :class:`FilterConfig`, whose braking values were measured on the simulated vehicle.
+    ``scenario.radius`` (the vehicle's body radius, used unless ``[filter]`` sets
+    ``radius``; 0.3 m when absent) and ``scenario.world.tank.size``; every other field
+    defaults as in :class:`FilterConfig`, whose braking values were measured on the
+    simulated vehicle.
 
     With ``[filter] boolean_memory = true`` (default) and a known tank, ``boolean`` scans
     go through a :class:`~safefly.radar.free_space.FreeSpaceMemory` first and reach the
-    filter as conservative ``range`` scans (``info["derived_ranges"]``).
+    filter as conservative ``range`` scans (``FilterTick.derived_ranges``).
 
     With ``[filter] hold_altitude = true`` (default) a stick pilot (no goal, no
     wall-follow) whose vertical stick is inside ``hold_deadband`` gets a level-2
     :class:`~safefly.tasks.altitude.HoldAltitude` of the altitude latched by an
-    :class:`~safefly.tasks.altitude.AltitudeLatch` (``info["hold_z"]``, NaN when
+    :class:`~safefly.tasks.altitude.AltitudeLatch` (``FilterTick.hold_z``, NaN when
     nothing is held): the braking rows of a pitched body no longer make it climb or sink.
     It is level 2, so safety still wins; wall-follow runs get no hold (their three task
     slots stay theirs), and ``max_tasks = 0`` disables it.
@@ -131,19 +143,19 @@ class SafetyController:
         if self.memory is not None:
             self.memory.reset()
 
-    def radar_scan(self, obs: Observation) -> tuple[RadarScan | None, dict[str, Any]]:
-        """The scan the filter should see this tick, plus info entries.
+    def radar_scan(self, obs: Observation) -> tuple[RadarScan | None, float | None]:
+        """The scan the filter should see this tick, and the free-space memory's time.
 
         A ``boolean`` scan becomes the memory's derived ``range`` scan (position from
         ``obs.state``, rotation from the scan) when ``boolean_memory`` is on and the tank
-        is known (info: ``derived_ranges`` and the memory's time ``memory_us`` [µs]); any
-        other scan is returned as is.
+        is known; the second value is then the memory's time [µs], else None (the scan
+        is returned as is).
         """
         scan = obs.scan
         if scan is None or scan.mode != "boolean" or not self.config.boolean_memory:
-            return scan, {}
+            return scan, None
         if self._tank_size is None:
-            return scan, {}
+            return scan, None
         if self.memory is None:
             cfg = self.config
             mem_cfg = FreeSpaceConfig(
@@ -153,7 +165,7 @@ class SafetyController:
         t0 = time.perf_counter()
         derived = self.memory.update(scan, obs.state.position)
         memory_us = (time.perf_counter() - t0) * 1e6
-        return derived.scan, {"derived_ranges": True, "memory_us": memory_us}
+        return derived.scan, memory_us
 
     def _pilot_velocity(self, obs: Observation) -> np.ndarray:
         pilot = obs.pilot
@@ -216,10 +228,14 @@ class SafetyController:
         """Filter this tick's request; with no scan yet, command a stop."""
         v_pilot = self._pilot_velocity(obs)
         if obs.scan is None:
-            info = {"status": "no_scan", "intervention": float(np.linalg.norm(v_pilot))}
-            info |= {"solve_us": 0.0, "override": True}
-            return Command(mode="velocity", target=np.zeros(3), info=info)
-        scan, extra = self.radar_scan(obs)
+            diag = FilterTick(
+                status="no_scan",
+                intervention=float(np.linalg.norm(v_pilot)),
+                solve_us=0.0,
+                override=True,
+            )
+            return Command(mode="velocity", target=np.zeros(3), diagnostics=diag)
+        scan, memory_us = self.radar_scan(obs)
         hold = self._hold(obs, v_pilot)
         tasks: list[Task | TaskRow] = self._tasks(obs, v_pilot) if hold is None else [hold]
         # a stick pilot points at things; a goal's straight line is a plan (see filter())
@@ -230,15 +246,16 @@ class SafetyController:
             mode="velocity",
             target=res.velocity,
             yaw=self._wall_heading(obs, v_pilot),
-            info={
-                "status": res.status.value,
-                "intervention": res.intervention,
-                "solve_us": res.solve_us,
-                "override": res.override,
-                "ttc": res.ttc,
-                "sensor_fault": res.sensor_fault,
-                "hold_z": hold_z,
-                "hold_soft_dropped": any(lv.name == "tasks:soft" for lv in res.levels),
-                **extra,
-            },
+            diagnostics=FilterTick(
+                status=res.status.value,
+                intervention=res.intervention,
+                solve_us=res.solve_us,
+                override=res.override,
+                ttc=res.ttc,
+                sensor_fault=res.sensor_fault,
+                derived_ranges=memory_us is not None,
+                memory_us=memory_us,
+                hold_z=hold_z,
+                hold_soft_dropped=any(lv.name == "tasks:soft" for lv in res.levels),
+            ),
         )

@@ -1,12 +1,7 @@
 """Global, local and hybrid: NSB as a hierarchical QP on the known map, a local radar map,
 a grid re-planner, the hybrid controller and the inspection-mission generator."""
 
-from safefly.hybrid.controller import (
-    HybridController,
-    HybridOptions,
-    make_global,
-    make_safefly,
-)
+from safefly.hybrid.controller import HybridController, HybridOptions, HybridTick
 from safefly.hybrid.global_hqp import GlobalHQP, GlobalHQPConfig, GlobalStep, approach_limit
 from safefly.hybrid.local_map import LocalMap, LocalMapConfig
 from safefly.hybrid.planner import GridPlanner, Plan, PlannerConfig
@@ -18,11 +13,10 @@ __all__ = [
     "GridPlanner",
     "HybridController",
     "HybridOptions",
+    "HybridTick",
     "LocalMap",
     "LocalMapConfig",
     "Plan",
     "PlannerConfig",
     "approach_limit",
-    "make_global",
-    "make_safefly",
 ]

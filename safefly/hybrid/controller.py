@@ -21,6 +21,10 @@ Per tick, for a waypoint pilot:
 
 ``HybridController(scenario, global_only=True)`` (registry name ``"safefly-global"``) is
 step 3 alone on the known map: the pure NSB-as-HQP, no radar, no planner.
+
+The controller is given the known map (``scenario.world.known_only()``) and, for the
+local map, a predictor of the readings that map explains; the registry
+(:mod:`safefly.algorithms`) builds both from a scenario.
 """
 
 from __future__ import annotations
@@ -34,6 +38,7 @@ from typing import Any
 
 import numpy as np
 
+from safefly.controller import Command, Observation, TickDiagnostics
 from safefly.errors import ConfigError
 from safefly.filter.config import FilterConfig
 from safefly.filter.controller import SafetyController, scenario_filter_table
@@ -41,9 +46,35 @@ from safefly.filter.core import SafetyFilter
 from safefly.hybrid.global_hqp import GlobalHQP, GlobalHQPConfig
 from safefly.hybrid.local_map import LocalMap, LocalMapConfig, mask_known
 from safefly.hybrid.planner import GridPlanner, PlannerConfig
-from safefly.sim.pilots import WaypointSpec
-from safefly.sim.protocol import Command, Observation
 from safefly.validation import check_numbers
+
+
+@dataclass(frozen=True)
+class HybridTick(TickDiagnostics):
+    """:class:`HybridController`'s diagnostics of one tick (with a goal).
+
+    ``status`` is ``"global:<cascade status>"`` when the radar filter did not run,
+    else the filter's; ``solve_us`` is the cascade's time plus the filter's.
+
+    Attributes
+    ----------
+    global_binding : tuple of str
+        Names of the cascade's binding level-1 rows.
+    replans : int
+        Plans made since the last reset.
+    target : ndarray, shape (3,), or None
+        The waypoint flown to this tick (the goal or a point on the detour) [m].
+    derived_ranges : bool
+        The boolean scan reached the filter as the free-space memory's ranges.
+    memory_us : float or None
+        Time the free-space memory took [µs]; None when it did not run.
+    """
+
+    global_binding: tuple[str, ...] = ()
+    replans: int = 0
+    target: np.ndarray | None = None
+    derived_ranges: bool = False
+    memory_us: float | None = None
 
 
 @dataclass(frozen=True)
@@ -114,17 +145,25 @@ class HybridController:
     ----------
     scenario : Scenario
         Uses ``world.known_only()``, ``radar``, ``filter`` (scalars and ``[filter.hybrid]``)
-        and ``quad``.
+        and ``radius``.
     global_only : bool
         Only the NSB cascade on the known map (no radar, no planner, no filter).
+    predictor : object, optional
+        What the radar would read on the known map, for the :class:`LocalMap` (its
+        ``predictor``; in simulation a :class:`~safefly.radar.array.RadarArray` over
+        the known world with no faults). Needed when the scenario has a radar and
+        ``global_only`` is False.
 
     Raises
     ------
     ConfigError
-        Bad ``[filter]`` or ``[filter.hybrid]`` values (named).
+        Bad ``[filter]`` or ``[filter.hybrid]`` values (named), or no ``predictor``
+        where one is needed.
     """
 
-    def __init__(self, scenario: Any, global_only: bool = False) -> None:
+    def __init__(
+        self, scenario: Any, global_only: bool = False, predictor: object | None = None
+    ) -> None:
         table = scenario_filter_table(scenario)
         self.filter_config = fc = FilterConfig.from_mapping(table)
         raw = getattr(scenario, "filter", None) or {}
@@ -141,9 +180,11 @@ class HybridController:
         self.radar_config = getattr(scenario, "radar", None)
         self.local_map: LocalMap | None = None
         if self.radar_config is not None and not self.global_only:
-            from safefly.radar import RadarArray, RadarFaults
-
-            predictor = RadarArray(self.radar_config, RadarFaults(), known)
+            if predictor is None:
+                raise ConfigError(
+                    "hybrid: a scenario with a radar needs a predictor of the known map's "
+                    "readings (safefly.algorithms builds one)"
+                )
             self.local_map = LocalMap(
                 predictor, known, LocalMapConfig(ttl=opt.ttl, tolerance=opt.tolerance)
             )
@@ -160,7 +201,7 @@ class HybridController:
         # it also owns the free-space memory for boolean scans (one memory, every tick)
         self._fallback = SafetyController(
             SimpleNamespace(
-                filter=table, radar=self.radar_config, quad=scenario.quad, world=scenario.world
+                filter=table, radar=self.radar_config, radius=table["radius"], world=scenario.world
             )
         )
         self.reset()
@@ -264,9 +305,10 @@ class HybridController:
         p = np.asarray(state.position, dtype=float)
         v_now = np.asarray(state.velocity, dtype=float)
         goal = np.asarray(obs.pilot.goal, dtype=float)
-        scan_in, extra = (None, {}) if self.global_only else self._fallback.radar_scan(obs)
+        scan_in, memory_us = (None, None) if self.global_only else self._fallback.radar_scan(obs)
+        derived = memory_us is not None
         if self.local_map is not None and scan_in is not None:
-            self.local_map.update(scan_in, p, bounds=bool(extra.get("derived_ranges")))
+            self.local_map.update(scan_in, p, bounds=derived)
         target = self._waypoint(obs.t, p, goal, v_now)
         v_goal = self._goal_velocity(p, target, goal)
         ground = self._ground_phase(p, goal)
@@ -275,14 +317,8 @@ class HybridController:
             pts = self.local_map.near(p, self.options.point_influence)
         step = self.hqp.solve(p, v_now, v_goal, pts, ignore_floor=ground)
         v = step.velocity
-        info: dict[str, Any] = {
-            "status": f"global:{step.status}",
-            "solve_us": step.solve_us,
-            "global_binding": ",".join(step.binding),
-            "replans": self.replans,
-            "target": target.copy(),
-            **extra,
-        }
+        status, solve_us = f"global:{step.status}", step.solve_us
+        override, ttc, fault = False, None, False
         if self.filter is not None and scan_in is not None and not ground:
             scan = scan_in
             lm = self.local_map
@@ -290,27 +326,22 @@ class HybridController:
                 scan = mask_known(scan, lm, p)
             res = self.filter.filter(v, scan, state, blind="slide")
             v = res.velocity
-            info |= {
-                "status": res.status.value,
-                "solve_us": step.solve_us + res.solve_us,
-                "override": res.override,
-                "ttc": res.ttc,
-                "sensor_fault": res.sensor_fault,
-            }
+            status, solve_us = res.status.value, step.solve_us + res.solve_us
+            override, ttc, fault = res.override, res.ttc, res.sensor_fault
         elif self.filter is not None and obs.scan is None and self.radar_config is not None:
             v = np.zeros(3)
-            info["status"] = "no_scan"
-        info["intervention"] = float(np.linalg.norm(v - v_goal))
-        return Command(mode="velocity", target=v, info=info)
-
-
-def make_global(scenario: Any) -> HybridController:
-    """Registry factory of the pure NSB-as-HQP on the known map (``"safefly-global"``)."""
-    return HybridController(scenario, global_only=True)
-
-
-def make_safefly(scenario: Any) -> Any:
-    """Registry factory of ``"safefly"``: hybrid for waypoint pilots, else SafetyController."""
-    if isinstance(getattr(scenario, "pilot", None), WaypointSpec):
-        return HybridController(scenario)
-    return SafetyController(scenario)
+            status = "no_scan"
+        diag = HybridTick(
+            status=status,
+            intervention=float(np.linalg.norm(v - v_goal)),
+            solve_us=solve_us,
+            override=override,
+            ttc=ttc,
+            sensor_fault=fault,
+            global_binding=tuple(step.binding),
+            replans=self.replans,
+            target=target.copy(),
+            derived_ranges=derived,
+            memory_us=memory_us,
+        )
+        return Command(mode="velocity", target=v, diagnostics=diag)

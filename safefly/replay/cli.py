@@ -18,7 +18,7 @@ def run_recorded(
     from safefly.algorithms import make_controller
     from safefly.replay.rerun import ScanRecorder
     from safefly.scenarios import load_scenario
-    from safefly.sim.loop import simulate
+    from safefly.scenarios.run import simulate
     from safefly.sim.metrics import metrics
 
     scenario = load_scenario(target)

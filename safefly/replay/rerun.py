@@ -34,10 +34,10 @@ from typing import Any
 
 import numpy as np
 
+from safefly.controller import Command, HighLevelController, Observation
 from safefly.errors import ConfigError, InputError
 from safefly.filter.config import FilterConfig
 from safefly.radar.scan import RadarScan, SensorSpec
-from safefly.sim.protocol import Command, HighLevelController, Observation
 from safefly.state import rotation_zxy
 
 ENTITIES = (
@@ -65,7 +65,7 @@ def _rerun() -> Any:
 
 
 class ScanRecorder:
-    """A :class:`~safefly.sim.protocol.HighLevelController` that keeps every scan it passes on.
+    """A :class:`~safefly.controller.HighLevelController` that keeps every scan it passes on.
 
     Parameters
     ----------

@@ -37,6 +37,24 @@ def _box_distance(p: np.ndarray, size: np.ndarray) -> float:
     return float(np.linalg.norm(p - np.clip(p, 0.0, size)))
 
 
+def obstacle_primitive(table: Any) -> Any:
+    """The world primitive of an ``[[obstacles]]`` table with its geometry keys.
+
+    Parameters
+    ----------
+    table : Mapping
+        ``type`` (``"cylinder"``, ``"segment"`` or ``"box"``) and that type's keys
+        (``center``, ``radius``, ``z`` / ``a``, ``b``, ``radius`` / ``min``, ``max``).
+    """
+    from safefly.world import Box, Cylinder, Segment
+
+    if table["type"] == "cylinder":
+        return Cylinder(table["center"], table["radius"], table["z"])
+    if table["type"] == "segment":
+        return Segment(table["a"], table["b"], table["radius"])
+    return Box(table["min"], table["max"])
+
+
 def reaches_into(obstacle: Any, size: np.ndarray) -> bool:
     """Does some part of ``obstacle`` lie inside the tank ``[0, size]`` (walls included)?
 

@@ -70,6 +70,13 @@ class Scenario:
         return float(value)
 
     @property
+    def radius(self) -> float:
+        """Body radius of the vehicle preset ``quad`` [m] (the controllers' default radius)."""
+        from safefly.model.params import QuadParams
+
+        return float(QuadParams.preset(self.quad).radius)
+
+    @property
     def initial_state(self) -> np.ndarray:
         """Flat 12-state (hover at ``start`` facing ``start_yaw``), shape (12,)."""
         x = np.zeros(12)

@@ -1,7 +1,11 @@
-"""Closed-loop simulation: the multi-rate loop, pilots, the flight log and the run metrics."""
+"""Closed-loop simulation: the multi-rate loop, pilots, the flight log and the run metrics.
+
+The loop flies a controller object; :func:`safefly.scenarios.simulate` picks the
+controller by name and loads scenario files.
+"""
 
 from safefly.sim.log import FlightLog
-from safefly.sim.loop import SimOptions, Simulator, simulate
+from safefly.sim.loop import SimOptions, Simulator
 from safefly.sim.metrics import metrics
 from safefly.sim.pilots import StickSpec, WallFollowSpec, WaypointSpec, make_pilot
 
@@ -14,5 +18,4 @@ __all__ = [
     "WaypointSpec",
     "make_pilot",
     "metrics",
-    "simulate",
 ]

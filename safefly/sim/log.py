@@ -4,7 +4,7 @@ Sampling: every array has one row per **attitude-controller sample** (100 Hz by
 default): row 0 is the initial state at ``t = 0`` and each high-level tick of
 ``n_att`` attitude periods appends ``n_att`` rows (the state at the end of each
 attitude period). Quantities that change only once per high-level tick (pilot
-request, command, controller info, reference) are held (zero-order hold) over
+request, command, controller diagnostics, reference) are held (zero-order hold) over
 the rows of their tick; ``tick`` gives the tick index of each row. Row 0 carries
 the values of tick 0.
 """
@@ -64,19 +64,19 @@ class FlightLog:
     target_is_velocity : ndarray of bool, shape (N,)
         True where the command was in velocity mode.
     status : ndarray of str, shape (N,)
-        Controller status string (``Command.info["status"]``; "" when absent).
+        Controller status string (``TickDiagnostics.status``; "" when it has none).
     intervention : ndarray, shape (N,)
-        ``‖v_cmd − v_pilot‖`` [m/s] (``info["intervention"]``, or computed for a
+        ``‖v_cmd − v_pilot‖`` [m/s] (``TickDiagnostics.intervention``, or computed for a
         velocity command with a stick pilot); ``nan`` when undefined.
     solve_us : ndarray, shape (N,)
-        Filter solve time [µs] (``info["solve_us"]``); ``nan`` when absent.
+        Filter solve time [µs] (``TickDiagnostics.solve_us``); ``nan`` when not reported.
     override : ndarray of bool, shape (N,)
-        ``info["override"]``: the controller changed the pilot's request.
+        ``TickDiagnostics.override``: the controller changed the pilot's request.
     clearance : ndarray, shape (N,)
         ``world.distance(p) − radius`` [m]: body sphere to the nearest surface.
     ttc : ndarray, shape (N,)
         The filter's time to collision of the pilot's command (thesis eq. 4.2,
-        ``info["ttc"]``) [s]; ``inf`` when nothing is approached, ``nan`` when the
+        ``TickDiagnostics.ttc``) [s]; ``inf`` when nothing is approached, ``nan`` when the
         controller reports none.  Optional (``nan`` everywhere when omitted).
     forces : ndarray, shape (N, 4)
         Rotor forces [N] during the attitude period ending at the row (row 0: tick 0's first).

@@ -21,10 +21,10 @@ from typing import Any
 
 import numpy as np
 
+from safefly.controller import Command, HighLevelController, Observation
 from safefly.errors import InputError
 from safefly.sim.log import FlightLog
 from safefly.sim.pilots import make_pilot
-from safefly.sim.protocol import Command, HighLevelController, Observation
 from safefly.state import VehicleState, rotation_zxy
 
 HEADING_MIN_SPEED = 0.3
@@ -95,16 +95,16 @@ def _default_radar(scenario: Any) -> Any:
 
 
 class Simulator:
-    """Closed-loop simulator of one scenario.
+    """Closed-loop simulator of one scenario flown by one controller.
 
     Parameters
     ----------
     scenario : Scenario
-        What to fly.
-    controller : HighLevelController, optional
-        High-level controller; default: built from ``algorithm``.
+        What to fly (world, start, radar, pilot, vehicle preset, duration).
+    controller : HighLevelController
+        The high-level controller, called once per tick.
     algorithm : str, optional
-        Registry name (default ``scenario.algorithm``) used when ``controller`` is None.
+        Name logged as ``FlightLog.algorithm``; default the controller's class name.
     stack : LowLevelStack, optional
         Low-level stack; default ``LowLevelStack(params=QuadParams.preset(scenario.quad))``.
     radar : RadarArray, optional
@@ -114,19 +114,13 @@ class Simulator:
     def __init__(
         self,
         scenario: Any,
-        controller: HighLevelController | None = None,
+        controller: HighLevelController,
         algorithm: str | None = None,
         stack: Any = None,
         radar: Any = None,
     ) -> None:
-        from safefly.algorithms import make_controller
-
         self.scenario = scenario
-        self.algorithm = algorithm or scenario.algorithm
-        if controller is None:
-            controller = make_controller(self.algorithm, scenario)
-        elif algorithm is None:
-            self.algorithm = type(controller).__name__
+        self.algorithm = algorithm or type(controller).__name__
         self.controller = controller
         self.stack = stack if stack is not None else _default_stack(scenario)
         self.radar = radar if radar is not None else _default_radar(scenario)
@@ -198,18 +192,17 @@ class Simulator:
                 pilot_v[k] = request.velocity
             if request.goal is not None:
                 pilot_g[k] = request.goal
-            info = cmd.info
-            if info:
-                status[k] = str(info.get("status", ""))
-                if "intervention" in info:
-                    inter[k] = info["intervention"]
-                if "solve_us" in info:
-                    solve[k] = info["solve_us"]
-                if info.get("ttc") is not None:
-                    ttc[k] = float(info["ttc"])
-                override[k] = bool(info.get("override", False))
-            if is_vel[k] and request.velocity is not None and "intervention" not in info:
+            diag = cmd.diagnostics
+            status[k] = diag.status
+            if diag.intervention is not None:
+                inter[k] = diag.intervention
+            elif is_vel[k] and request.velocity is not None:
                 inter[k] = float(np.linalg.norm(np.asarray(cmd.target) - request.velocity))
+            if diag.solve_us is not None:
+                solve[k] = diag.solve_us
+            if diag.ttc is not None:
+                ttc[k] = diag.ttc
+            override[k] = diag.override
             if opts.stop_on_collision:
                 if np.min(world.distance(xlog[rows, 0:3])) - radius < 0.0:
                     done = k + 1
@@ -251,42 +244,3 @@ class Simulator:
             radius=radius,
             stopped_early=stopped,
         )
-
-
-def simulate(
-    scenario: Any,
-    algorithm: str | None = None,
-    *,
-    controller: HighLevelController | None = None,
-    duration: float | None = None,
-    stop_on_collision: bool = False,
-    stack: Any = None,
-) -> FlightLog:
-    """Fly ``scenario`` once.
-
-    Parameters
-    ----------
-    scenario : Scenario or str
-        A scenario, or a file path / built-in name for :func:`load_scenario`.
-    algorithm : str, optional
-        Registry name overriding ``scenario.algorithm``.
-    controller : HighLevelController, optional
-        Use this controller instance instead of the registry.
-    duration : float, optional
-        Simulated time [s] overriding the scenario's.
-    stop_on_collision : bool
-        Stop at the first tick where the body clearance is negative.
-    stack : LowLevelStack, optional
-        Low-level stack to use (e.g. with other gains or rates).
-
-    Returns
-    -------
-    FlightLog
-        The run, sampled at the attitude rate.
-    """
-    if isinstance(scenario, str):
-        from safefly.scenarios import load_scenario
-
-        scenario = load_scenario(scenario)
-    sim = Simulator(scenario, controller=controller, algorithm=algorithm, stack=stack)
-    return sim.run(SimOptions(duration=duration, stop_on_collision=stop_on_collision))

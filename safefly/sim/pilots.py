@@ -18,8 +18,8 @@ from typing import Protocol
 
 import numpy as np
 
+from safefly.controller import PilotInput
 from safefly.errors import InputError
-from safefly.sim.protocol import PilotInput
 
 WALL_SIDES = ("left", "right")
 

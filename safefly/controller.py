@@ -1,16 +1,20 @@
-"""The contract between the simulator and high-level controllers.
+"""The neutral types of a high-level controller: what it observes, what it commands.
 
-Each high-level tick (20 Hz by default) the simulator builds an
-:class:`Observation` and asks the controller for a :class:`Command`. The
-filter, the thesis baselines and missions all implement
-:class:`HighLevelController`.
+Each high-level tick (20 Hz by default) whoever runs the controller (the simulator,
+the MAVLink bridge, a companion computer's own loop) builds an :class:`Observation`
+and asks it for a :class:`Command`. The safety filter's controllers, the thesis
+baselines and missions all implement :class:`HighLevelController`. The types belong
+to the onboard library: they name nothing of the simulation.
+
+A :class:`Command` carries the tick's :class:`TickDiagnostics` (status, intervention,
+solve time, ...); a controller with more to say returns a subclass with its own
+typed fields.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, Literal, Protocol
+from typing import Literal, Protocol
 
 import numpy as np
 
@@ -70,8 +74,43 @@ class Observation:
 
 
 @dataclass(frozen=True)
+class TickDiagnostics:
+    """What a controller reports about one tick, beside its command.
+
+    Every controller fills these; one with more to say returns a frozen subclass
+    with its own typed fields. The simulator logs ``status``, ``intervention``,
+    ``solve_us``, ``override`` and ``ttc`` per tick.
+
+    Attributes
+    ----------
+    status : str
+        The controller's status this tick, e.g. a :class:`~safefly.filter.FilterStatus`
+        value or ``"no_scan"``; ``""`` when it has none.
+    intervention : float or None
+        ``‖v_cmd − v_request‖`` [m/s]; None when not reported (the simulator then
+        computes it for a velocity command and a stick pilot).
+    solve_us : float or None
+        Time spent solving this tick [µs]; None when nothing was solved.
+    override : bool
+        The controller changed the request (a safety override).
+    ttc : float or None
+        Time to collision of the request [s] (``inf``: nothing approached); None
+        when not estimated.
+    sensor_fault : bool
+        A sensor was reported faulty this tick.
+    """
+
+    status: str = ""
+    intervention: float | None = None
+    solve_us: float | None = None
+    override: bool = False
+    ttc: float | None = None
+    sensor_fault: bool = False
+
+
+@dataclass(frozen=True)
 class Command:
-    """The high-level output fed to the reference filter.
+    """The high-level output: a waypoint or a velocity for the vehicle to follow.
 
     Attributes
     ----------
@@ -82,14 +121,14 @@ class Command:
         Waypoint or velocity, world frame.
     yaw : float or None
         Heading setpoint [rad]; None = face the direction of travel.
-    info : Mapping
-        Diagnostics logged per tick (e.g. intervention, filter status, solve time).
+    diagnostics : TickDiagnostics
+        What the controller reports about the tick (logged per tick).
     """
 
     mode: Literal["position", "velocity"]
     target: np.ndarray
     yaw: float | None = None
-    info: Mapping[str, Any] = field(default_factory=dict)
+    diagnostics: TickDiagnostics = field(default_factory=TickDiagnostics)
 
 
 class HighLevelController(Protocol):

@@ -5,15 +5,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from safefly.control import LowLevelStack
-from safefly.errors import InputError
-from safefly.filter.braking_model import (
+from safefly.calibrate.braking import (
     DEFAULT_SPEEDS,
     BrakingSample,
     approach_overshoot,
     fit_braking,
     measure_braking,
 )
+from safefly.control import LowLevelStack
+from safefly.errors import InputError
 from safefly.filter.config import FilterConfig
 from safefly.model import QuadParams
 

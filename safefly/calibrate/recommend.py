@@ -2,11 +2,11 @@
 keep its approach to ``d_safe`` damped.
 
 The fitted response (:mod:`safefly.calibrate.response`) stands in for the vehicle in the two
-checks :mod:`safefly.filter.braking_model` runs on the simulated stack:
+checks :mod:`safefly.calibrate.braking` runs on the simulated stack:
 
 * **stops** — from steady speed ``v`` the command is held one filter period (the decision
   waits for the next scan), then zero; the travel is one
-  :class:`~safefly.filter.braking_model.BrakingSample`; :func:`fit_braking` turns them into
+  :class:`~safefly.calibrate.braking.BrakingSample`; :func:`fit_braking` turns them into
   the tightest covering ``t_delay`` for the chosen ``a_brake``;
 * **approach** — the one-dimensional closed loop of a braking row: each filter tick the
   remaining distance ``D`` gives the command ``min(v, v_stop(D))``; the smallest
@@ -25,10 +25,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from safefly.braking_law import BrakingLaw
+from safefly.calibrate.braking import BrakingSample, fit_braking
 from safefly.calibrate.response import ResponseFit, integrate
 from safefly.defaults import V_MAX
 from safefly.errors import InputError
-from safefly.filter.braking_model import BrakingSample, fit_braking
 
 DT_SIM = 0.005
 """Integration step of the checks [s]."""

@@ -34,7 +34,7 @@ class FilterConfig:
     t_delay : float
         Reaction delay before braking starts: radar period + control lag [s].
         Default 1.0 s, measured on the simulated vehicle
-        (:mod:`safefly.filter.braking_model`): its stops from 0.2–3 m/s need only
+        (:mod:`safefly.calibrate.braking`): its stops from 0.2–3 m/s need only
         0.38 s, but near the margin ``v_stop ≈ D/t_delay`` closes a first-order loop
         around the ≈ 0.35 s velocity lag that rings for shorter delays (linearised:
         real poles need ``t_delay ≥ 9.5/ω_v`` = 0.95 s for ω_v = 10 rad/s; the full

@@ -23,7 +23,7 @@ import pytest
 from safefly.controller import Command, Observation, PilotInput
 from safefly.errors import ConfigError, InputError
 from safefly.filter import FilterConfig
-from safefly.filter.controller import FilterTick, SafetyController
+from safefly.filter.controller import SafetyController, SafetyDiagnostics
 from safefly.radar import RadarArray
 from safefly.scenarios import load_scenario, simulate
 from safefly.sim.log import FlightLog
@@ -41,11 +41,11 @@ class Recording(SafetyController):
 
     def __init__(self, scenario: Any) -> None:
         super().__init__(scenario)
-        self.ticks: list[tuple[float, FilterTick]] = []
+        self.ticks: list[tuple[float, SafetyDiagnostics]] = []
 
     def update(self, obs: Observation) -> Command:
         cmd = super().update(obs)
-        assert isinstance(cmd.diagnostics, FilterTick)
+        assert isinstance(cmd.diagnostics, SafetyDiagnostics)
         self.ticks.append((obs.t, cmd.diagnostics))
         return cmd
 

@@ -196,7 +196,7 @@ def obstacles_from_world(
 
 
 @dataclass(frozen=True)
-class NSBTick(TickDiagnostics):
+class NSBDiagnostics(TickDiagnostics):
     """:class:`NSBController`'s diagnostics of one tick.
 
     Attributes
@@ -328,7 +328,7 @@ class NSBController:
             mode="velocity",
             target=v_cmd,
             yaw=heading(out.v2, obs.state.yaw),
-            diagnostics=NSBTick(
+            diagnostics=NSBDiagnostics(
                 task1_active=bool(out.active),
                 obstacle=-1 if k is None else int(k),
                 null_v2_norm=float(np.linalg.norm(out.null_v2)),

@@ -165,7 +165,7 @@ def active_sectors(scan: RadarScan) -> dict[int, float]:
 
 
 @dataclass(frozen=True)
-class ReactiveTick(TickDiagnostics):
+class ReactiveDiagnostics(TickDiagnostics):
     """:class:`ReactiveController`'s diagnostics of one tick.
 
     Attributes
@@ -241,7 +241,7 @@ class ReactiveController:
             mode="velocity",
             target=v_cmd,
             yaw=heading(v_ref, obs.state.yaw),
-            diagnostics=ReactiveTick(
+            diagnostics=ReactiveDiagnostics(
                 intervention=float(np.linalg.norm(v_cmd - v_ref)),
                 active_sectors=tuple(sorted(active)),
                 v_ref=v_ref,

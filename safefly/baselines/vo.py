@@ -235,7 +235,7 @@ def choose_velocity(
 
 
 @dataclass(frozen=True)
-class VOTick(TickDiagnostics):
+class VODiagnostics(TickDiagnostics):
     """:class:`VOController`'s diagnostics of one tick.
 
     Attributes
@@ -388,7 +388,7 @@ class VOController:
             mode="velocity",
             target=v_cmd,
             yaw=heading(v_des3, obs.state.yaw),
-            diagnostics=VOTick(
+            diagnostics=VODiagnostics(
                 intervention=float(np.linalg.norm(v_cmd - v_des3)),
                 n_obstacles=len(circles),
                 trapped=bool(trapped),

@@ -28,7 +28,7 @@ WALL_FOLLOW_TASK_SLOTS = 3
 
 
 @dataclass(frozen=True)
-class FilterTick(TickDiagnostics):
+class SafetyDiagnostics(TickDiagnostics):
     """:class:`SafetyController`'s diagnostics of one tick.
 
     Attributes
@@ -80,12 +80,12 @@ class SafetyController:
 
     With ``[filter] boolean_memory = true`` (default) and a known tank, ``boolean`` scans
     go through a :class:`~safefly.radar.free_space.FreeSpaceMemory` first and reach the
-    filter as conservative ``range`` scans (``FilterTick.derived_ranges``).
+    filter as conservative ``range`` scans (``SafetyDiagnostics.derived_ranges``).
 
     With ``[filter] hold_altitude = true`` (default) a stick pilot (no goal, no
     wall-follow) whose vertical stick is inside ``hold_deadband`` gets a level-2
     :class:`~safefly.tasks.altitude.HoldAltitude` of the altitude latched by an
-    :class:`~safefly.tasks.altitude.AltitudeLatch` (``FilterTick.hold_z``, NaN when
+    :class:`~safefly.tasks.altitude.AltitudeLatch` (``SafetyDiagnostics.hold_z``, NaN when
     nothing is held): the braking rows of a pitched body no longer make it climb or sink.
     It is level 2, so safety still wins; wall-follow runs get no hold (their three task
     slots stay theirs), and ``max_tasks = 0`` disables it.
@@ -228,7 +228,7 @@ class SafetyController:
         """Filter this tick's request; with no scan yet, command a stop."""
         v_pilot = self._pilot_velocity(obs)
         if obs.scan is None:
-            diag = FilterTick(
+            diag = SafetyDiagnostics(
                 status="no_scan",
                 intervention=float(np.linalg.norm(v_pilot)),
                 solve_us=0.0,
@@ -246,7 +246,7 @@ class SafetyController:
             mode="velocity",
             target=res.velocity,
             yaw=self._wall_heading(obs, v_pilot),
-            diagnostics=FilterTick(
+            diagnostics=SafetyDiagnostics(
                 status=res.status.value,
                 intervention=res.intervention,
                 solve_us=res.solve_us,

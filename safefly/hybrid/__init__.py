@@ -1,7 +1,7 @@
 """Global, local and hybrid: NSB as a hierarchical QP on the known map, a local radar map,
 a grid re-planner, the hybrid controller and the inspection-mission generator."""
 
-from safefly.hybrid.controller import HybridController, HybridOptions, HybridTick
+from safefly.hybrid.controller import HybridController, HybridDiagnostics, HybridOptions
 from safefly.hybrid.global_hqp import GlobalHQP, GlobalHQPConfig, GlobalStep, approach_limit
 from safefly.hybrid.local_map import LocalMap, LocalMapConfig
 from safefly.hybrid.planner import GridPlanner, Plan, PlannerConfig
@@ -12,8 +12,8 @@ __all__ = [
     "GlobalStep",
     "GridPlanner",
     "HybridController",
+    "HybridDiagnostics",
     "HybridOptions",
-    "HybridTick",
     "LocalMap",
     "LocalMapConfig",
     "Plan",

@@ -50,7 +50,7 @@ from safefly.validation import check_numbers
 
 
 @dataclass(frozen=True)
-class HybridTick(TickDiagnostics):
+class HybridDiagnostics(TickDiagnostics):
     """:class:`HybridController`'s diagnostics of one tick (with a goal).
 
     ``status`` is ``"global:<cascade status>"`` when the radar filter did not run,
@@ -331,7 +331,7 @@ class HybridController:
         elif self.filter is not None and obs.scan is None and self.radar_config is not None:
             v = np.zeros(3)
             status = "no_scan"
-        diag = HybridTick(
+        diag = HybridDiagnostics(
             status=status,
             intervention=float(np.linalg.norm(v - v_goal)),
             solve_us=solve_us,

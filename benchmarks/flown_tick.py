@@ -31,8 +31,7 @@ import numpy as np
 
 from safefly import SafetyFilter
 from safefly.filter.controller import SafetyController
-from safefly.scenarios import load_scenario
-from safefly.sim.loop import simulate
+from safefly.scenarios import load_scenario, simulate
 
 SCENARIOS = (
     "valve-push",  # range, up/down, altitude hold, detection memory

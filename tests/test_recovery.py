@@ -6,8 +6,7 @@ import numpy as np
 import pytest
 
 from safefly.errors import ConfigError
-from safefly.scenarios import load_scenario
-from safefly.sim.loop import simulate
+from safefly.scenarios import load_scenario, simulate
 from safefly.tasks.recovery import RecoveryConfig, recovery_row
 
 D_SAFE = 1.0

@@ -174,7 +174,7 @@ def test_custom_controller_instance() -> None:
 
 
 def test_filter_ttc_is_logged_and_saved(tmp_path: Path) -> None:
-    """``Command.info["ttc"]`` lands in ``FlightLog.ttc``, npz/csv and ``to_pandas``."""
+    """``TickDiagnostics.ttc`` lands in ``FlightLog.ttc``, npz/csv and ``to_pandas``."""
     sc = load_scenario("filter-wall")
     log = simulate(sc, duration=6.0)
     rows = log.tick_rows()

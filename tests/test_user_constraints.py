@@ -10,8 +10,7 @@ from safefly.constraints import Constraint, FilterTick, RowBlock, stopping_speed
 from safefly.errors import ConfigError, InputError
 from safefly.filter.controller import SafetyController
 from safefly.radar import RadarConfig, RadarScan
-from safefly.scenarios import load_scenario
-from safefly.sim.loop import simulate
+from safefly.scenarios import load_scenario, simulate
 from safefly.tasks import TaskRow
 
 D_SAFE = 1.0

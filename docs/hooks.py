@@ -34,6 +34,7 @@ NOTEBOOKS_ENV = "SAFEFLY_DOCS_NOTEBOOKS"
 API_GROUPS: dict[str, tuple[str, ...]] = {
     "Values and errors": ("errors", "validation", "defaults", "state", "braking_law"),
     "Onboard library": (
+        "controller",
         "radar",
         "constraints",
         "tasks",

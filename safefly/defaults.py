@@ -21,11 +21,11 @@ V_MAX = 3.0
 A_BRAKE = 3.0
 """Deceleration the safety filter relies on for stopping [m/s²]: the reference filter's
 velocity-mode acceleration limit, so the vehicle is never asked to brake harder than it
-will (``safefly.filter.braking_model`` measures it)."""
+will (``safefly.calibrate.braking`` measures it)."""
 
 T_DELAY = 1.0
 """Reaction delay before braking starts, radar period + control lag [s] (measured on the
-simulated vehicle by ``safefly.filter.braking_model``)."""
+simulated vehicle by ``safefly.calibrate.braking``)."""
 
 MAP_A_BRAKE = 1.5
 """Deceleration of the global layer's map rows [m/s²]: half of :data:`A_BRAKE`, so the

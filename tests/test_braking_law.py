@@ -12,8 +12,8 @@ import pytest
 from safefly import defaults
 from safefly.baselines.pid import PidController
 from safefly.braking_law import BrakingLaw, stopping_speed
+from safefly.calibrate.braking import BrakingSample, fit_braking
 from safefly.errors import ConfigError
-from safefly.filter.braking_model import BrakingSample, fit_braking
 from safefly.filter.config import FilterConfig
 from safefly.hybrid.global_hqp import GlobalHQPConfig, approach_limit, point_approach_limit
 

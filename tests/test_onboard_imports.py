@@ -30,6 +30,8 @@ LAYER_OF: Mapping[str, str] = {
     "safefly.errors": "values",
     "safefly.validation": "values",
     "safefly.state": "values",
+    "safefly.defaults": "values",
+    "safefly.braking_law": "values",
     "safefly.controller": "onboard",
     "safefly.radar": "onboard",
     "safefly.constraints": "onboard",

@@ -145,3 +145,40 @@ def test_task_met_by_level_one_skips_the_lower_levels():
     r2 = c.solve(lb, ub, -INF3, INF3, np.array([2.0, 1.0, 0.0]), np.zeros(3), 0.0, [unmet])
     assert [lv.name for lv in r2.levels] == ["safety", "tasks", "pilot"]
     assert r2.v[2] == pytest.approx(0.5, abs=1e-3)
+
+
+def test_iterative_backend_gets_wider_freeze_and_proximal_task_levels():
+    from safefly.hqp.cascade import FREEZE_FACTOR, PROX_STEPS
+
+    assert cascade("daqp").freeze_tol == 1e-7
+    c = Cascade(make_solver("osqp", 1e-5), 4, 2, np.ones(3), 1e3)
+    assert c.freeze_tol == pytest.approx(FREEZE_FACTOR * 1e-5)
+    calls = []
+
+    class Counting:
+        """OSQP that counts the QPs of each announced level."""
+
+        def __init__(self):
+            self.inner = make_solver("osqp", 1e-5)
+            self.name, self.tolerance, self.level = "counting", 1e-5, ""
+
+        def note_level(self, name):
+            self.level = name
+
+        def setup(self, *args):
+            self.inner.setup(*args)
+
+        def solve(self, *args):
+            calls.append(self.level)
+            return self.inner.solve(*args)
+
+    c = Cascade(Counting(), 4, 2, np.ones(3), 1e3)
+    lb, ub = set_rows(c, np.vstack([[1.0, 0, 0], np.eye(3)]), [0.5, 3, 3, 3])
+    task = TaskRow("t", np.array([1.0, 0, 0]), 2.0)
+    r = c.solve(lb, ub, -INF3, INF3, np.array([0.0, 1.0, 1.0]), np.zeros(3), 0.0, [task])
+    assert [lv.name for lv in r.levels] == ["safety", "tasks", "pilot"]
+    assert calls[0] == "safety" and calls[-1] == "pilot"
+    assert 2 <= calls.count("tasks") <= PROX_STEPS  # proximal steps, one level
+    # certified answers: exact, up to the frozen band the pilot level may use
+    assert r.v[0] == pytest.approx(0.5, abs=c.freeze_tol + 1e-9)
+    np.testing.assert_allclose(r.v[1:], [1.0, 1.0], atol=1e-6)

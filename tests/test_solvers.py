@@ -101,3 +101,66 @@ def test_unknown_backend_raises_naming_it(bad):
     with pytest.raises(SolverError) as err:
         make_solver(bad)
     assert repr(bad.split(":")[-1])[1:-1] in str(err.value)
+
+
+def degenerate_corner():
+    """A braking-facet pair (a, b, ±c) per sensor, two sensors: the pilot pushes into the
+    corner, whose vertex at v_z = 0 has four active rows in three variables."""
+    rows = []
+    for a, b in ((0.2968, 0.9077), (0.9077, 0.2967)):
+        for c in (0.2968, -0.2968):
+            rows.append([a, b, c])
+    A = np.vstack([np.array(rows), np.eye(3)])
+    ub = np.concatenate([np.full(4, 0.0209), np.full(3, 3.0)])
+    lb = np.concatenate([np.full(4, -np.inf), np.full(3, -3.0)])
+    return 2.1 * np.eye(3), -np.array([4.24, 4.24, 0.0]), A, lb, ub
+
+
+def test_polish_certifies_a_degenerate_vertex_exactly():
+    from safefly.solvers.polish import polish
+
+    P, q, A, lb, ub = degenerate_corner()
+    exact = DaqpSolver()
+    exact.setup(P, q, A, lb, ub, np.ones((3, 3), bool), np.ones(A.shape, bool))
+    ref = exact.solve(P, q, A, lb, ub)
+    assert ref.ok
+    for certify in (True, False):
+        s = OsqpSolver(certify=certify)
+        s.setup(P, q, A, lb, ub, np.ones((3, 3), bool), np.ones(A.shape, bool))
+        sol = s.solve(P, q, A, lb, ub)
+        assert sol.ok
+        if certify:  # exact to rounding, not to OSQP's eps
+            np.testing.assert_allclose(sol.x, ref.x, atol=1e-9)
+    # a rough guess with a wrong multiplier still polishes to the optimum
+    x = ref.x + 5e-5
+    y = np.array([1.0, 1.0, 1.0, 1.0, 0.5, 0.0, 0.0])
+    np.testing.assert_allclose(polish(P, q, A, lb, ub, x, y), ref.x, atol=1e-9)
+
+
+def test_polish_returns_only_certified_optima():
+    from safefly.solvers.polish import polish
+
+    P, q, A, lb, ub = degenerate_corner()
+    far = np.array([1.0, -1.0, 0.5])  # nowhere near the optimum: what it returns is it
+    got = polish(P, q, A, lb, ub, far, np.zeros(7))
+    exact = DaqpSolver()
+    exact.setup(P, q, A, lb, ub, np.ones((3, 3), bool), np.ones(A.shape, bool))
+    assert got is None or np.allclose(got, exact.solve(P, q, A, lb, ub).x, atol=1e-9)
+    # infeasible rows: v_x <= -1 and v_x >= 1
+    A2, lo2, hi2 = (
+        np.array([[1.0, 0, 0], [1.0, 0, 0]]),
+        np.array([-np.inf, 1.0]),
+        np.array([-1.0, np.inf]),
+    )
+    assert (
+        polish(2 * np.eye(3), np.zeros(3), A2, lo2, hi2, np.zeros(3), np.array([1.0, -1.0])) is None
+    )
+    # not strictly convex (an LP): no exception, no answer claimed
+    P0 = np.zeros((3, 3))
+    got = polish(P0, np.ones(3), np.eye(3), -np.ones(3), np.ones(3), -np.ones(3) * 0.9, -np.ones(3))
+    assert got is None or np.allclose(got, -1.0)
+
+
+def test_osqp_declares_its_tolerance_and_daqp_is_exact():
+    assert OsqpSolver(eps=2e-5).tolerance == 2e-5
+    assert DaqpSolver().tolerance == 0.0

@@ -43,10 +43,13 @@ class MinViolation:
         A_pattern[: self.m_brake, :] = True
         A_pattern[self.m_brake :, :] = self.A[self.m_brake :] != 0
         solver.setup(self.P, self.q, self.A, self.l, self.u, self.P != 0, A_pattern)
+        self._note = getattr(solver, "note_level", None)
 
     def solve(self, A_brake: np.ndarray, ub_brake: np.ndarray, v_pilot: np.ndarray) -> QPSolution:
         """Solve for the current braking rows ``A_brake`` (m_brake, 3), ``ub_brake`` (m_brake,)."""
         self.A[: self.m_brake, 0:3] = A_brake
         self.u[: self.m_brake] = ub_brake
         self.q[0:3] = -2 * _REG * v_pilot
+        if self._note is not None:
+            self._note("min_violation")
         return self.solver.solve(self.P, self.q, self.A, self.l, self.u)

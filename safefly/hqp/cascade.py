@@ -15,6 +15,21 @@ is frozen, level 2 minimises ``Σ‖J_k v − e_k‖²`` (+ a 1e-6 regulariser) 
 its task values ``J_k v`` are frozen, and level 3 re-solves the pilot objective in that
 null space. A failed lower level keeps the higher level's answer.
 
+Every QP is posed to the backend under the name of its level (``note_level``, see
+:class:`~safefly.solvers.base.QPSolver`), so a recording wrapper can label it.
+
+On an iterative backend (``tolerance > 0``: OSQP) the task levels are posed differently,
+because their objectives are flat: ``Σ‖J_k v − e_k‖²`` fixes only the task directions, so
+each is in effect a small degenerate LP on the braking facets, on which ADMM stalls
+(thousands of iterations, or none enough). Such a level is solved by proximal-point
+steps instead: ``min f(x) + μ‖x − x_j‖²`` from ``x_0`` = the answer of the level above,
+each a strictly convex QP with the same matrix (only ``q`` changes, so no
+refactorisation), until a step moves the level's objective metric by less than the
+backend's tolerance; the iterates converge to a minimiser of ``f`` over the frozen set.
+Frozen quantities keep a band of :data:`FREEZE_FACTOR` × the backend's tolerance, so a
+level above answered to that accuracy cannot make the one below infeasible. An exact
+backend (``tolerance = 0``: DAQP) gets the single regularised QP per level.
+
 Two refinements of the single-level (equality rows) path: when level 1's answer already
 meets every task row within ``met_tol``, levels 2–3 would return it again and are
 skipped; and when a row marked ``over_soft`` stays unmet (residual above ``met_tol``, or
@@ -32,10 +47,19 @@ from dataclasses import dataclass
 import numpy as np
 
 from safefly.errors import ConfigError
-from safefly.solvers.base import QPSolver
+from safefly.solvers.base import QPSolution, QPSolver
 from safefly.tasks.base import TaskRow
 
 _REG = 1e-6
+#: Proximal weight μ of the task levels on an iterative backend [-] (the level
+#: objectives have curvature 2 along each task row, so a step contracts by μ/(μ+1)).
+PROX_WEIGHT = 0.5
+#: Proximal steps of one task level at most (on an iterative backend).
+PROX_STEPS = 25
+#: Half-width of a frozen band on an iterative backend, in multiples of its tolerance
+#: (3 × OSQP's 1e-5: the band stays narrower than 1e-4, which OSQP treats as an
+#: equality row with a stiffer step, instead of a thin slab it converges on slowly).
+FREEZE_FACTOR = 3.0
 
 
 @dataclass(frozen=True)
@@ -76,7 +100,8 @@ class CascadeResult:
     slack : ndarray, shape (3,)
         Slack of the soft rows [m/s].
     levels : tuple of LevelInfo
-        One entry per QP solved.
+        One entry per level solved, in order (the proximal steps of a task level on an
+        iterative backend count as one entry, their times summed).
     """
 
     ok: bool
@@ -103,7 +128,8 @@ class Cascade:
     freeze_tol : float
         Half-width of the band a frozen quantity may move in at lower levels [m/s]; must
         exceed the backend's feasibility accuracy (else an inexact level-1 answer makes
-        level 2 infeasible): ~1e-7 for exact solvers, a few ``eps`` for OSQP.
+        level 2 infeasible): ~1e-7 for exact solvers. Raised to :data:`FREEZE_FACTOR`
+        × ``solver.tolerance`` for an iterative backend.
     met_tol : float
         Task residual [m/s] up to which an equality row counts as met (skip of levels
         2–3, ``over_soft`` re-solve).
@@ -120,7 +146,10 @@ class Cascade:
         met_tol: float = 1e-3,
     ) -> None:
         self.solver = solver
-        self.freeze_tol = float(freeze_tol)
+        #: Accuracy of the backend's answers [m/s]; > 0 selects the proximal task levels.
+        self.tolerance = float(getattr(solver, "tolerance", 0.0))
+        self.freeze_tol = max(float(freeze_tol), FREEZE_FACTOR * self.tolerance)
+        self._note = getattr(solver, "note_level", None)
         self.met_tol = float(met_tol)
         self.m_hard, self.n_tasks = int(m_hard), int(n_tasks)
         self.r_soft = self.m_hard
@@ -190,6 +219,44 @@ class Cascade:
         q[3] = q[4] = q[5] = 0.0
         return P
 
+    def _qp(self, name: str, P: np.ndarray, q: np.ndarray) -> QPSolution:
+        """One QP of level ``name`` on the cascade's rows (announced to the backend)."""
+        if self._note is not None:
+            self._note(name)
+        return self.solver.solve(P, q, self.A, self.l, self.u)
+
+    def _task_qp(self, name: str, P: np.ndarray, q: np.ndarray, x0: np.ndarray) -> QPSolution:
+        """A task level ``min ½x'Px + q'x`` on the cascade's rows.
+
+        One QP on an exact backend; on an iterative one, proximal-point steps
+        ``min ½x'Px + q'x + μ‖x − x_j‖²`` from ``x0`` (6,) (the level above's answer),
+        until the step's objective metric ``√(Δx'PΔx/2)`` is at most the backend's
+        tolerance or after :data:`PROX_STEPS` steps. Returns the last solved step, with
+        the summed time and iterations; failed if the first step fails.
+        """
+        if self.tolerance <= 0.0:
+            return self._qp(name, P, q)
+        mu2 = 2.0 * PROX_WEIGHT
+        Pp = P + mu2 * np.eye(6)
+        x = x0
+        best: QPSolution | None = None
+        sol = None
+        total_us, iters = 0.0, 0
+        for _ in range(PROX_STEPS):
+            sol = self._qp(name, Pp, q - mu2 * x)
+            total_us += sol.solve_us
+            iters += max(sol.iterations, 0)
+            if not sol.ok:
+                break
+            d = sol.x - x
+            x = sol.x.copy()
+            best = sol
+            if math.sqrt(max(0.5 * float(d @ P @ d), 0.0)) <= self.tolerance:
+                break
+        assert sol is not None
+        last = best if best is not None else sol
+        return QPSolution(last.x, best is not None, last.status, total_us, iters)
+
     def solve(
         self,
         hard_lb: np.ndarray,
@@ -230,7 +297,7 @@ class Cascade:
             u[self.r_slack :] = np.inf
             self._lower_dirty = False
         P1 = self._pilot_objective(v_pilot, v_prev, smoothing)
-        sol = self.solver.solve(P1, self.q, A, l, u)
+        sol = self._qp("safety", P1, self.q)
         x = sol.x
         if not sol.ok:
             nan3 = np.full(3, np.nan)
@@ -261,7 +328,7 @@ class Cascade:
         P[3, 3] = P[4, 4] = P[5, 5] = 2.0 * _REG
         q[0:3] = -2.0 * (J.T @ e) - 2.0 * _REG * v
         q[3:6] = -2.0 * _REG * slack
-        sol2 = self.solver.solve(P, q, A, l, u)
+        sol2 = self._task_qp("tasks", P, q, np.concatenate([v, slack]))
         res2 = float(np.linalg.norm(J @ sol2.x[0:3] - e)) if sol2.ok else float("nan")
         levels.append(LevelInfo("tasks", sol2.ok, sol2.status, sol2.solve_us, res2))
         over = np.array([t.over_soft for t in tasks], dtype=bool)
@@ -272,7 +339,7 @@ class Cascade:
             l[self.r_slack : self.r_task] = -np.inf
             u[self.r_slack : self.r_task] = np.inf
             q[3:6] = 0.0
-            soft = self.solver.solve(P, q, A, l, u)
+            soft = self._task_qp("tasks:soft", P, q, np.concatenate([v, slack]))
             res_s = float(np.linalg.norm(J @ soft.x[0:3] - e)) if soft.ok else float("nan")
             levels.append(LevelInfo("tasks:soft", soft.ok, soft.status, soft.solve_us, res_s))
             if soft.ok:
@@ -340,7 +407,7 @@ class Cascade:
                     e = np.array([t.target for t in obj_rows], dtype=float)
                     P[0:3, 0:3] += 2.0 * (J.T @ J)
                     q[0:3] -= 2.0 * (J.T @ e)
-                sol = self.solver.solve(P, q, A, l, u)
+                sol = self._task_qp(f"tasks:{lev}", P, q, np.concatenate([v, slack]))
                 if sol.ok:
                     break
             assert sol is not None
@@ -384,7 +451,7 @@ class Cascade:
         ``v_above`` (3,) [m/s] is the answer of the level above, kept if this QP fails.
         """
         P3 = self._pilot_objective(v_pilot, v_prev, smoothing)
-        sol3 = self.solver.solve(P3, self.q, self.A, self.l, self.u)
+        sol3 = self._qp("pilot", P3, self.q)
         levels.append(LevelInfo("pilot", sol3.ok, sol3.status, sol3.solve_us, float("nan")))
         v = sol3.x[0:3].copy() if sol3.ok else v_above
         return CascadeResult(True, v, slack.copy(), tuple(levels))

@@ -14,8 +14,13 @@ and given bounds ``(-inf, +inf)``.
 
 from __future__ import annotations
 
+import contextlib
+import io
+import os
+import sys
 import time
 from abc import abstractmethod
+from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -53,7 +58,17 @@ class QPSolution:
 
 
 class QPSolver(Protocol):
-    """A QP backend with a fixed problem structure (set up once, updated every tick)."""
+    """A QP backend with a fixed problem structure (set up once, updated every tick).
+
+    Two optional members are read with ``getattr`` by the callers that use them:
+
+    * ``tolerance`` (float): the accuracy of the backend's answers, in the units of the
+      rows (absolute feasibility and optimality); 0 or absent for an exact
+      (active-set) backend. :class:`~safefly.hqp.cascade.Cascade` poses its task levels
+      for an iterative backend (> 0) as proximal steps and widens its frozen bands.
+    * ``note_level(name)``: called with the name of the cascade level that is about to
+      be solved (``"safety"``, ``"tasks:<k>"``, ``"pilot"``, …), for recording wrappers.
+    """
 
     name: str
 
@@ -182,6 +197,8 @@ class QPBackend(QPSolver):
     ----------
     name : str
         Backend label.
+    tolerance : float
+        Accuracy of the answers (class attribute; 0 = exact, see :class:`QPSolver`).
     needs_setup : bool
         Whether :meth:`solve` requires a prior :meth:`setup` (class attribute).
     unready_error : type of SafeflyError
@@ -189,6 +206,8 @@ class QPBackend(QPSolver):
     """
 
     name: str = "qp"
+    #: Accuracy of the answers (see :class:`QPSolver`); 0 = exact.
+    tolerance: float = 0.0
     needs_setup: bool = True
     unready_error: type[SafeflyError] = SolverError
     #: Variables and rows of the set-up problem (-1 before :meth:`setup`).
@@ -236,3 +255,19 @@ class QPBackend(QPSolver):
         self, P: np.ndarray, q: np.ndarray, A: np.ndarray, lo: np.ndarray, hi: np.ndarray
     ) -> QPSolution:
         """Backend solve with the new data; ``lo``, ``hi`` are the row bounds ``l``, ``u``."""
+
+
+@contextlib.contextmanager
+def quiet() -> Iterator[None]:
+    """Silence stdout at the file-descriptor level (C libraries print banners)."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    with open(os.devnull, "w") as null:
+        os.dup2(null.fileno(), 1)
+        try:
+            with contextlib.redirect_stdout(io.StringIO()):
+                yield
+        finally:
+            sys.stdout.flush()
+            os.dup2(saved, 1)
+            os.close(saved)

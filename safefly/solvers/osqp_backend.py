@@ -11,6 +11,7 @@ import scipy.sparse as sp
 
 from safefly.errors import SolverError
 from safefly.solvers.base import QPBackend, QPData, QPSolution, timed_solution
+from safefly.solvers.polish import polish
 
 #: OSQP's own infinity (``OSQP_INFTY``); bounds beyond it are clipped to it.
 _OSQP_INF = 1e30
@@ -36,13 +37,23 @@ class OsqpSolver(QPBackend):
         the box identity rows, and the scaling would be computed once, at set-up, from
         placeholder data anyway; without it the warm-started solves take fewer
         iterations at the same accuracy (measured by ``benchmarks/filter_latency.py``).
+    eps_prim_inf : float
+        Primal infeasibility tolerance (OSQP's default 1e-4 is the width of the
+        cascade's frozen bands: it certified feasible levels infeasible).
+    certify : bool
+        Polish every answer with :func:`safefly.solvers.polish.polish` (default True):
+        the rows OSQP finds active are solved as equalities exactly and the result is
+        kept if the KKT conditions certify it. A certified answer is exact even where
+        ADMM stopped at ``max_iter`` (degenerate vertices stall its dual), and then
+        counts as solved; an uncertified one keeps OSQP's own answer and status.
     **settings
-        Any further OSQP setting, passed to ``setup`` as is.
+        Any further OSQP setting, passed to ``setup`` as is (OSQP's own polishing is
+        off unless ``polishing=True`` is given here).
 
     Notes
     -----
-    Polishing is off and output is silenced. OSQP returns ``x ≈ 1e9`` on an infeasible
-    problem, so :meth:`solve` reports ``ok`` only for a solved status *and* a finite x.
+    Output is silenced. OSQP returns ``x ≈ 1e9`` on an infeasible problem, so
+    :meth:`solve` reports ``ok`` only for a solved (or certified) status *and* a finite x.
     """
 
     name = "osqp"
@@ -50,10 +61,12 @@ class OsqpSolver(QPBackend):
     def __init__(
         self,
         eps: float = 1e-5,
-        max_iter: int = 4000,
+        max_iter: int = 1000,
         check_termination: int = 5,
         adaptive_rho_interval: int = 10,
         scaling: int = 0,
+        eps_prim_inf: float = 1e-7,
+        certify: bool = True,
         **settings: object,
     ) -> None:
         try:
@@ -62,11 +75,15 @@ class OsqpSolver(QPBackend):
             raise SolverError("backend 'osqp' is not installed") from exc
         self._osqp = osqp
         self._eps = float(eps)
+        #: OSQP stops at absolute and relative residuals ``eps`` (see :class:`QPSolver`).
+        self.tolerance = self._eps
         self._max_iter = int(max_iter)
+        self._certify = bool(certify)
         self._settings: dict[str, object] = {
             "check_termination": int(check_termination),
             "adaptive_rho_interval": int(adaptive_rho_interval),
             "scaling": int(scaling),
+            "eps_prim_inf": float(eps_prim_inf),
             **settings,
         }
         self._prob: object | None = None
@@ -74,6 +91,8 @@ class OsqpSolver(QPBackend):
             int(osqp.SolverStatus.OSQP_SOLVED),
             int(osqp.SolverStatus.OSQP_SOLVED_INACCURATE),
         }
+        # statuses whose iterate may be polished (not the infeasibility certificates)
+        self._polishable = self._solved | {int(osqp.SolverStatus.OSQP_MAX_ITER_REACHED)}
 
     def _setup(self, qp: QPData, P_pattern: np.ndarray, A_pattern: np.ndarray) -> None:
         """Fix the pattern (see :class:`safefly.solvers.base.QPSolver`)."""
@@ -97,13 +116,15 @@ class OsqpSolver(QPBackend):
                 A_csc,
                 np.clip(qp.l, -_OSQP_INF, _OSQP_INF),
                 np.clip(qp.u, -_OSQP_INF, _OSQP_INF),
-                eps_abs=self._eps,
-                eps_rel=self._eps,
-                polishing=False,
-                verbose=False,
-                warm_starting=True,
-                max_iter=self._max_iter,
-                **self._settings,
+                **{
+                    "eps_abs": self._eps,
+                    "eps_rel": self._eps,
+                    "polishing": False,
+                    "verbose": False,
+                    "warm_starting": True,
+                    "max_iter": self._max_iter,
+                    **self._settings,
+                },
             )
         self._prob = prob
         self._core = getattr(prob, "_solver", None)
@@ -136,7 +157,7 @@ class OsqpSolver(QPBackend):
                 )
             core.solve()
             info = core.info
-            x = core.solution.x
+            x, y = core.solution.x, core.solution.y
             status_val, status, iters = info.status_val, info.status, info.iter
         else:  # pragma: no cover - other OSQP wrappers without the ``_solver`` core
             kw = {"q": q, "l": self._l, "u": self._u}
@@ -146,15 +167,22 @@ class OsqpSolver(QPBackend):
                 kw["Ax"] = Ax
             self._prob.update(**kw)
             res = self._prob.solve(raise_error=False)
-            x = np.array(res.x, dtype=float)
+            x, y = np.array(res.x, dtype=float), np.array(res.y, dtype=float)
             status_val, status, iters = res.info.status_val, res.info.status, res.info.iter
         if new_P:
             self._Px = Px
         if new_A:
             self._Ax = Ax
         # OSQP answers x ~ 1e9 when infeasible; NaN fails the comparison too.
-        ok = status_val in self._solved and float(np.abs(x).max()) < 1e8
-        return timed_solution(t0, x, ok, str(status), int(iters))
+        finite = float(np.abs(x).max()) < 1e8
+        ok = status_val in self._solved and finite
+        status = str(status)
+        if self._certify and finite and status_val in self._polishable:
+            exact = polish(P, q, A, lo, hi, x, y)
+            if exact is not None:
+                x, status = exact, status if ok else f"{status}, certified by polish"
+                ok = True
+        return timed_solution(t0, x, ok, status, int(iters))
 
 
 def _with_pattern(
@@ -167,3 +195,30 @@ def _with_pattern(
     # ``out`` stores entries in CSC order equal to the (rows, cols) order by construction.
     out.data = vals.astype(float)
     return out
+
+
+class OsqpColdSolver(QPBackend):
+    """OSQP native, set up from scratch on every call (no reuse, no warm start).
+
+    For comparison with :class:`OsqpSolver`; same settings, ``tolerance`` = ``eps``.
+    """
+
+    name = "osqp-cold"
+
+    def __init__(self, eps: float = 1e-5) -> None:
+        self.eps = float(eps)
+        self.tolerance = self.eps
+
+    def _setup(self, qp: QPData, P_pattern: np.ndarray, A_pattern: np.ndarray) -> None:
+        """Remember the patterns only."""
+        self._pat = (P_pattern, A_pattern)
+
+    def _solve(
+        self, P: np.ndarray, q: np.ndarray, A: np.ndarray, lo: np.ndarray, hi: np.ndarray
+    ) -> QPSolution:
+        """Set up a fresh :class:`OsqpSolver` and solve once."""
+        t0 = time.perf_counter()
+        s = OsqpSolver(eps=self.eps)
+        s.setup(P, q, A, lo, hi, *self._pat)
+        sol = s.solve(P, q, A, lo, hi)
+        return timed_solution(t0, sol.x, sol.ok, sol.status, sol.iterations)

@@ -1,39 +1,46 @@
-"""Record the QPs a :class:`~safefly.filter.core.SafetyFilter` solves, for offline replay.
+"""Record the QPs a solver is asked to solve, for offline replay (:mod:`safefly.solvers.replay`).
 
-Nothing here changes the filter: recording works through the filter's public
-``solver_factory`` argument. :class:`QPRecorder` hands out :class:`RecordingSolver`
-instances that wrap a real backend and copy every problem ``(P, q, A, l, u)`` they are
-asked to solve; :func:`record_filter` builds a recording filter and
-:class:`LabellingFilter` names each recorded problem after the cascade level that posed
-it (``"safety"``, ``"tasks"`` or ``"tasks:<k>"``, ``"pilot"``, ``"min_violation"``), using
-``FilterResult.levels``, which lists the QPs of a tick in the order they were solved.
+A :class:`RecordingSolver` wraps a real backend and copies every problem
+``(P, q, A, l, u)`` it solves, with the backend's answer and the name of the cascade
+level that posed it (the :class:`~safefly.hqp.cascade.Cascade` announces each QP through
+``note_level``; the filter's fallback announces ``"min_violation"``). A
+:class:`QPRecorder` collects the problems of every wrapper it made. Nothing here knows
+the filter; there are two ways to attach a recorder:
+
+* ``with recorder.recording(source="flight"):`` — every solver that
+  :func:`~safefly.solvers.registry.make_solver` builds inside the block is wrapped
+  (through :func:`~safefly.solvers.registry.wrapping_solvers`), so a whole closed-loop
+  flight is recorded without touching the controller;
+* ``SafetyFilter(config, solver_factory=recorder.factory("daqp"))`` — one filter only.
 
 Example
 -------
->>> from safefly import FilterConfig
 >>> rec = QPRecorder()
->>> filt = record_filter(FilterConfig(), rec, source="demo")    # doctest: +SKIP
->>> filt.filter(v_pilot, scan)                                   # doctest: +SKIP
->>> rec.problems[0].level                                        # doctest: +SKIP
+>>> with rec.recording(source="demo"):                          # doctest: +SKIP
+...     SafetyFilter().filter(v_pilot, scan)
+>>> rec.problems[0].level                                       # doctest: +SKIP
 'safety'
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
-from typing import Any
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from safefly.errors import InputError
 from safefly.solvers.base import QPBackend, QPData, QPSolution, QPSolver
-from safefly.solvers.registry import make_solver
+from safefly.solvers.registry import make_solver, wrapping_solvers
+
+#: Level label of a QP whose poser announced no level.
+UNLABELLED = "unlabelled"
 
 
 @dataclass(frozen=True)
 class QPStructure:
-    """Fixed sparsity pattern of one solver instance (one QP family of the filter).
+    """Fixed sparsity pattern of one solver instance (one QP family).
 
     Attributes
     ----------
@@ -57,7 +64,7 @@ class QPStructure:
 
 @dataclass(frozen=True)
 class QPProblem:
-    """One QP as the filter posed it: ``min ½x'Px + q'x  s.t.  l ≤ Ax ≤ u``.
+    """One recorded QP: ``min ½x'Px + q'x  s.t.  l ≤ Ax ≤ u``.
 
     Attributes
     ----------
@@ -73,11 +80,13 @@ class QPProblem:
         Index of the :class:`QPStructure` (solver instance) that solved it.
     source : str
         Label of the flight it came from (e.g. the scenario name).
-    tick : int
-        Filter call number within the source (0-based).
+    run : int
+        Cascade run within the source (0-based): the number of level-1 (``"safety"``)
+        QPs recorded from the source before this one's run began. A filter tick that
+        falls back runs the cascade twice.
     level : str
-        Cascade level that posed it (``"safety"``, ``"tasks"``, ``"pilot"``,
-        ``"min_violation"``), or ``"unknown"`` when the tick could not be labelled.
+        Level that posed it (``"safety"``, ``"tasks"``, ``"tasks:<k>"``,
+        ``"tasks:soft"``, ``"pilot"``, ``"min_violation"``), or :data:`UNLABELLED`.
     x : ndarray, shape (n,)
         The recording backend's answer (NaN where it failed).
     ok : bool
@@ -93,7 +102,7 @@ class QPProblem:
     u: np.ndarray
     structure: int
     source: str
-    tick: int
+    run: int
     level: str
     x: np.ndarray
     ok: bool
@@ -101,20 +110,7 @@ class QPProblem:
 
     def with_level(self, level: str) -> QPProblem:
         """Copy with another level label."""
-        return QPProblem(
-            self.P,
-            self.q,
-            self.A,
-            self.l,
-            self.u,
-            self.structure,
-            self.source,
-            self.tick,
-            level,
-            self.x,
-            self.ok,
-            self.solve_us,
-        )
+        return replace(self, level=str(level))
 
 
 @dataclass
@@ -124,24 +120,30 @@ class QPRecorder:
     Attributes
     ----------
     structures : list of QPStructure
-        One entry per solver instance created (in creation order).
+        One entry per solver instance set up (in set-up order).
     problems : list of QPProblem
         Every recorded problem, in solve order.
     source : str
         Label given to problems recorded from now on.
-    tick : int
-        Tick number given to problems recorded from now on.
+    run : int
+        Cascade run number given to problems recorded from now on (see
+        :attr:`QPProblem.run`); reset to 0 by :meth:`recording`.
     """
 
     structures: list[QPStructure] = field(default_factory=list)
     problems: list[QPProblem] = field(default_factory=list)
     source: str = ""
-    tick: int = 0
+    run: int = 0
+    _safety_seen: bool = field(default=False, repr=False)
+
+    def wrap(self, solver: QPSolver) -> RecordingSolver:
+        """``solver`` wrapped so that its problems come here."""
+        return RecordingSolver(solver, self)
 
     def factory(
-        self, make: Callable[[], QPSolver] | str = "osqp", eps: float = 1e-5
+        self, make: Callable[[], QPSolver] | str = "daqp", eps: float = 1e-5
     ) -> Callable[[], QPSolver]:
-        """A ``solver_factory`` for :class:`~safefly.filter.core.SafetyFilter`.
+        """A ``solver_factory`` (e.g. for :class:`~safefly.filter.core.SafetyFilter`).
 
         Parameters
         ----------
@@ -150,6 +152,11 @@ class QPRecorder:
             :func:`~safefly.solvers.registry.make_solver`.
         eps : float
             Tolerance passed to :func:`make_solver` when ``make`` is a name.
+
+        Raises
+        ------
+        SolverError
+            Unknown backend name (at once, not at the first solve).
         """
         if isinstance(make, str):
             name = make
@@ -165,6 +172,19 @@ class QPRecorder:
 
         return build
 
+    @contextmanager
+    def recording(self, source: str = "") -> Iterator[QPRecorder]:
+        """Record every solver :func:`make_solver` builds inside the block.
+
+        Parameters
+        ----------
+        source : str
+            Label of the problems recorded in the block (its run count starts at 0).
+        """
+        self.source, self.run, self._safety_seen = str(source), 0, False
+        with wrapping_solvers(self.wrap):
+            yield self
+
     def _register(self, P_pattern: np.ndarray, A_pattern: np.ndarray) -> int:
         idx = len(self.structures)
         self.structures.append(
@@ -175,18 +195,20 @@ class QPRecorder:
     def _add(self, problem: QPProblem) -> None:
         self.problems.append(problem)
 
-    def label_last(self, levels: Sequence[str], count: int) -> None:
-        """Name the last ``count`` problems after ``levels`` (same length, else "unknown")."""
-        if count <= 0:
-            return
-        start = len(self.problems) - count
-        names = list(levels) if len(levels) == count else ["unknown"] * count
-        for i, name in enumerate(names):
-            self.problems[start + i] = self.problems[start + i].with_level(str(name))
+    def _run_of(self, level: str) -> int:
+        """Run number of a problem of ``level`` (a ``"safety"`` QP starts a new run)."""
+        if level == "safety":
+            if self._safety_seen:
+                self.run += 1
+            self._safety_seen = True
+        return self.run
 
 
 class RecordingSolver(QPBackend):
     """A :class:`~safefly.solvers.base.QPSolver` that wraps another and records every call.
+
+    It passes the inner backend's answers through unchanged and has its ``tolerance``,
+    so a cascade poses the same QPs with or without the wrapper.
 
     Parameters
     ----------
@@ -206,7 +228,13 @@ class RecordingSolver(QPBackend):
         self.inner = inner
         self.recorder = recorder
         self.name = f"recording:{inner.name}"
+        self.tolerance = float(getattr(inner, "tolerance", 0.0))
         self.structure = -1
+        self._level = UNLABELLED
+
+    def note_level(self, name: str) -> None:
+        """Label the next solve with the level ``name``."""
+        self._level = str(name)
 
     def _setup(self, qp: QPData, P_pattern: np.ndarray, A_pattern: np.ndarray) -> None:
         """Register the pattern, then set up the inner backend."""
@@ -217,6 +245,7 @@ class RecordingSolver(QPBackend):
         self, P: np.ndarray, q: np.ndarray, A: np.ndarray, lo: np.ndarray, hi: np.ndarray
     ) -> QPSolution:
         """Solve with the inner backend and store copies of the data and the answer."""
+        level, self._level = self._level, UNLABELLED
         sol = self.inner.solve(P, q, A, lo, hi)
         rec = self.recorder
         rec._add(
@@ -228,72 +257,11 @@ class RecordingSolver(QPBackend):
                 np.array(hi, dtype=float),
                 self.structure,
                 rec.source,
-                rec.tick,
-                "unknown",
+                rec._run_of(level),
+                level,
                 np.array(sol.x, dtype=float),
                 bool(sol.ok),
                 float(sol.solve_us),
             )
         )
         return sol
-
-
-class LabellingFilter:
-    """Wraps a recording :class:`~safefly.filter.core.SafetyFilter`; labels each tick's QPs.
-
-    Has the filter's ``filter``/``reset`` methods and ``config`` attribute, so it can stand
-    in for ``SafetyController.filter``.
-
-    Parameters
-    ----------
-    inner : SafetyFilter
-        Filter built with ``solver_factory=recorder.factory(...)``.
-    recorder : QPRecorder
-        The recorder behind that factory.
-    """
-
-    def __init__(self, inner: Any, recorder: QPRecorder) -> None:
-        self.inner = inner
-        self.recorder = recorder
-        self.config = inner.config
-
-    def reset(self) -> None:
-        """Reset the wrapped filter."""
-        self.inner.reset()
-
-    def filter(self, *args: Any, **kwargs: Any) -> Any:
-        """Call the wrapped filter, then label the QPs it solved with ``result.levels``."""
-        rec = self.recorder
-        before = len(rec.problems)
-        res = self.inner.filter(*args, **kwargs)
-        rec.label_last([lv.name for lv in res.levels], len(rec.problems) - before)
-        rec.tick += 1
-        return res
-
-
-def record_filter(
-    config: Any, recorder: QPRecorder, source: str = "", backend: str | None = None
-) -> LabellingFilter:
-    """A labelling, recording safety filter.
-
-    Parameters
-    ----------
-    config : FilterConfig
-        Filter parameters; ``config.backend`` solves unless ``backend`` is given.
-    recorder : QPRecorder
-        Receives the problems; its ``source`` is set and ``tick`` reset to 0.
-    source : str
-        Label of this flight.
-    backend : str, optional
-        Backend name overriding ``config.backend``.
-
-    Returns
-    -------
-    LabellingFilter
-    """
-    from safefly.filter.core import SafetyFilter
-
-    recorder.source = str(source)
-    recorder.tick = 0
-    name = config.backend if backend is None else backend
-    return LabellingFilter(SafetyFilter(config, recorder.factory(name, config.eps)), recorder)

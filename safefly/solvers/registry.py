@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from contextvars import ContextVar
+
 from safefly.errors import SolverError
 from safefly.solvers.base import QPSolver
 from safefly.solvers.daqp_backend import DaqpSolver
@@ -10,9 +14,35 @@ from safefly.solvers.qpsolvers_backend import QpsolversSolver
 
 BACKENDS = ("osqp", "daqp", "qpsolvers:<name>")
 
+#: Wrappers of the open :func:`wrapping_solvers` blocks, outermost first.
+_WRAPPERS: ContextVar[tuple[Callable[[QPSolver], QPSolver], ...]] = ContextVar(
+    "safefly_solver_wrappers", default=()
+)
+
+
+@contextmanager
+def wrapping_solvers(wrap: Callable[[QPSolver], QPSolver]) -> Iterator[None]:
+    """Inside the block, :func:`make_solver` returns ``wrap(solver)``.
+
+    The hook through which :class:`~safefly.solvers.recording.QPRecorder` records every
+    QP of a flight: whoever builds solvers by name (the safety filter, the hybrid's
+    global layer) gets wrapped ones, with no change to their code. Blocks nest (the
+    outer wrapper wraps the inner one's result) and are local to the thread / context.
+
+    Parameters
+    ----------
+    wrap : callable
+        ``QPSolver -> QPSolver``.
+    """
+    token = _WRAPPERS.set((*_WRAPPERS.get(), wrap))
+    try:
+        yield
+    finally:
+        _WRAPPERS.reset(token)
+
 
 def make_solver(backend: str, eps: float = 1e-5) -> QPSolver:
-    """Create a fresh solver instance.
+    """Create a fresh solver instance (wrapped inside :func:`wrapping_solvers`).
 
     Parameters
     ----------
@@ -26,6 +56,13 @@ def make_solver(backend: str, eps: float = 1e-5) -> QPSolver:
     SolverError
         Unknown, empty or unavailable backend (the message names it).
     """
+    solver = _make(backend, eps)
+    for wrap in reversed(_WRAPPERS.get()):  # the innermost block wraps first
+        solver = wrap(solver)
+    return solver
+
+
+def _make(backend: str, eps: float) -> QPSolver:
     if not isinstance(backend, str) or not backend:
         raise SolverError(f"missing QP backend name: {backend!r}; choose one of {BACKENDS}")
     if backend == "osqp":

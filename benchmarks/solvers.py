@@ -37,12 +37,16 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from safefly.errors import SafeflyError, SolverError
-from safefly.solvers.base import quiet
+from safefly.solvers.base import QPBackend, QPData, QPSolution, quiet, timed_solution
+from safefly.solvers.qpsolvers_backend import HIGHS_TIME_LIMIT
 from safefly.solvers.recording import QPRecorder
 from safefly.solvers.reference import reference_solutions
 from safefly.solvers.replay import (
     OPTIONAL,
+    Backend,
     ReplayResult,
     available_backends,
     floor_latency,
@@ -57,6 +61,89 @@ ROOT = Path(__file__).resolve().parents[1]
 NOTEBOOK_DATA = ROOT / "notebooks" / "data" / "solver_results.json"
 #: The campaign that draws the random flights: the default one, stick pilots only.
 CAMPAIGN = {"pilot": {"kinds": {"waypoints": 0.0}}}
+
+
+#: casadi conic plugins the solver comparison tries.
+CASADI_PLUGINS = ("qpoases", "osqp", "daqp", "highs")
+
+
+def casadi_options(plugin: str) -> dict[str, Any]:
+    """Quiet options of a casadi conic plugin (OSQP at the filter's eps 1e-5, no polish)."""
+    if plugin == "qpoases":
+        return {"printLevel": "none"}
+    if plugin == "osqp":
+        return {"osqp": {"verbose": False, "eps_abs": 1e-5, "eps_rel": 1e-5, "polish": False}}
+    if plugin == "highs":
+        return {"highs": {"output_flag": False, "time_limit": HIGHS_TIME_LIMIT}}
+    return {}
+
+
+class CasadiConic(QPBackend):
+    """casadi's ``conic`` QP interface with one plugin, built once per structure.
+
+    Parameters
+    ----------
+    plugin : str
+        casadi conic plugin, e.g. ``"qpoases"``, ``"osqp"``, ``"daqp"``, ``"highs"``.
+
+    Raises
+    ------
+    SolverError
+        The plugin is not in this casadi build.
+    """
+
+    def __init__(self, plugin: str) -> None:
+        import casadi as ca
+
+        if not ca.has_conic(plugin):
+            raise SolverError(f"casadi conic plugin {plugin!r} is not available")
+        self._ca = ca
+        self.plugin = plugin
+        self.name = f"casadi:{plugin}"
+        self._fn: Any = None
+
+    def _setup(self, qp: QPData, P_pattern: np.ndarray, A_pattern: np.ndarray) -> None:
+        """Build the casadi Function for the pattern (and solve once, quietly)."""
+        ca = self._ca
+        self._Pi = np.nonzero(P_pattern.T)
+        self._Ai = np.nonzero(A_pattern.T)
+        self._Psp = ca.Sparsity.triplet(qp.n, qp.n, self._Pi[1], self._Pi[0])
+        self._Asp = ca.Sparsity.triplet(qp.m, qp.n, self._Ai[1], self._Ai[0])
+        opts = {"error_on_fail": False, **casadi_options(self.plugin)}
+        with quiet():
+            self._fn = ca.conic("qp", self.plugin, {"h": self._Psp, "a": self._Asp}, opts)
+            self._solve(qp.P, qp.q, qp.A, qp.l, qp.u)
+
+    def _solve(
+        self, P: np.ndarray, q: np.ndarray, A: np.ndarray, lo: np.ndarray, hi: np.ndarray
+    ) -> QPSolution:
+        """One call of the casadi Function (values only)."""
+        ca = self._ca
+        t0 = time.perf_counter()
+        h = ca.DM(self._Psp, P[self._Pi[1], self._Pi[0]])
+        a = ca.DM(self._Asp, A[self._Ai[1], self._Ai[0]])
+        r = self._fn(h=h, g=q, a=a, lba=lo, uba=hi)
+        x = np.asarray(r["x"], dtype=float).ravel()
+        stats = self._fn.stats()
+        ok = bool(stats.get("success", False)) and bool(np.isfinite(x).all())
+        return timed_solution(t0, x, ok, str(stats.get("return_status", "")))
+
+
+def casadi_backends() -> tuple[list[Backend], list[str]]:
+    """The casadi conic plugins of this casadi build, and messages about the others.
+
+    They live here, not in :mod:`safefly.solvers`: casadi is the simulation's
+    dependency, and the onboard library never imports it.
+    """
+    import casadi as ca
+
+    out, missing = [], []
+    for p in CASADI_PLUGINS:
+        if ca.has_conic(p):
+            out.append(Backend(f"casadi:{p}", lambda p=p: CasadiConic(p), "casadi.conic"))
+        else:
+            missing.append(f"casadi:{p}: plugin not in this casadi build")
+    return out, missing
 
 
 def demo_names() -> list[str]:
@@ -132,7 +219,6 @@ def plot_latency(results: Sequence[ReplayResult], path: Path) -> Path:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    import numpy as np
 
     order = sorted(results, key=lambda r: float(np.median(r.latency_us[r.measured])))
     fig, ax = plt.subplots(figsize=(8, 0.45 * len(order) + 1.5))
@@ -168,7 +254,7 @@ def run(args: argparse.Namespace) -> tuple[dict[str, Any], list[ReplayResult]]:
     if not problems:
         raise SolverError("no QPs were recorded (did the flights have a radar?)")
     refs, method = reference_solutions(problems)
-    backends, missing = available_backends(args.backends)
+    backends, missing = available_backends(args.backends, *casadi_backends())
     floor = floor_latency(problems, args.repeats)
     results = []
     for b in backends:

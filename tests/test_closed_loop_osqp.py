@@ -14,8 +14,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from safefly.scenarios import load_scenario, scenario_names
-from safefly.sim.loop import simulate
+from safefly.scenarios import load_scenario, scenario_names, simulate
 from safefly.sim.metrics import metrics
 
 #: Largest distance between the two flights' positions at the same time [m] (measured:

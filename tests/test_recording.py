@@ -134,8 +134,7 @@ def test_recording_blocks_nest_and_end():
 @pytest.fixture(scope="module")
 def recorded() -> QPRecorder:
     """Two short OSQP-flown wall-follow flights (multi-level tasks) and a stop."""
-    from safefly.scenarios import load_scenario
-    from safefly.sim import simulate
+    from safefly.scenarios import load_scenario, simulate
 
     rec = QPRecorder()
     for name, t in (("filter-wallfollow", 3.0), ("filter-valve", 1.5)):

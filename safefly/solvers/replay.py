@@ -67,18 +67,23 @@ class Backend:
 
 def available_backends(
     wanted: Sequence[str] | None = None,
+    extra: Sequence[Backend] = (),
+    extra_missing: Sequence[str] = (),
 ) -> tuple[list[Backend], list[str]]:
     """Backends that can run here, and messages about the ones that cannot.
 
     Parameters
     ----------
     wanted : sequence of str, optional
-        Restrict to these names (``osqp``, ``osqp-cold``, ``daqp``, ``qpsolvers:<x>``,
-        ``casadi:<plugin>``); a name not available is reported.
+        Restrict to these names (``osqp``, ``osqp-cold``, ``daqp``, ``qpsolvers:<x>``, or
+        one of ``extra``); a name not available is reported.
+    extra : sequence of Backend
+        Further backends of the caller (the benchmark's casadi plugins), listed last.
+    extra_missing : sequence of str
+        The caller's messages about backends it could not build.
     """
     import qpsolvers
 
-    from safefly.solvers.casadi_backend import CASADI_PLUGINS, CasadiConic
     from safefly.solvers.daqp_backend import DaqpSolver
     from safefly.solvers.osqp_backend import OsqpColdSolver, OsqpSolver
     from safefly.solvers.qpsolvers_backend import QpsolversSolver
@@ -102,13 +107,8 @@ def available_backends(
         else:
             dist = OPTIONAL.get(s, s)
             missing.append(f"qpsolvers:{s}: {dist} not installed (pip install 'safefly[solvers]')")
-    import casadi as ca
-
-    for p in CASADI_PLUGINS:
-        if ca.has_conic(p):
-            out.append(Backend(f"casadi:{p}", lambda p=p: CasadiConic(p), "casadi.conic"))
-        else:
-            missing.append(f"casadi:{p}: plugin not in this casadi build")
+    out += list(extra)
+    missing += list(extra_missing)
     if wanted:
         known = {b.name for b in out}
         missing += [f"{w}: requested but not available here" for w in wanted if w not in known]

@@ -567,26 +567,6 @@ def test_scan_ranges_equal_per_primitive_minimum() -> None:
     assert seen > 150
 
 
-def test_vector_and_scalar_newton_agree(monkeypatch: pytest.MonkeyPatch) -> None:
-    """The in-plane 1-D problems give the same ranges solved one by one or as numpy batches."""
-    import safefly.radar.geometry as geometry
-
-    rng = np.random.default_rng(22)
-    cases = []
-    for _ in range(6):
-        world = _random_scene(rng)
-        cases += [(world, p, rot) for p, rot in _poses(rng, world, 8)]
-    scalar = [_radar(w).true_hits(p, r)[0] for w, p, r in cases]
-    monkeypatch.setattr(geometry, "_SCALAR_MAX", -1)
-    vector = [_radar(w).true_hits(p, r)[0] for w, p, r in cases]
-    n_fin = 0
-    for a, b in zip(scalar, vector, strict=True):
-        np.testing.assert_array_equal(np.isfinite(a), np.isfinite(b))
-        np.testing.assert_allclose(a[np.isfinite(a)], b[np.isfinite(b)], atol=1e-9)
-        n_fin += int(np.isfinite(a[6:]).sum())
-    assert n_fin > 50
-
-
 def test_support_culling_behind_and_just_inside() -> None:
     """An obstacle behind a sector is culled (inf); one poking 1 cm past the edge is found."""
     pos = np.array([10.0, 10.0, 10.0])
@@ -606,49 +586,24 @@ def test_support_culling_behind_and_just_inside() -> None:
 
 
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(
-    seed=st.integers(0, 2**32 - 1),
-    k=st.integers(1, 6),
-    up_down=st.booleans(),
-    scalar_max=st.sampled_from([None, -1]),
-)
-def test_pruned_targets_equal_straightforward(
-    seed: int, k: int, up_down: bool, scalar_max: int | None
-) -> None:
-    """Targets with the k-nearest bound equal the full per-pair computation (same order).
-
-    Bit-for-bit with the default solver choice; within 1e-12 when every in-plane
-    problem is forced through the vectorised Newton (its batches then differ).
-    """
-    import safefly.radar.geometry as geometry
-
+@given(seed=st.integers(0, 2**32 - 1), k=st.integers(1, 6), up_down=st.booleans())
+def test_pruned_targets_equal_straightforward(seed: int, k: int, up_down: bool) -> None:
+    """Targets with the k-nearest bound equal the full per-pair computation (same order)."""
     rng = np.random.default_rng(seed)
     world = _random_scene(rng)
     radar = _radar(world, mode="targets", max_targets=k, up_down=up_down)
-    old = geometry._SCALAR_MAX
-    if scalar_max is not None:
-        geometry._SCALAR_MAX = scalar_max
-    try:
-        for p, rot in _poses(rng, world, 4):
-            ranges, fast = radar.true_targets(p, rot)
-            ref_ranges, ref = radar.true_targets(p, rot, prune=False)
-            dist, _ = radar.true_hits(p, rot)
-            np.testing.assert_array_equal(ref_ranges, dist.min(axis=0))
-            if scalar_max is None:
-                np.testing.assert_array_equal(ranges, ref_ranges)
-            else:  # the vectorised Newton batches differ with pruning: rounding only
-                np.testing.assert_allclose(ranges, ref_ranges, rtol=0.0, atol=1e-12)
-            assert len(fast) == len(ref) == len(radar.sensors)
-            for a, b, col in zip(fast, ref, dist.T, strict=True):
-                assert a.shape == b.shape == (min(k, int(np.isfinite(col).sum())), 4)
-                if scalar_max is None:
-                    np.testing.assert_array_equal(a, b)
-                else:
-                    np.testing.assert_allclose(a, b, rtol=0.0, atol=1e-12)
-                # The straightforward targets are the k smallest per-primitive ranges.
-                np.testing.assert_array_equal(b[:, 0], np.sort(col)[: len(b)])
-            scan = radar.scan(0.0, p, rot)
-            for a, b in zip(scan.targets, fast, strict=True):
-                np.testing.assert_array_equal(a, b)
-    finally:
-        geometry._SCALAR_MAX = old
+    for p, rot in _poses(rng, world, 4):
+        ranges, fast = radar.true_targets(p, rot)
+        ref_ranges, ref = radar.true_targets(p, rot, prune=False)
+        dist, _ = radar.true_hits(p, rot)
+        np.testing.assert_array_equal(ref_ranges, dist.min(axis=0))
+        np.testing.assert_array_equal(ranges, ref_ranges)
+        assert len(fast) == len(ref) == len(radar.sensors)
+        for a, b, col in zip(fast, ref, dist.T, strict=True):
+            assert a.shape == b.shape == (min(k, int(np.isfinite(col).sum())), 4)
+            np.testing.assert_array_equal(a, b)
+            # The straightforward targets are the k smallest per-primitive ranges.
+            np.testing.assert_array_equal(b[:, 0], np.sort(col)[: len(b)])
+        scan = radar.scan(0.0, p, rot)
+        for a, b in zip(scan.targets, fast, strict=True):
+            np.testing.assert_array_equal(a, b)

@@ -80,8 +80,20 @@ def corrupt(
         Corrupted detections, re-sorted nearest first.
     """
     r = np.array(ranges, dtype=float)
+    if targets is None:
+        tg = None
+    elif not (faults.p_miss or faults.p_false or faults.noise_std or faults.p_outlier):
+        tg = list(targets)  # only directions may change: new arrays where they do
+        if faults.angle_std > 0.0:
+            for i, t in enumerate(tg):
+                if len(t):
+                    t = t.copy()
+                    t[:, 1:] = _perturb_directions(t[:, 1:], faults.angle_std, rng)
+                    tg[i] = t
+        return r, tg
+    else:
+        tg = [t.copy() for t in targets]
     s = len(r)
-    tg = None if targets is None else [t.copy() for t in targets]
     if faults.p_miss > 0.0:
         miss = (rng.random(s) < faults.p_miss) & np.isfinite(r)
         r[miss] = np.inf
@@ -106,24 +118,37 @@ def corrupt(
     if faults.noise_std > 0.0:
         noise = rng.normal(0.0, faults.noise_std, s)
         r = np.where(np.isfinite(r), np.maximum(r + noise, 0.0), r)
-        if tg is not None:
-            for t in tg:
-                if len(t):
-                    t[:, 0] = np.maximum(t[:, 0] + rng.normal(0.0, faults.noise_std, len(t)), 0.0)
+    if tg is None:
+        if faults.p_outlier > 0.0:
+            jump = (rng.random(s) < faults.p_outlier) & np.isfinite(r)
+            sign = np.where(rng.random(s) < 0.5, -1.0, 1.0)
+            r = np.where(jump, np.maximum(r + sign * faults.outlier_magnitude, 0.0), r)
+        return r, None
+    # Targets of all sensors as one table, sensor by sensor in order.
+    counts = [len(t) for t in tg]
+    table = np.concatenate(tg) if sum(counts) else np.zeros((0, 4))
+    first = np.cumsum([0, *counts[:-1]])
+    if faults.noise_std > 0.0 and len(table):
+        table[:, 0] = np.maximum(table[:, 0] + rng.normal(0.0, faults.noise_std, len(table)), 0.0)
     if faults.p_outlier > 0.0:
         jump = (rng.random(s) < faults.p_outlier) & np.isfinite(r)
         sign = np.where(rng.random(s) < 0.5, -1.0, 1.0)
         r = np.where(jump, np.maximum(r + sign * faults.outlier_magnitude, 0.0), r)
-        if tg is not None:
-            for i in np.flatnonzero(jump):
-                if len(tg[i]):
-                    tg[i][0, 0] = r[i]
-    if tg is not None:
-        for i, t in enumerate(tg):
-            if len(t):
-                t[:, 1:] = _perturb_directions(t[:, 1:], faults.angle_std, rng)
-                tg[i] = t[np.argsort(t[:, 0], kind="stable")]
-                # The reported nearest range and the nearest target agree.
-                if faults.noise_std > 0.0 or faults.p_outlier > 0.0:
-                    r[i] = tg[i][0, 0] if np.isfinite(r[i]) else r[i]
-    return r, tg
+        for i in np.flatnonzero(jump):
+            if counts[i]:
+                table[first[i], 0] = r[i]
+    if faults.angle_std > 0.0:
+        for i in range(s):
+            if counts[i]:
+                rows = slice(first[i], first[i] + counts[i])
+                table[rows, 1:] = _perturb_directions(table[rows, 1:], faults.angle_std, rng)
+    # Nearest first within each sensor (stable), then the reported range follows it.
+    sensor = np.repeat(np.arange(s), counts)
+    table = table[np.lexsort((table[:, 0], sensor))]
+    out = [EMPTY_TARGETS] * s
+    for i in np.flatnonzero(counts).tolist():
+        out[i] = table[first[i] : first[i] + counts[i]]
+    if (faults.noise_std > 0.0 or faults.p_outlier > 0.0) and len(table):
+        has = np.array(counts) > 0
+        r = np.where(has & np.isfinite(r), table[np.minimum(first, len(table) - 1), 0], r)
+    return r, out

@@ -13,6 +13,7 @@ The whole period is one SX graph (no Python in the millisecond loop).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import casadi as ca
@@ -51,10 +52,17 @@ class TickResult:
     forces: np.ndarray
 
 
-def _vector(name: str, value: np.ndarray, size: int) -> np.ndarray:
+def _shaped(name: str, value: np.ndarray, size: int) -> np.ndarray:
+    """``value`` as a float vector of ``size`` entries, else InputError naming ``name``."""
     arr = np.asarray(value, dtype=float).reshape(-1)
     if arr.shape != (size,):
         raise InputError(f"{name} must have shape ({size},), got {np.shape(value)}")
+    return arr
+
+
+def _vector(name: str, value: np.ndarray, size: int) -> np.ndarray:
+    """:func:`_shaped`, and finite, else InputError naming ``name``."""
+    arr = _shaped(name, value, size)
     if not np.all(np.isfinite(arr)):
         raise InputError(f"{name} must be finite, got {arr.tolist()}")
     return arr
@@ -121,13 +129,10 @@ class LowLevelStack:
     def _setup_buffers(self) -> None:
         buf, trigger = self._runner.buffer()
         n = self.n_att
-        self._in = [
-            np.zeros(STATE_SIZE),
-            np.zeros(REFERENCE_SIZE),
-            np.zeros(1),
-            np.zeros(3),
-            np.zeros(1),
-        ]
+        # the inputs are views of one vector, so one sum tests them all for finiteness
+        self._in_flat = np.zeros(STATE_SIZE + REFERENCE_SIZE + 5)
+        cuts = np.cumsum([STATE_SIZE, REFERENCE_SIZE, 1, 3])
+        self._in = np.split(self._in_flat, cuts)
         self._out = [
             np.zeros(STATE_SIZE),
             np.zeros(REFERENCE_SIZE),
@@ -208,13 +213,20 @@ class LowLevelStack:
         """
         flag = mode_flag(mode)
         yaw = float(yaw)
-        if not np.isfinite(yaw):
+        if not math.isfinite(yaw):
             raise InputError(f"yaw must be finite, got {yaw!r}")
-        self._in[0][:] = _vector("x", x, STATE_SIZE)
-        self._in[1][:] = _vector("xr", xr, REFERENCE_SIZE)
+        x_in, xr_in, target_in = self._in[0], self._in[1], self._in[3]
+        x_in[:] = _shaped("x", x, STATE_SIZE)
+        xr_in[:] = _shaped("xr", xr, REFERENCE_SIZE)
+        target_in[:] = _shaped("target", target, 3)
         self._in[2][0] = flag
-        self._in[3][:] = _vector("target", target, 3)
         self._in[4][0] = yaw
+        # one finiteness test for all inputs (a sum is finite iff every term is, short of
+        # overflow, which the per-argument test then tells apart)
+        if not math.isfinite(float(self._in_flat.sum())):
+            for name, arr in (("x", x_in), ("xr", xr_in), ("target", target_in)):
+                if not np.all(np.isfinite(arr)):
+                    raise InputError(f"{name} must be finite, got {arr.tolist()}")
         self._trigger()
         n = self.n_att
         # casadi stores matrices column-major

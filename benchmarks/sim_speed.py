@@ -64,7 +64,7 @@ def fly(sim: Simulator) -> tuple[float, dict[str, float]]:
 
 
 def rotorpy_factor(duration: float, start: np.ndarray, goal: np.ndarray) -> float | None:
-    """Real-time factor of RotorPy's bare loop on a step ``start`` -> ``goal`` (None: no rotorpy)."""
+    """Real-time factor of RotorPy's bare loop on a step ``start`` -> ``goal`` (None: none)."""
     try:
         from rotorpy.controllers.quadrotor_control import SE3Control
         from rotorpy.trajectories.hover_traj import HoverTraj

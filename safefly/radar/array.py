@@ -24,6 +24,8 @@ from safefly.world.world import World
 # Tank walls as half-spaces n·x >= h: x = 0, y = 0, z = 0, then x = Lx, y = Ly, z = Lz.
 _WALL_NORMALS = np.vstack([-np.eye(3), np.eye(3)])
 _WALL_NORMALS.setflags(write=False)
+_NO_ROWS = np.zeros(0, dtype=np.int64)
+_NO_ROWS.setflags(write=False)
 
 
 class RadarArray:
@@ -77,8 +79,7 @@ class RadarArray:
         counts = np.cumsum([6, len(pk.cyl_index), len(pk.seg_index), len(pk.box_index)])
         self._n_rows = int(counts[-1])
         self._tank = tuple(float(v) for v in pk.tank_size)
-        self._seg_d = pk.seg_b - pk.seg_a
-        self._seg_inv_dd = 1.0 / (self._seg_d * self._seg_d).sum(axis=1)
+        self._hull = _bounding_capsules(world)
         self._cyl_rows = np.arange(counts[0], counts[1])
         self._seg_rows = np.arange(counts[1], counts[2])
         self._box_rows = np.arange(counts[2], counts[3])
@@ -194,55 +195,50 @@ class RadarArray:
                 ),
             )
         opts = {"with_points": per_primitive}
-        if len(pk.cyl_index):
-            c = pk.cyl_center - p[:2]
-            z = pk.cyl_z - pz
-            gap_r = np.maximum(np.hypot(c[:, 0], c[:, 1]) - pk.cyl_radius, 0.0)
-            gap_z = np.maximum(np.maximum(z[:, 0], -z[:, 1]), 0.0)
-            near_c = np.flatnonzero(np.hypot(gap_r, gap_z) <= rmax)
-            if len(near_c):
-                res = cylinder_ranges(
-                    c[near_c],
-                    pk.cyl_radius[near_c],
-                    z[near_c],
-                    cones,
-                    rmax,
-                    bound=bound(self._first["cyl"], len(near_c)),
-                    **opts,
-                )
-                put(self._cyl_rows[near_c], res)
-        if len(pk.seg_index):
-            a0, b0 = pk.seg_a - p, pk.seg_b - p
-            dv = self._seg_d
-            tau = np.minimum(np.maximum(-(a0 * dv).sum(axis=1) * self._seg_inv_dd, 0.0), 1.0)
-            ax = a0 + tau[:, None] * dv
-            gap = np.sqrt((ax * ax).sum(axis=1)) - pk.seg_radius
-            near_s = np.flatnonzero(gap <= rmax)
-            if len(near_s):
-                res = segment_ranges(
-                    a0[near_s],
-                    b0[near_s],
-                    pk.seg_radius[near_s],
-                    cones,
-                    rmax,
-                    bound=bound(self._first["seg"], len(near_s)),
-                    **opts,
-                )
-                put(self._seg_rows[near_s], res)
-        if len(pk.box_index):
-            lo, hi = pk.box_min - p, pk.box_max - p
-            cl = np.minimum(np.maximum(lo, 0.0), hi)
-            near_b = np.flatnonzero((cl * cl).sum(axis=1) <= rmax * rmax)
-            if len(near_b):
-                res = box_ranges(
-                    lo[near_b],
-                    hi[near_b],
-                    cones,
-                    rmax,
-                    bound=bound(self._first["box"], len(near_b)),
-                    **opts,
-                )
-                put(self._box_rows[near_b], res)
+        # Bounding capsules cull the primitives with nothing within range in one pass.
+        h0, hd, inv, hr = self._hull
+        near_c = near_s = near_b = _NO_ROWS
+        if len(h0):
+            rel = p - h0
+            tau = np.minimum(np.maximum((rel * hd).sum(axis=1) * inv, 0.0), 1.0)
+            off = rel - tau[:, None] * hd
+            near = np.flatnonzero((off * off).sum(axis=1) <= (rmax + hr) ** 2)
+            n_cyl, n_seg = len(pk.cyl_index), len(pk.seg_index)
+            near_c = near[near < n_cyl]
+            near_s = near[(near >= n_cyl) & (near < n_cyl + n_seg)] - n_cyl
+            near_b = near[near >= n_cyl + n_seg] - n_cyl - n_seg
+        if len(near_c):
+            res = cylinder_ranges(
+                pk.cyl_center[near_c] - p[:2],
+                pk.cyl_radius[near_c],
+                pk.cyl_z[near_c] - pz,
+                cones,
+                rmax,
+                bound=bound(self._first["cyl"], len(near_c)),
+                **opts,
+            )
+            put(self._cyl_rows[near_c], res)
+        if len(near_s):
+            res = segment_ranges(
+                pk.seg_a[near_s] - p,
+                pk.seg_b[near_s] - p,
+                pk.seg_radius[near_s],
+                cones,
+                rmax,
+                bound=bound(self._first["seg"], len(near_s)),
+                **opts,
+            )
+            put(self._seg_rows[near_s], res)
+        if len(near_b):
+            res = box_ranges(
+                pk.box_min[near_b] - p,
+                pk.box_max[near_b] - p,
+                cones,
+                rmax,
+                bound=bound(self._first["box"], len(near_b)),
+                **opts,
+            )
+            put(self._box_rows[near_b], res)
         if per_primitive:
             return np.where(dist <= rmax, dist, np.inf), points
         return np.where(best <= rmax, best, np.inf), None
@@ -409,3 +405,28 @@ class RadarArray:
         # inf sorts last, so the finite detections of each sensor are a prefix.
         counts = np.isfinite(table[:, :, 0]).sum(axis=1).tolist()
         return [table[i, :c].copy() for i, c in enumerate(counts)]
+
+
+def _bounding_capsules(world: World) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """A capsule containing each primitive: cylinders, then segments, then boxes.
+
+    Cylinders: their axis with their radius; segments: themselves; boxes: the
+    segment through the centre along the longest edge, with the half-diagonal of
+    the cross-section as radius. Returns the axis starts (n, 3), axis vectors
+    (n, 3), ``1 / |axis|²`` (n,) (0 for a point) and radii (n,) [m].
+    """
+    pk = world.packed
+    mc = len(pk.cyl_index)
+    cyl_a = np.column_stack([pk.cyl_center, pk.cyl_z[:, 0]]) if mc else np.zeros((0, 3))
+    cyl_d = np.column_stack([np.zeros((mc, 2)), pk.cyl_z[:, 1] - pk.cyl_z[:, 0]])
+    size = pk.box_max - pk.box_min
+    long = np.argmax(size, axis=1) if len(size) else np.zeros(0, dtype=int)
+    along = np.eye(3)[long] * size
+    box_a = pk.box_min + 0.5 * (size - along)
+    box_r = 0.5 * np.sqrt((size * size).sum(axis=1) - (along * along).sum(axis=1))
+    start = np.concatenate([cyl_a, pk.seg_a, box_a])
+    axis = np.concatenate([cyl_d, pk.seg_b - pk.seg_a, along])
+    dd = (axis * axis).sum(axis=1)
+    inv = np.where(dd > 0.0, 1.0 / np.where(dd > 0.0, dd, 1.0), 0.0)
+    radius = np.concatenate([pk.cyl_radius, pk.seg_radius, box_r])
+    return start, axis, inv, radius

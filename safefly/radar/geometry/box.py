@@ -91,6 +91,8 @@ def _in_plane(pa: list[float], bounds: list[float]) -> tuple[float, Point]:
             continue
         value = bounds[f]
         x0 = [value * ((1.0 if c == axis else 0.0) - ak * pa[c]) / denom for c in range(3)]
+        if x0[0] * x0[0] + x0[1] * x0[1] + x0[2] * x0[2] >= best * best:
+            continue  # the whole line is no nearer than the best face so far
         sq = math.sqrt(denom)
         if axis == 0:
             d = (0.0, -pa[2] / sq, pa[1] / sq)

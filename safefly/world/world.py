@@ -95,49 +95,55 @@ def _points(points: np.ndarray) -> np.ndarray:
     return p
 
 
-def _tank_query(size: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Signed distance (N,) and closest surface point (N, 3) for the tank."""
-    inside = np.all((p >= 0.0) & (p <= size), axis=1)
-    clipped = np.clip(p, 0.0, size)
-    out_dist = np.linalg.norm(p - clipped, axis=1)
+def _tank_query(
+    size: np.ndarray, p: np.ndarray, with_points: bool
+) -> tuple[np.ndarray, np.ndarray | None]:
+    """Signed distance (N,) and, if asked, the closest surface point (N, 3) for the tank."""
+    clipped = np.minimum(np.maximum(p, 0.0), size)
+    gap = p - clipped
+    out_dist = np.sqrt((gap * gap).sum(axis=1))
     # Inside: nearest wall.
     walls = np.concatenate([p, size - p], axis=1)  # (N, 6)
+    in_dist = walls.min(axis=1)
+    inside = in_dist >= 0.0
+    dist = np.where(inside, in_dist, -out_dist)
+    if not with_points:
+        return dist, None
     k = np.argmin(walls, axis=1)
-    in_dist = walls[np.arange(len(p)), k]
     proj = p.copy()
     axis = k % 3
     proj[np.arange(len(p)), axis] = np.where(k < 3, 0.0, size[axis])
-    dist = np.where(inside, in_dist, -out_dist)
-    closest = np.where(inside[:, None], proj, clipped)
-    return dist, closest
+    return dist, np.where(inside[:, None], proj, clipped)
 
 
-def _box_query(lo: np.ndarray, hi: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Signed distance (N, mb) and closest surface points (N, mb, 3) for boxes."""
+def _box_query(
+    lo: np.ndarray, hi: np.ndarray, p: np.ndarray, with_points: bool
+) -> tuple[np.ndarray, np.ndarray | None]:
+    """Signed distance (N, mb) and, if asked, closest surface points (N, mb, 3) for boxes."""
     q = p[:, None, :]  # (N, 1, 3)
-    clipped = np.clip(q, lo, hi)  # (N, mb, 3)
-    out_dist = np.linalg.norm(q - clipped, axis=2)
+    clipped = np.minimum(np.maximum(q, lo), hi)  # (N, mb, 3)
+    gap = q - clipped
+    out_dist = np.sqrt((gap * gap).sum(axis=2))
     faces = np.concatenate([q - lo, hi - q], axis=2)  # (N, mb, 6), > 0 inside
+    in_depth = faces.min(axis=2)
+    inside = in_depth >= 0.0
+    dist = np.where(inside, -in_depth, out_dist)
+    if not with_points:
+        return dist, None
     k = np.argmin(faces, axis=2)
-    in_depth = np.take_along_axis(faces, k[..., None], axis=2)[..., 0]
-    inside = np.all(faces >= 0.0, axis=2)
     bounds = np.concatenate([lo, hi], axis=1)  # (mb, 6), face k lies at bounds[k]
     target = np.take_along_axis(np.broadcast_to(bounds, faces.shape), k[..., None], axis=2)
     proj = np.broadcast_to(q, clipped.shape).copy()
     np.put_along_axis(proj, (k % 3)[..., None], target, axis=2)
-    dist = np.where(inside, -in_depth, out_dist)
-    closest = np.where(inside[..., None], proj, clipped)
-    return dist, closest
+    return dist, np.where(inside[..., None], proj, clipped)
 
 
 def _cylinder_query(
-    center: np.ndarray, radius: np.ndarray, z: np.ndarray, p: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """Signed distance (N, mc) and closest surface points (N, mc, 3) for vertical cylinders."""
+    center: np.ndarray, radius: np.ndarray, z: np.ndarray, p: np.ndarray, with_points: bool
+) -> tuple[np.ndarray, np.ndarray | None]:
+    """Signed distance (N, mc) and, if asked, closest surface points (N, mc, 3) for cylinders."""
     rel = p[:, None, :2] - center  # (N, mc, 2)
-    rho = np.linalg.norm(rel, axis=2)
-    safe_rho = np.where(rho > _TINY, rho, 1.0)
-    unit = np.where((rho > _TINY)[..., None], rel / safe_rho[..., None], np.array([1.0, 0.0]))
+    rho = np.sqrt((rel * rel).sum(axis=2))
     pz = p[:, None, 2]
     q_r = rho - radius
     zc = 0.5 * (z[:, 0] + z[:, 1])
@@ -146,6 +152,11 @@ def _cylinder_query(
     outside = (q_r > 0.0) | (q_z > 0.0)
     out_dist = np.hypot(np.maximum(q_r, 0.0), np.maximum(q_z, 0.0))
     in_dist = np.maximum(q_r, q_z)  # <= 0 inside
+    dist = np.where(outside, out_dist, in_dist)
+    if not with_points:
+        return dist, None
+    safe_rho = np.where(rho > _TINY, rho, 1.0)
+    unit = np.where((rho > _TINY)[..., None], rel / safe_rho[..., None], np.array([1.0, 0.0]))
     # Closest point when outside: clamp radially and in z.
     xy_out = center + unit * np.minimum(rho, radius)[..., None]
     z_out = np.clip(pz, z[:, 0], z[:, 1])
@@ -156,21 +167,22 @@ def _cylinder_query(
     z_in = np.where(lateral, pz, cap)
     xy = np.where(outside[..., None], xy_out, xy_in)
     zz = np.where(outside, z_out, z_in)
-    dist = np.where(outside, out_dist, in_dist)
     return dist, np.concatenate([xy, zz[..., None]], axis=2)
 
 
 def _segment_query(
-    a: np.ndarray, b: np.ndarray, radius: np.ndarray, p: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """Signed distance (N, ms) and closest surface points (N, ms, 3) for capsules."""
+    a: np.ndarray, b: np.ndarray, radius: np.ndarray, p: np.ndarray, with_points: bool
+) -> tuple[np.ndarray, np.ndarray | None]:
+    """Signed distance (N, ms) and, if asked, closest surface points (N, ms, 3) for capsules."""
     d = b - a  # (ms, 3)
-    dd = np.einsum("ij,ij->i", d, d)
+    dd = (d * d).sum(axis=1)
     rel = p[:, None, :] - a  # (N, ms, 3)
-    tau = np.clip(np.einsum("nij,ij->ni", rel, d) / dd, 0.0, 1.0)
+    tau = np.minimum(np.maximum((rel * d).sum(axis=2) / dd, 0.0), 1.0)
     axis_pt = a + tau[..., None] * d
     off = p[:, None, :] - axis_pt
-    dist_axis = np.linalg.norm(off, axis=2)
+    dist_axis = np.sqrt((off * off).sum(axis=2))
+    if not with_points:
+        return dist_axis - radius, None
     # Fallback direction when the point is on the axis: any unit vector normal to d.
     helper = np.where(
         np.abs(d[:, :1]) < 0.9 * np.sqrt(dd)[:, None], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]
@@ -219,23 +231,28 @@ class World:
         """The world global planners may see: the tank and the ``known=True`` obstacles."""
         return World(self.tank, tuple(o for o in self.obstacles if o.known))
 
-    def _query(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Per-primitive signed distances (N, n+1) and closest points (N, n+1, 3)."""
+    def _query(
+        self, points: np.ndarray, with_points: bool = True
+    ) -> tuple[np.ndarray, np.ndarray | None]:
+        """Per-primitive signed distances (N, n+1) and closest points (N, n+1, 3) or None."""
         p = _points(points)
         pk = self.packed
         n_obs = len(self.obstacles)
         dist = np.empty((len(p), n_obs + 1))
-        closest = np.empty((len(p), n_obs + 1, 3))
-        dist[:, 0], closest[:, 0] = _tank_query(pk.tank_size, p)
+        closest = np.empty((len(p), n_obs + 1, 3)) if with_points else None
+        parts = [(np.zeros(1, dtype=int), _tank_query(pk.tank_size, p, with_points))]
         if len(pk.cyl_index):
-            d, c = _cylinder_query(pk.cyl_center, pk.cyl_radius, pk.cyl_z, p)
-            dist[:, 1 + pk.cyl_index], closest[:, 1 + pk.cyl_index] = d, c
+            q = _cylinder_query(pk.cyl_center, pk.cyl_radius, pk.cyl_z, p, with_points)
+            parts.append((1 + pk.cyl_index, q))
         if len(pk.seg_index):
-            d, c = _segment_query(pk.seg_a, pk.seg_b, pk.seg_radius, p)
-            dist[:, 1 + pk.seg_index], closest[:, 1 + pk.seg_index] = d, c
+            q = _segment_query(pk.seg_a, pk.seg_b, pk.seg_radius, p, with_points)
+            parts.append((1 + pk.seg_index, q))
         if len(pk.box_index):
-            d, c = _box_query(pk.box_min, pk.box_max, p)
-            dist[:, 1 + pk.box_index], closest[:, 1 + pk.box_index] = d, c
+            parts.append((1 + pk.box_index, _box_query(pk.box_min, pk.box_max, p, with_points)))
+        for cols, (d, c) in parts:
+            dist[:, cols] = d.reshape(len(p), -1)
+            if closest is not None:
+                closest[:, cols] = c.reshape(len(p), -1, 3)  # type: ignore[union-attr]
         return dist, closest
 
     def obstacle_distances(self, points: np.ndarray) -> np.ndarray:
@@ -252,7 +269,7 @@ class World:
             Column 0 the tank, then ``obstacles`` in order [m]; > 0 in free
             space, < 0 inside the primitive (outside the tank for column 0).
         """
-        return self._query(points)[0]
+        return self._query(points, with_points=False)[0]
 
     def distance(self, points: np.ndarray) -> np.ndarray:
         """Signed distance to the nearest obstacle surface [m], shape (N,).
@@ -264,6 +281,7 @@ class World:
     def nearest(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Signed distance (N,) and the closest obstacle-surface point (N, 3) [m]."""
         dist, closest = self._query(points)
+        assert closest is not None
         k = np.argmin(dist, axis=1)
         rows = np.arange(len(dist))
         return dist[rows, k], closest[rows, k]

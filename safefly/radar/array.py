@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
@@ -24,8 +25,6 @@ from safefly.world.world import World
 # Tank walls as half-spaces n·x >= h: x = 0, y = 0, z = 0, then x = Lx, y = Ly, z = Lz.
 _WALL_NORMALS = np.vstack([-np.eye(3), np.eye(3)])
 _WALL_NORMALS.setflags(write=False)
-_NO_ROWS = np.zeros(0, dtype=np.int64)
-_NO_ROWS.setflags(write=False)
 
 
 class RadarArray:
@@ -80,10 +79,11 @@ class RadarArray:
         self._n_rows = int(counts[-1])
         self._tank = tuple(float(v) for v in pk.tank_size)
         self._hull = _bounding_capsules(world)
-        self._cyl_rows = np.arange(counts[0], counts[1])
-        self._seg_rows = np.arange(counts[1], counts[2])
-        self._box_rows = np.arange(counts[2], counts[3])
-        self._first = {"cyl": int(counts[0]), "seg": int(counts[1]), "box": int(counts[2])}
+        self._kinds = (
+            ("cyl", int(counts[0]), int(counts[1])),
+            ("seg", int(counts[1]), int(counts[2])),
+            ("box", int(counts[2]), int(counts[3])),
+        )
         self.reset()
 
     def reset(self) -> None:
@@ -149,7 +149,6 @@ class RadarArray:
         or larger than the exact range.
         """
         cones = self._pyramids.rotated(rot)
-        pk = self.world.packed
         rmax = self.config.max_range
         n_s = len(self.sensors)
         if per_primitive:
@@ -194,54 +193,48 @@ class RadarArray:
                     with_points=per_primitive,
                 ),
             )
-        opts = {"with_points": per_primitive}
-        # Bounding capsules cull the primitives with nothing within range in one pass.
-        h0, hd, inv, hr = self._hull
-        near_c = near_s = near_b = _NO_ROWS
-        if len(h0):
-            rel = p - h0
-            tau = np.minimum(np.maximum((rel * hd).sum(axis=1) * inv, 0.0), 1.0)
-            off = rel - tau[:, None] * hd
-            near = np.flatnonzero((off * off).sum(axis=1) <= (rmax + hr) ** 2)
-            n_cyl, n_seg = len(pk.cyl_index), len(pk.seg_index)
-            near_c = near[near < n_cyl]
-            near_s = near[(near >= n_cyl) & (near < n_cyl + n_seg)] - n_cyl
-            near_b = near[near >= n_cyl + n_seg] - n_cyl - n_seg
-        if len(near_c):
-            res = cylinder_ranges(
-                pk.cyl_center[near_c] - p[:2],
-                pk.cyl_radius[near_c],
-                pk.cyl_z[near_c] - pz,
+        for ranges_of, first, rows, args in self._near_primitives(p):
+            res = ranges_of(
+                *args,
                 cones,
                 rmax,
-                bound=bound(self._first["cyl"], len(near_c)),
-                **opts,
+                with_points=per_primitive,
+                bound=bound(first, len(rows)),
             )
-            put(self._cyl_rows[near_c], res)
-        if len(near_s):
-            res = segment_ranges(
-                pk.seg_a[near_s] - p,
-                pk.seg_b[near_s] - p,
-                pk.seg_radius[near_s],
-                cones,
-                rmax,
-                bound=bound(self._first["seg"], len(near_s)),
-                **opts,
-            )
-            put(self._seg_rows[near_s], res)
-        if len(near_b):
-            res = box_ranges(
-                pk.box_min[near_b] - p,
-                pk.box_max[near_b] - p,
-                cones,
-                rmax,
-                bound=bound(self._first["box"], len(near_b)),
-                **opts,
-            )
-            put(self._box_rows[near_b], res)
+            put(rows, res)
         if per_primitive:
             return np.where(dist <= rmax, dist, np.inf), points
         return np.where(best <= rmax, best, np.inf), None
+
+    def _near_primitives(self, p: np.ndarray) -> list[tuple[Any, int, np.ndarray, tuple]]:
+        """Per primitive type with something within range of ``p`` (3,) [m]: its range
+        function, its first row, the rows of the near primitives and their apex-centred
+        parameters. Bounding capsules cull all primitives in one pass (a superset:
+        the range functions test exactly)."""
+        h0, hd, inv, hr = self._hull
+        if not len(h0):
+            return []
+        rel = p - h0
+        tau = np.minimum(np.maximum((rel * hd).sum(axis=1) * inv, 0.0), 1.0)
+        off = rel - tau[:, None] * hd
+        near = np.flatnonzero((off * off).sum(axis=1) <= (self.config.max_range + hr) ** 2)
+        pk = self.world.packed
+        out: list[tuple[Any, int, np.ndarray, tuple]] = []
+        for kind, first, stop in self._kinds:
+            i = near[(near >= first - 6) & (near < stop - 6)] - (first - 6)
+            if not len(i):
+                continue
+            if kind == "cyl":
+                fn, args = (
+                    cylinder_ranges,
+                    (pk.cyl_center[i] - p[:2], pk.cyl_radius[i], pk.cyl_z[i] - p[2]),
+                )
+            elif kind == "seg":
+                fn, args = segment_ranges, (pk.seg_a[i] - p, pk.seg_b[i] - p, pk.seg_radius[i])
+            else:
+                fn, args = box_ranges, (pk.box_min[i] - p, pk.box_max[i] - p)
+            out.append((fn, first, first + i, args))
+        return out
 
     # ------------------------------------------------------------------ scan
 

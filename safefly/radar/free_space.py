@@ -139,16 +139,6 @@ class _Geometry:
     reach: int  # max |column offset| [cells]
 
 
-def _ragged(lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Expand inclusive integer intervals ``[lo, hi]`` (C,): (column index, value) per item."""
-    counts = np.maximum(hi - lo + 1, 0)
-    total = int(counts.sum())
-    col = np.repeat(np.arange(len(lo)), counts)
-    start = np.cumsum(counts) - counts
-    val = lo[col] + (np.arange(total) - start[col])
-    return col, val
-
-
 class FreeSpaceMemory:
     """World-frame memory of certainly-free cells fed by boolean scans.
 
@@ -457,32 +447,48 @@ class FreeSpaceMemory:
             # marking stays in the grid; bounding also sees the never-free cells just outside
             lo = np.maximum(lo, np.where(mark, kz_min, kz_min - 1))
             hi = np.minimum(hi, np.where(mark, kz_max, kz_max + 1))
-            item, kz = _ragged(lo, hi)
-            n_items = int(np.count_nonzero(mark[item])) if n_mark else 0
-            pair = col[item]
+            # Expand the intervals to cells. Pairs are sorted by sensor row, so the marking
+            # pairs, their cells, and then each bounding sensor's cells are contiguous.
+            counts = np.maximum(hi - lo + 1, 0)
+            start = np.cumsum(counts) - counts
+            n_pm = int(np.count_nonzero(mark))  # marking pairs
+            n_items = int(counts[:n_pm].sum())
+            # flat grid index of cell k of a pair: its column's bottom cell + k
+            first_flat = base + geom.col_flat[col] + lo - start
             if n_items:
-                flat = base + geom.col_flat[pair[:n_items]] + kz[:n_items]
-                fu[flat] = np.maximum(fu[flat], stamps[sens[item[:n_items]]] + cfg.ttl)
+                flat = np.arange(n_items) + np.repeat(first_flat[:n_pm], counts[:n_pm])
+                until = stamps[empty] + cfg.ttl
+                if until.min() == until.max():
+                    value: float | np.ndarray = float(until[0])
+                else:
+                    value = np.repeat((stamps[sens[:n_pm]] + cfg.ttl), counts[:n_pm])
+                fu[flat] = np.maximum(fu[flat], value)
                 marked = n_items
             if det.size:
-                q_pair, q_kz = pair[n_items:], kz[n_items:]
+                q_counts = counts[n_pm:]
+                q_index = np.arange(n_items, n_items + int(q_counts.sum()))
+                q_kz = q_index - np.repeat((start - lo)[n_pm:], q_counts)
                 valid = (q_kz >= kz_min) & (q_kz <= kz_max)
                 if col_ok is not None:
-                    valid &= col_ok[q_pair]
-                flat = base + geom.col_flat[q_pair] + q_kz
+                    valid &= np.repeat(col_ok[col[n_pm:]], q_counts)
+                flat = q_index + np.repeat(first_flat[n_pm:], q_counts)
                 free = np.zeros(len(q_kz), dtype=bool)
                 free[valid] = fu[flat[valid]] >= t
                 ez = np.maximum(np.abs(q_kz * cell + dz) - h, 0.0)
-                ex = np.maximum(np.abs(ccx[q_pair]) - h, 0.0)
-                ey = np.maximum(np.abs(ccy[q_pair]) - h, 0.0)
-                d2 = np.where(free, np.inf, ex * ex + ey * ey + ez * ez)
-                best = np.full(n, np.inf)
-                np.minimum.at(best, sens[item[n_items:]], d2)
+                ex = np.maximum(np.abs(ccx[col[n_pm:]]) - h, 0.0)
+                ey = np.maximum(np.abs(ccy[col[n_pm:]]) - h, 0.0)
+                d2 = np.where(free, np.inf, np.repeat(ex * ex + ey * ey, q_counts) + ez * ez)
+                # nearest not-free cell per detecting sensor (its cells are contiguous)
+                per_sensor = np.bincount(row[n_pm:] - n_mark, q_counts, minlength=det.size)
+                per_sensor = per_sensor.astype(np.int64)
+                best = np.full(det.size, np.inf)
+                some = per_sensor > 0
+                if some.any():
+                    starts = (np.cumsum(per_sensor) - per_sensor)[some]
+                    best[some] = np.minimum.reduceat(d2, starts)
                 # every meeting cell free: a moving object or a false return, assume the worst
-                found = np.isfinite(best[det])
-                bounds[det] = np.where(
-                    found, np.minimum(np.sqrt(best[det]), geom.max_range[det]), 0.0
-                )
+                found = np.isfinite(best)
+                bounds[det] = np.where(found, np.minimum(np.sqrt(best), geom.max_range[det]), 0.0)
 
         ranges = bounds.copy()
         lifted = derived | stale

@@ -72,6 +72,8 @@ class RadarArray:
         self._dead[list(faults.dead)] = True
         self._stale = np.zeros(n, dtype=bool)
         self._stale[list(faults.stale)] = True
+        self._stale_list = np.flatnonzero(self._stale).tolist()
+        self._dead_list = np.flatnonzero(self._dead).tolist()
         self._healthy = ~self._dead
         self._healthy.setflags(write=False)
         pk = world.packed
@@ -275,17 +277,18 @@ class RadarArray:
         stamps = np.full(n, t)
         tgt = targets if targets is not None else [EMPTY_TARGETS] * n
         self._dropouts(t, stamps, detected, ranges, tgt)
-        for i in np.flatnonzero(self._stale):
+        for i in self._stale_list:
             if t < self.faults.stale_after or i not in self._frozen:
-                self._frozen[int(i)] = (t, bool(detected[i]), float(ranges[i]), tgt[i])
-            stamps[i], detected[i], ranges[i], frozen_t = self._frozen[int(i)]
+                self._frozen[i] = (t, bool(detected[i]), float(ranges[i]), tgt[i])
+            stamps[i], detected[i], ranges[i], frozen_t = self._frozen[i]
             if targets is not None:
                 targets[i] = frozen_t
-        detected[self._dead] = False
-        ranges[self._dead] = np.nan
-        if targets is not None:
-            for i in np.flatnonzero(self._dead):
-                targets[i] = EMPTY_TARGETS
+        if self._dead_list:
+            detected[self._dead] = False
+            ranges[self._dead] = np.nan
+            if targets is not None:
+                for i in self._dead_list:
+                    targets[i] = EMPTY_TARGETS
         if mode == "boolean":
             ranges = np.full(n, np.nan)
         ranges.setflags(write=False)

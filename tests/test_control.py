@@ -161,6 +161,12 @@ def test_tick_shapes_and_bad_input(stack: LowLevelStack) -> None:
         stack.tick(x, res.xr, "position", np.zeros(2), 0.0)
     with pytest.raises(InputError, match="x"):
         stack.tick(np.full(12, np.nan), res.xr, "position", np.zeros(3), 0.0)
+    bad_xr = res.xr.copy()
+    bad_xr[4] = np.nan
+    with pytest.raises(InputError, match="xr must be finite"):
+        stack.tick(x, bad_xr, "position", np.zeros(3), 0.0)
+    with pytest.raises(InputError, match="target must be finite"):
+        stack.tick(x, res.xr, "velocity", np.array([0.0, np.inf, 0.0]), 0.0)
     with pytest.raises(ConfigError):
         Rates(attitude_hz=30.0)
     with pytest.raises(ConfigError):

@@ -42,6 +42,14 @@ def test_hand_computed_distances() -> None:
     np.testing.assert_allclose(per[2, 1], 2.0)
 
 
+def test_distances_with_and_without_closest_points_agree() -> None:
+    """``distance`` (no closest points) and ``nearest`` (with them) give the same values."""
+    w = _world()
+    pts = np.random.default_rng(5).uniform(-2.0, 22.0, (400, 3))
+    np.testing.assert_array_equal(w.nearest(pts)[0], w.distance(pts))
+    np.testing.assert_array_equal(w.obstacle_distances(pts), w._query(pts)[0])
+
+
 def test_signed_inside_and_outside() -> None:
     w = _world()
     pts = np.array([[5.0, 5.5, 5.0], [10.0, 10.0, 2.0], [10.0, 15.0, 10.1], [-1.0, 5.0, 5.0]])

@@ -129,7 +129,7 @@ class LowLevelStack:
     def _setup_buffers(self) -> None:
         buf, trigger = self._runner.buffer()
         n = self.n_att
-        # the inputs are views of one vector, so one sum tests them all for finiteness
+        # the inputs are views of one vector, so one test checks them all for finiteness
         self._in_flat = np.zeros(STATE_SIZE + REFERENCE_SIZE + 5)
         cuts = np.cumsum([STATE_SIZE, REFERENCE_SIZE, 1, 3])
         self._in = np.split(self._in_flat, cuts)
@@ -221,9 +221,7 @@ class LowLevelStack:
         target_in[:] = _shaped("target", target, 3)
         self._in[2][0] = flag
         self._in[4][0] = yaw
-        # one finiteness test for all inputs (a sum is finite iff every term is, short of
-        # overflow, which the per-argument test then tells apart)
-        if not math.isfinite(float(self._in_flat.sum())):
+        if not np.isfinite(self._in_flat).all():  # one test for all inputs, then name one
             for name, arr in (("x", x_in), ("xr", xr_in), ("target", target_in)):
                 if not np.all(np.isfinite(arr)):
                     raise InputError(f"{name} must be finite, got {arr.tolist()}")

@@ -17,8 +17,7 @@ from typing import Any
 import numpy as np
 
 from safefly.radar import RadarArray, RadarConfig, RadarFaults
-from safefly.scenarios import load_scenario
-from safefly.sim.loop import Simulator
+from safefly.scenarios import simulator
 from safefly.state import rotation_zxy
 from safefly.world import Box, Cylinder, Segment, Tank, World
 
@@ -90,7 +89,7 @@ def run_empty(
 
 def flown_tick(scenario: str = "valve-push") -> tuple[float, float]:
     """Median and p99 time of the high-level controller's tick [µs] flying ``scenario``."""
-    sim = Simulator(load_scenario(scenario))
+    sim = simulator(scenario)
     sim.run()  # warm-up
     ctrl = sim.controller
     update = ctrl.update

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
@@ -71,18 +72,20 @@ class RadarArray:
         self._dead[list(faults.dead)] = True
         self._stale = np.zeros(n, dtype=bool)
         self._stale[list(faults.stale)] = True
+        self._stale_list = np.flatnonzero(self._stale).tolist()
+        self._dead_list = np.flatnonzero(self._dead).tolist()
         self._healthy = ~self._dead
         self._healthy.setflags(write=False)
         pk = world.packed
         counts = np.cumsum([6, len(pk.cyl_index), len(pk.seg_index), len(pk.box_index)])
         self._n_rows = int(counts[-1])
         self._tank = tuple(float(v) for v in pk.tank_size)
-        self._seg_d = pk.seg_b - pk.seg_a
-        self._seg_inv_dd = 1.0 / (self._seg_d * self._seg_d).sum(axis=1)
-        self._cyl_rows = np.arange(counts[0], counts[1])
-        self._seg_rows = np.arange(counts[1], counts[2])
-        self._box_rows = np.arange(counts[2], counts[3])
-        self._first = {"cyl": int(counts[0]), "seg": int(counts[1]), "box": int(counts[2])}
+        self._hull = _bounding_capsules(world)
+        self._kinds = (
+            ("cyl", int(counts[0]), int(counts[1])),
+            ("seg", int(counts[1]), int(counts[2])),
+            ("box", int(counts[2]), int(counts[3])),
+        )
         self.reset()
 
     def reset(self) -> None:
@@ -148,7 +151,6 @@ class RadarArray:
         or larger than the exact range.
         """
         cones = self._pyramids.rotated(rot)
-        pk = self.world.packed
         rmax = self.config.max_range
         n_s = len(self.sensors)
         if per_primitive:
@@ -193,59 +195,48 @@ class RadarArray:
                     with_points=per_primitive,
                 ),
             )
-        opts = {"with_points": per_primitive}
-        if len(pk.cyl_index):
-            c = pk.cyl_center - p[:2]
-            z = pk.cyl_z - pz
-            gap_r = np.maximum(np.hypot(c[:, 0], c[:, 1]) - pk.cyl_radius, 0.0)
-            gap_z = np.maximum(np.maximum(z[:, 0], -z[:, 1]), 0.0)
-            near_c = np.flatnonzero(np.hypot(gap_r, gap_z) <= rmax)
-            if len(near_c):
-                res = cylinder_ranges(
-                    c[near_c],
-                    pk.cyl_radius[near_c],
-                    z[near_c],
-                    cones,
-                    rmax,
-                    bound=bound(self._first["cyl"], len(near_c)),
-                    **opts,
-                )
-                put(self._cyl_rows[near_c], res)
-        if len(pk.seg_index):
-            a0, b0 = pk.seg_a - p, pk.seg_b - p
-            dv = self._seg_d
-            tau = np.minimum(np.maximum(-(a0 * dv).sum(axis=1) * self._seg_inv_dd, 0.0), 1.0)
-            ax = a0 + tau[:, None] * dv
-            gap = np.sqrt((ax * ax).sum(axis=1)) - pk.seg_radius
-            near_s = np.flatnonzero(gap <= rmax)
-            if len(near_s):
-                res = segment_ranges(
-                    a0[near_s],
-                    b0[near_s],
-                    pk.seg_radius[near_s],
-                    cones,
-                    rmax,
-                    bound=bound(self._first["seg"], len(near_s)),
-                    **opts,
-                )
-                put(self._seg_rows[near_s], res)
-        if len(pk.box_index):
-            lo, hi = pk.box_min - p, pk.box_max - p
-            cl = np.minimum(np.maximum(lo, 0.0), hi)
-            near_b = np.flatnonzero((cl * cl).sum(axis=1) <= rmax * rmax)
-            if len(near_b):
-                res = box_ranges(
-                    lo[near_b],
-                    hi[near_b],
-                    cones,
-                    rmax,
-                    bound=bound(self._first["box"], len(near_b)),
-                    **opts,
-                )
-                put(self._box_rows[near_b], res)
+        for ranges_of, first, rows, args in self._near_primitives(p):
+            res = ranges_of(
+                *args,
+                cones,
+                rmax,
+                with_points=per_primitive,
+                bound=bound(first, len(rows)),
+            )
+            put(rows, res)
         if per_primitive:
             return np.where(dist <= rmax, dist, np.inf), points
         return np.where(best <= rmax, best, np.inf), None
+
+    def _near_primitives(self, p: np.ndarray) -> list[tuple[Any, int, np.ndarray, tuple]]:
+        """Per primitive type with something within range of ``p`` (3,) [m]: its range
+        function, its first row, the rows of the near primitives and their apex-centred
+        parameters. Bounding capsules cull all primitives in one pass (a superset:
+        the range functions test exactly)."""
+        h0, hd, inv, hr = self._hull
+        if not len(h0):
+            return []
+        rel = p - h0
+        tau = np.minimum(np.maximum((rel * hd).sum(axis=1) * inv, 0.0), 1.0)
+        off = rel - tau[:, None] * hd
+        near = np.flatnonzero((off * off).sum(axis=1) <= (self.config.max_range + hr) ** 2)
+        pk = self.world.packed
+        out: list[tuple[Any, int, np.ndarray, tuple]] = []
+        for kind, first, stop in self._kinds:
+            i = near[(near >= first - 6) & (near < stop - 6)] - (first - 6)
+            if not len(i):
+                continue
+            if kind == "cyl":
+                fn, args = (
+                    cylinder_ranges,
+                    (pk.cyl_center[i] - p[:2], pk.cyl_radius[i], pk.cyl_z[i] - p[2]),
+                )
+            elif kind == "seg":
+                fn, args = segment_ranges, (pk.seg_a[i] - p, pk.seg_b[i] - p, pk.seg_radius[i])
+            else:
+                fn, args = box_ranges, (pk.box_min[i] - p, pk.box_max[i] - p)
+            out.append((fn, first, first + i, args))
+        return out
 
     # ------------------------------------------------------------------ scan
 
@@ -286,17 +277,18 @@ class RadarArray:
         stamps = np.full(n, t)
         tgt = targets if targets is not None else [EMPTY_TARGETS] * n
         self._dropouts(t, stamps, detected, ranges, tgt)
-        for i in np.flatnonzero(self._stale):
+        for i in self._stale_list:
             if t < self.faults.stale_after or i not in self._frozen:
-                self._frozen[int(i)] = (t, bool(detected[i]), float(ranges[i]), tgt[i])
-            stamps[i], detected[i], ranges[i], frozen_t = self._frozen[int(i)]
+                self._frozen[i] = (t, bool(detected[i]), float(ranges[i]), tgt[i])
+            stamps[i], detected[i], ranges[i], frozen_t = self._frozen[i]
             if targets is not None:
                 targets[i] = frozen_t
-        detected[self._dead] = False
-        ranges[self._dead] = np.nan
-        if targets is not None:
-            for i in np.flatnonzero(self._dead):
-                targets[i] = EMPTY_TARGETS
+        if self._dead_list:
+            detected[self._dead] = False
+            ranges[self._dead] = np.nan
+            if targets is not None:
+                for i in self._dead_list:
+                    targets[i] = EMPTY_TARGETS
         if mode == "boolean":
             ranges = np.full(n, np.nan)
         ranges.setflags(write=False)
@@ -409,3 +401,28 @@ class RadarArray:
         # inf sorts last, so the finite detections of each sensor are a prefix.
         counts = np.isfinite(table[:, :, 0]).sum(axis=1).tolist()
         return [table[i, :c].copy() for i, c in enumerate(counts)]
+
+
+def _bounding_capsules(world: World) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """A capsule containing each primitive: cylinders, then segments, then boxes.
+
+    Cylinders: their axis with their radius; segments: themselves; boxes: the
+    segment through the centre along the longest edge, with the half-diagonal of
+    the cross-section as radius. Returns the axis starts (n, 3), axis vectors
+    (n, 3), ``1 / |axis|²`` (n,) (0 for a point) and radii (n,) [m].
+    """
+    pk = world.packed
+    mc = len(pk.cyl_index)
+    cyl_a = np.column_stack([pk.cyl_center, pk.cyl_z[:, 0]]) if mc else np.zeros((0, 3))
+    cyl_d = np.column_stack([np.zeros((mc, 2)), pk.cyl_z[:, 1] - pk.cyl_z[:, 0]])
+    size = pk.box_max - pk.box_min
+    long = np.argmax(size, axis=1) if len(size) else np.zeros(0, dtype=int)
+    along = np.eye(3)[long] * size
+    box_a = pk.box_min + 0.5 * (size - along)
+    box_r = 0.5 * np.sqrt((size * size).sum(axis=1) - (along * along).sum(axis=1))
+    start = np.concatenate([cyl_a, pk.seg_a, box_a])
+    axis = np.concatenate([cyl_d, pk.seg_b - pk.seg_a, along])
+    dd = (axis * axis).sum(axis=1)
+    inv = np.where(dd > 0.0, 1.0 / np.where(dd > 0.0, dd, 1.0), 0.0)
+    radius = np.concatenate([pk.cyl_radius, pk.seg_radius, box_r])
+    return start, axis, inv, radius

@@ -121,7 +121,8 @@ def fly(name: str, mode: str):
     """Fly built-in ``name`` with the radar in ``mode``.
 
     Returns the scenario, the log, the closed loop's CPU time and the hybrid layer's own
-    share of it (controller ticks without the radar safety filter underneath) [s].
+    share of it (controller ticks without the radar safety filter underneath) [s]. CPU
+    time of this thread: threads that earlier tests left in the process do not count.
     """
     sc = load_scenario(name)
     sc = dataclasses.replace(sc, radar=dataclasses.replace(sc.radar, mode=mode))
@@ -131,19 +132,19 @@ def fly(name: str, mode: str):
 
     def timed(key, fn):
         def call(*args, **kwargs):
-            c = time.process_time()
+            c = time.thread_time()
             try:
                 return fn(*args, **kwargs)
             finally:
-                spent[key] += time.process_time() - c
+                spent[key] += time.thread_time() - c
 
         return call
 
     ctl.update = timed("update", ctl.update)
     ctl.filter.filter = timed("filter", ctl.filter.filter)
-    c0 = time.process_time()
+    c0 = time.thread_time()
     log = sim.run()
-    return sc, log, time.process_time() - c0, spent["update"] - spent["filter"]
+    return sc, log, time.thread_time() - c0, spent["update"] - spent["filter"]
 
 
 # (scenario, radar mode, path bound as a multiple of the reference)

@@ -376,7 +376,7 @@ class SafetyFilter:
         task_rows = _task_rows(tasks, radar, state) if tasks else ()
         back = None
         if lay.recovery is not None:
-            back = self._recovery(lay, radar, np.where(chk.fault, np.inf, ranges), R)
+            back = self._recovery(lay, radar, chk.fault, ranges, R)
             if back is not None:
                 task_rows = [*task_rows, back]
         if lay.mu:
@@ -486,9 +486,7 @@ class SafetyFilter:
         soft_lb: np.ndarray,
         soft_ub: np.ndarray,
         task_rows: Sequence[TaskRow],
-    ) -> tuple[
-        tuple[np.ndarray, float, list[int]], tuple[LevelInfo, ...], np.ndarray, FilterStatus
-    ]:
+    ) -> tuple[_Checked, tuple[LevelInfo, ...], np.ndarray, FilterStatus]:
         """The cascade, then its fallbacks: ``(check, levels, slack, status)``."""
         ub = lay.ub
         cas = lay.cascade.solve(lay.lb, ub, soft_lb, soft_ub, v_p, v_prev, lam, task_rows)
@@ -513,21 +511,27 @@ class SafetyFilter:
         return stop, levels, _ZERO3, FilterStatus.FALLBACK_STOP
 
     def _recovery(
-        self, lay: _Layout, radar: RadarScan, ranges: np.ndarray, R: np.ndarray
+        self,
+        lay: _Layout,
+        radar: RadarScan,
+        fault: np.ndarray,
+        ranges: np.ndarray,
+        R: np.ndarray,
     ) -> TaskRow | None:
         """The retreat row when a reading is inside the margin (:mod:`~safefly.tasks.recovery`).
 
-        Directions: the sensors' boresights, or in ``targets`` mode the nearest target's
-        bearing.
+        Faulty sensors do not count. Directions: the sensors' boresights, or in
+        ``targets`` mode the nearest target's bearing.
         """
         cfg = self.config
         margin = cfg.margin + cfg.radius
+        ranges = np.where(fault, np.inf, ranges)
         if not min(ranges.tolist()) < margin - lay.recovery.deadband:
             return None
         dirs = lay.boresights.copy()
         if radar.mode == "targets":
             for i, tg in enumerate(radar.targets):
-                if len(tg):
+                if len(tg) and not fault[i]:
                     tg = np.asarray(tg, dtype=float)
                     k = int(np.argmin(tg[:, 0]))
                     dirs[i] = tg[k, 1:] / np.linalg.norm(tg[k, 1:])

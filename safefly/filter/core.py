@@ -363,14 +363,14 @@ class SafetyFilter:
             hard_A[lay.mb : lay.mb + lay.mt] = tgt.A
             ub[lay.mb : lay.mb + lay.mt] = tgt.ub
             constrained = constrained or bool(readings.use_targets.any())
+        soft_lb, soft_ub = _NEG_INF3, _POS_INF3
         if state is not None:
             v_now = np.asarray(state.velocity, dtype=float)
             if v_now.shape != (3,) or not np.isfinite(v_now).all():
                 raise InputError(f"state.velocity must be finite with shape (3,), got {v_now}")
-            reach = self._reach.reach
-            soft_lb, soft_ub = v_now - reach, v_now + reach
-        else:
-            soft_lb, soft_ub = _NEG_INF3, _POS_INF3
+            if constrained:  # with nothing in range, accelerations are the reference's
+                reach = self._reach.reach
+                soft_lb, soft_ub = v_now - reach, v_now + reach
         if self.tasks:
             tasks = (*tasks, *self.tasks)
         task_rows = _task_rows(tasks, radar, state) if tasks else ()

@@ -126,6 +126,9 @@ def fly(name: str, mode: str):
     """
     sc = load_scenario(name)
     sc = dataclasses.replace(sc, radar=dataclasses.replace(sc.radar, mode=mode))
+    if mode == "targets":  # the files opt out of the detection memory for range readings
+        table = {k: v for k, v in sc.filter.items() if k != "persistence"}
+        sc = dataclasses.replace(sc, filter=table)
     sim = simulator(sc)
     ctl = sim.controller
     spent = {"update": 0.0, "filter": 0.0}

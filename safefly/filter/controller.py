@@ -69,6 +69,18 @@ def scenario_filter_table(scenario: Any) -> dict[str, Any]:
     return table
 
 
+def filter_config_for(config: FilterConfig, radar_mode: str) -> FilterConfig:
+    """The filter's configuration for scans of ``radar_mode``.
+
+    With ``boolean_memory`` on, ``boolean`` scans reach the filter as the free-space
+    memory's conservative ranges, which already remember: the detection memory is for
+    measured ranges and targets, so it is off for them.
+    """
+    if radar_mode == "boolean" and config.boolean_memory:
+        return config.replace(persistence=False)
+    return config
+
+
 class SafetyController:
     """Pilot velocity (or a goal) → safe velocity command, once per high-level tick.
 
@@ -121,12 +133,8 @@ class SafetyController:
         radar = getattr(scenario, "radar", None)
         self.radar_mode = getattr(radar, "mode", "range")
         self.goal_gain, self.wall_gain = float(goal_gain), float(wall_gain)
-        # boolean scans reach the filter as the free-space memory's conservative ranges,
-        # which already remember; the detection memory is for measured ranges
-        derived = self.radar_mode == "boolean" and self.config.boolean_memory
         self.filter = SafetyFilter(
-            self.config.replace(persistence=False) if derived else self.config,
-            constraints=constraints,
+            filter_config_for(self.config, self.radar_mode), constraints=constraints
         )
         self._wall: WallFollow | None = None
         tank = getattr(getattr(scenario, "world", None), "tank", None)

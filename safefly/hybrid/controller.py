@@ -41,7 +41,11 @@ import numpy as np
 from safefly.controller import Command, Observation, TickDiagnostics
 from safefly.errors import ConfigError
 from safefly.filter.config import FilterConfig
-from safefly.filter.controller import SafetyController, scenario_filter_table
+from safefly.filter.controller import (
+    SafetyController,
+    filter_config_for,
+    scenario_filter_table,
+)
 from safefly.filter.core import SafetyFilter
 from safefly.hybrid.global_hqp import GlobalHQP, GlobalHQPConfig
 from safefly.hybrid.local_map import LocalMap, LocalMapConfig, mask_known
@@ -188,15 +192,12 @@ class HybridController:
             self.local_map = LocalMap(
                 predictor, known, LocalMapConfig(ttl=opt.ttl, tolerance=opt.tolerance)
             )
-        # The local map remembers what the radar saw for the planner. A range reading's
-        # detection-memory samples spread over the whole pyramid and close the gaps the
-        # planner threads, so with range readings (measured, or derived from boolean scans)
-        # the filter keeps single-scan readings unless [filter] persistence is set
-        # explicitly (targets points are exact and stay on).
-        mode = getattr(self.radar_config, "mode", None)
-        if mode in ("range", "boolean") and "persistence" not in table:
-            fc = fc.replace(persistence=False)
-        self.filter = SafetyFilter(fc) if opt.use_filter and not self.global_only else None
+        mode = getattr(self.radar_config, "mode", "range")
+        self.filter = (
+            SafetyFilter(filter_config_for(fc, mode))
+            if opt.use_filter and not self.global_only
+            else None
+        )
         # for ticks without a goal: the plain filter controller on the same [filter] scalars
         # it also owns the free-space memory for boolean scans (one memory, every tick)
         self._fallback = SafetyController(

@@ -163,6 +163,10 @@ def test_pool_and_dask_local_cluster_give_identical_tables(tmp_path):
     s = summarize(tables[0], spec)
     assert s.flights == n and s.collisions == int(a["collided"].sum())
     assert s.worst_clearance == a["min_clearance"].min()
+    assert a["closest_elevation_deg"].between(-90.0, 90.0).all()
+    assert a["closest_in_view"].isin([True, False]).all()
+    failed_blind = (a["failed"].astype(bool) & (a["closest_in_view"] == False)).sum()  # noqa: E712
+    assert s.failures_out_of_view == failed_blind
     print(f"20 short flights: pool {t_pool:.1f} s, Dask LocalCluster {t_dask:.1f} s")
 
 

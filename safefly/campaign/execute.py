@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from safefly.campaign.closest import closest_approach
 from safefly.campaign.generate import Flight, body_radius, generate_flight
 from safefly.campaign.spec import CampaignSpec
 from safefly.errors import CampaignError, SafeflyError
@@ -108,6 +109,9 @@ def fly(flight: Flight, spec: CampaignSpec, stacks: dict[str, Any]) -> FlightRes
         status = np.asarray(log.status)[log.tick_rows()]
         row.update(flatten_metrics(m))
         row["fallback_ticks"] = int(np.char.startswith(status.astype(str), "fallback").sum())
+        closest = closest_approach(log, scenario)
+        row["closest_elevation_deg"] = closest.elevation_deg
+        row["closest_in_view"] = closest.in_view
         row["failed"] = is_failure(m, spec)
         row["error"] = ""
         text = json.dumps(m, sort_keys=True)

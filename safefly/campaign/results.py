@@ -193,6 +193,9 @@ class Summary:
         Simulated time, all flights [s].
     mean_wall_s : float
         Mean wall time per flight in its worker [s].
+    failures_out_of_view : int or None
+        Failed flights whose nearest surface at their closest approach lay in no sensor's
+        view (``closest_in_view`` false); None for a table without that column.
     """
 
     flights: int
@@ -207,6 +210,7 @@ class Summary:
     d_safe: float
     flown_s: float
     mean_wall_s: float
+    failures_out_of_view: int | None = None
 
 
 def summarize(df: Any, spec: CampaignSpec) -> Summary:
@@ -226,11 +230,15 @@ def summarize(df: Any, spec: CampaignSpec) -> Summary:
         (tol, int((clear < d_safe - tol).sum()) if clear is not None else 0) for tol in TOLERANCES
     )
     collided = int(df["collided"].fillna(False).astype(bool).sum()) if "collided" in df else 0
+    failed = df["failed"].astype(bool)
+    out_of_view = None
+    if "closest_in_view" in df:
+        out_of_view = int((failed & (df["closest_in_view"] == False)).sum())  # noqa: E712
     return Summary(
         flights=n,
         collisions=collided,
         violations=viol,
-        failures=int(df["failed"].astype(bool).sum()),
+        failures=int(failed.sum()),
         errors=errors,
         worst_clearance=worst,
         worst_flight=idx,
@@ -239,6 +247,7 @@ def summarize(df: Any, spec: CampaignSpec) -> Summary:
         d_safe=d_safe,
         flown_s=float(df["duration"].sum()),
         mean_wall_s=float(df["wall_s"].mean()),
+        failures_out_of_view=out_of_view,
     )
 
 
@@ -255,6 +264,12 @@ def format_summary(
         f"{s.worst_flight} of seed {s.seed}, radar profile {s.worst_profile}",
         f"time per flight {s.mean_wall_s:.2f} s in a worker",
     ]
+    if s.failures_out_of_view is not None:
+        lines.insert(
+            3,
+            f"failures whose nearest surface was in no sensor's view: "
+            f"{s.failures_out_of_view} of {s.failures}",
+        )
     if wall_s is not None and wall_s > 0 and flown:
         lines.append(
             f"this run: {flown} flights in {wall_s:.1f} s wall"

@@ -12,6 +12,14 @@ from safefly.radar.scan import RadarScan
 _SIGNS = np.array([[1.0, 1.0], [1.0, -1.0], [-1.0, 1.0], [-1.0, -1.0]])
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise cross product of (k, 3) arrays (``np.cross``'s arithmetic, without its
+    per-call overhead, which is most of the cost for a few rows)."""
+    a0, a1, a2 = a[:, 0], a[:, 1], a[:, 2]
+    b0, b1, b2 = b[:, 0], b[:, 1], b[:, 2]
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=1)
+
+
 def point_rows(
     d: np.ndarray,
     t: np.ndarray,
@@ -44,9 +52,9 @@ def point_rows(
         ``h = 1``: the corner rows are divided by ``|w|``) [m/s].
     """
     helper = np.where(np.abs(t[:, 2:3]) < 0.9, [[0.0, 0.0, 1.0]], [[1.0, 0.0, 0.0]])
-    e1 = np.cross(helper, t)
+    e1 = _cross(helper, t)
     e1 /= np.linalg.norm(e1, axis=1, keepdims=True)
-    e2 = np.cross(t, e1)
+    e2 = _cross(t, e1)
     alpha = angle + np.arcsin(np.clip(radius / np.maximum(d, 1e-12), 0, 1))
     ta = np.tan(np.minimum(alpha, MAX_HALF_ANGLE))
     corners = t[:, None, :] + ta[:, None, None] * (

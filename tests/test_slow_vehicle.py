@@ -42,7 +42,7 @@ def clearance(name: str, stack: LowLevelStack, **filter_values: float) -> float:
 
 def test_the_default_braking_model_overshoots_on_a_slower_vehicle(slow):
     # why the model is the vehicle's: ours (t_delay 1 s) is too optimistic for this one
-    assert clearance("filter-wall", slow) < D_SAFE - 0.1
+    assert clearance("filter-wall", slow) == pytest.approx(D_SAFE - 0.17, abs=0.02)
 
 
 def test_the_slower_vehicles_own_model_stops_it_at_d_safe(slow):

@@ -29,7 +29,8 @@ def with_pipe_at(elevation_deg, up_down):
     sc = load_scenario("filter-wall")
     e = math.radians(elevation_deg)
     c = P + np.array([math.cos(e), 0.0, math.sin(e)])
-    pipe = Segment(tuple(c - [0, 3, 0]), tuple(c + [0, 3, 0]), 0.01)
+    along = np.array([0.0, 3.0, 0.0])
+    pipe = Segment(tuple(c - along), tuple(c + along), 0.01)
     world = World(sc.world.tank, (pipe,))
     return dataclasses.replace(
         sc, world=world, radar=dataclasses.replace(sc.radar, up_down=up_down)

@@ -226,6 +226,9 @@ class _Checker:
             cfg = FilterConfig(backend=case["backend"], d_safe=case["d_safe"])
             self.filters[key] = SafetyFilter(cfg)
         filt = self.filters[key]
+        # each example is a first scan: what an earlier example left (stamps, memory,
+        # attitudes, the previous output) must not decide this one's answer
+        filt.reset()
         cfg = filt.config
         tasks = []
         for k in case["tasks"]:

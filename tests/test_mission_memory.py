@@ -1,10 +1,15 @@
-"""Waypoint missions keep the detection memory in ``range`` mode (``docs/safety.md``).
+"""Waypoint missions of the default campaign that once fell below ``d_safe − 0.05 m``.
 
-Two flights of the default campaign (``tests/data/campaign``, the files the campaign
-wrote): hybrid waypoint missions with a ``range`` radar past unmapped obstacles. Without
-the memory they fell below ``d_safe − 0.05 m`` (0.66 m under a beam that leaves the ±15°
-band above the path with no up/down sensors; 0.47 m with 28 % missed readings); with it
-they keep the margin. Distances are the world's.
+The files the campaign wrote (``tests/data/campaign``), flown by the hybrid controller;
+distances are the world's.
+
+* Flights 39 and 786, ``range`` radar past unmapped obstacles: without the detection
+  memory 0.66 m (under a beam that leaves the ±15° band above the path, no up/down
+  sensors) and 0.47 m (28 % missed readings); with it they keep the margin.
+* Flight 4170, ``targets`` radar with a frozen sector: the filter steered around the
+  frozen sector's block at 1.4 m/s into a mapped tank wall that it had been handed out of
+  its scan (0.014 m); with the known map's rows among its hard rows (``KnownMapRows``) it
+  keeps the margin.
 """
 
 from __future__ import annotations
@@ -35,3 +40,11 @@ def test_the_hybrid_filter_remembers_in_every_mode():
     sc = load_scenario(str(DATA / "flight-000039.toml"))
     ctl = make_controller("safefly", sc)
     assert isinstance(ctl, HybridController) and ctl.filter.config.persistence
+
+
+def test_the_filters_detour_keeps_the_known_maps_limits():
+    sc = load_scenario(str(DATA / "flight-004170.toml"))
+    assert sc.radar.mode == "targets" and sc.radar_faults.stale
+    m = metrics(simulate(sc), sc)
+    assert not m["collided"]
+    assert m["min_clearance"] >= sc.d_safe - 0.05

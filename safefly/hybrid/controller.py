@@ -11,7 +11,9 @@ Per tick, for a waypoint pilot:
    :class:`~safefly.hybrid.global_hqp.GlobalHQP` (known primitives and the nearest local
    points are level-1 inequality tasks);
 4. the result goes through the radar :class:`~safefly.filter.SafetyFilter`, which has the
-   last word on anything the maps missed. With bearings (``targets`` mode) the filter gets
+   last word on anything the maps missed; the known map's rows are among its hard rows
+   (:class:`~safefly.hybrid.map_rows.KnownMapRows`), so whatever it changes the command
+   to keeps the mapped surfaces' limits too. With bearings (``targets`` mode) the filter gets
    the scan with the detections the known map explains removed
    (:func:`~safefly.hybrid.local_map.mask_known`): mapped surfaces are the cascade's job,
    exactly, and an unmapped object still shows as its own target behind or beside them.
@@ -49,6 +51,7 @@ from safefly.filter.controller import (
 from safefly.filter.core import SafetyFilter
 from safefly.hybrid.global_hqp import GlobalHQP, GlobalHQPConfig
 from safefly.hybrid.local_map import LocalMap, LocalMapConfig, mask_known
+from safefly.hybrid.map_rows import KnownMapRows
 from safefly.hybrid.planner import GridPlanner, PlannerConfig
 from safefly.validation import check_numbers
 
@@ -194,7 +197,7 @@ class HybridController:
             )
         mode = getattr(self.radar_config, "mode", "range")
         self.filter = (
-            SafetyFilter(filter_config_for(fc, mode))
+            SafetyFilter(filter_config_for(fc, mode), constraints=[KnownMapRows(self.hqp)])
             if opt.use_filter and not self.global_only
             else None
         )

@@ -26,14 +26,15 @@ from safefly.sim.metrics import metrics
 DATA = Path(__file__).parent / "data" / "campaign"
 
 
-@pytest.mark.parametrize("flight", ["flight-000039", "flight-000786"])
-def test_range_mission_keeps_d_safe_with_the_memory(flight):
+@pytest.mark.parametrize(("flight", "quoted"), [("flight-000039", 1.12), ("flight-000786", 1.64)])
+def test_range_mission_keeps_d_safe_with_the_memory(flight, quoted):
     sc = load_scenario(str(DATA / f"{flight}.toml"))
     assert sc.radar.mode == "range" and "persistence" not in sc.filter
     log = simulate(sc)
     m = metrics(log, sc)
     assert not m["collided"]
     assert m["min_clearance"] >= sc.d_safe - 0.05
+    assert m["min_clearance"] == pytest.approx(quoted, abs=0.01)  # as docs/safety.md quotes it
 
 
 def test_the_hybrid_filter_remembers_in_every_mode():
@@ -48,3 +49,4 @@ def test_the_filters_detour_keeps_the_known_maps_limits():
     m = metrics(simulate(sc), sc)
     assert not m["collided"]
     assert m["min_clearance"] >= sc.d_safe - 0.05
+    assert m["min_clearance"] == pytest.approx(1.58, abs=0.01)  # as the docs quote it

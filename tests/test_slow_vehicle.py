@@ -47,7 +47,7 @@ def test_the_default_braking_model_overshoots_on_a_slower_vehicle(slow):
 
 def test_the_slower_vehicles_own_model_stops_it_at_d_safe(slow):
     fit = vehicle_braking_model(slow)
-    assert fit.t_delay > 1.2  # it lags longer than ours
+    assert fit.t_delay == pytest.approx(1.59, abs=0.01)  # it lags longer than ours (1.0 s)
     for name in SCENARIOS:
         got = clearance(name, slow, a_brake=fit.a_brake, t_delay=fit.t_delay)
         assert D_SAFE - 0.01 <= got <= D_SAFE + 0.1, (name, got)

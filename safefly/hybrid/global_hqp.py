@@ -301,7 +301,7 @@ class GlobalHQP:
         if ignore_floor:
             use[4] = False
         vok = approach_limit(c, cfg)
-        j0 = self.m_obst - cfg.n_points
+        j0 = self.m_map
         vok[j0:] = point_approach_limit(c[j0:], cfg)
         A = self.cascade.hard_A
         A[: self.m_obst] = -n
@@ -325,6 +325,19 @@ class GlobalHQP:
             return self._step(None, False, "stop", c, use, ignore_floor, us)
         v = np.clip(res.v, -cfg.v_max, cfg.v_max)
         return self._step(v, ok, status, c, use, ignore_floor, us)
+
+    @property
+    def m_map(self) -> int:
+        """Number of map rows: the tank's six faces and the mapped primitives."""
+        return self.m_obst - self.config.n_points
+
+    def map_rows(self) -> tuple[np.ndarray, np.ndarray]:
+        """The map rows of the last :meth:`solve`: ``A`` (m_map, 3) and ``ub`` (m_map,).
+
+        Each row is ``−n·v ≤ v_ok`` (``+inf`` beyond the influence distance); copies.
+        """
+        m = self.m_map
+        return self.cascade.hard_A[:m].copy(), self.ub[:m].copy()
 
     def _admissible(self, v: np.ndarray, soft_lb: np.ndarray, soft_ub: np.ndarray) -> bool:
         """Whether ``v`` (3,) [m/s] meets every hard row (as set for this tick) and the

@@ -7,7 +7,9 @@ sensor, an unmapped object), and what it changes it to must keep the mapped surf
 limits too. :class:`KnownMapRows` gives the filter the cascade's own level-1 map rows,
 ``−n·v ≤ v_ok(c)`` per mapped primitive within the cascade's influence distance (``n`` the
 unit normal away from it, ``c`` the body clearance, ``v_ok`` of
-:func:`~safefly.hybrid.global_hqp.approach_limit`), as hard rows.
+:func:`~safefly.hybrid.global_hqp.approach_limit`), as hard rows: the rows of the
+cascade's solve of the same tick (:meth:`~safefly.hybrid.global_hqp.GlobalHQP.map_rows`),
+so they are computed once.
 """
 
 from __future__ import annotations
@@ -16,35 +18,27 @@ import numpy as np
 
 from safefly.constraints.base import Constraint, FilterTick
 from safefly.constraints.rows import RowBlock
-from safefly.hybrid.global_hqp import GlobalHQP, approach_limit
+from safefly.hybrid.global_hqp import GlobalHQP
 
 
 class KnownMapRows(Constraint):
-    """The map rows of ``hqp`` at the vehicle's position (``+inf`` without a state).
+    """The map rows of ``hqp``'s solve of this tick (the hybrid solves it first).
 
     Parameters
     ----------
     hqp : GlobalHQP
-        The hybrid's global cascade (its map and configuration).
+        The hybrid's global cascade.
     """
 
     kind = "map"
 
     def __init__(self, hqp: GlobalHQP) -> None:
         self.hqp = hqp
-        self.m = hqp.m_obst - hqp.config.n_points  # tank faces and mapped primitives
+        self.m = hqp.m_map
         self._sensor = np.full(self.m, -1)
         self._lb = np.full(self.m, -np.inf)
 
     def rows(self, tick: FilterTick) -> RowBlock:
-        """Rows ``−n·v ≤ v_ok`` for the primitives within the influence distance."""
-        ub = np.full(self.m, np.inf)
-        A = np.zeros((self.m, 3))
-        A[:, 0] = 1.0
-        if tick.state is not None:
-            c, n = self.hqp.clearances(np.asarray(tick.state.position, dtype=float))
-            c, n = c[: self.m], n[: self.m]
-            use = c < self.hqp.config.influence
-            A[use] = -n[use]
-            ub[use] = approach_limit(c[use], self.hqp.config)
+        """The cascade's rows ``−n·v ≤ v_ok`` at this tick's position."""
+        A, ub = self.hqp.map_rows()
         return RowBlock(self.kind, A, self._lb, ub, self._sensor)

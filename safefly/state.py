@@ -14,10 +14,23 @@ The simulator integrates a flat 12-vector ``x = [p, v, euler, omega]``:
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 STATE_SIZE = 12
+
+
+def _zxy(phi: Any, theta: Any, psi: Any) -> list[list[Any]]:
+    """The entries of thesis eq. 3.18 for angles (floats, or arrays of one shape)."""
+    cf, sf = np.cos(phi), np.sin(phi)
+    ct, st = np.cos(theta), np.sin(theta)
+    cp, sp = np.cos(psi), np.sin(psi)
+    return [
+        [cp * ct - sf * sp * st, -cf * sp, cp * st + ct * sf * sp],
+        [ct * sp + cp * sf * st, cf * cp, sp * st - cp * ct * sf],
+        [-cf * st, sf, cf * ct],
+    ]
 
 
 def rotation_zxy(euler: np.ndarray) -> np.ndarray:
@@ -34,16 +47,25 @@ def rotation_zxy(euler: np.ndarray) -> np.ndarray:
         ``R`` with ``v_world = R @ v_body``.
     """
     phi, theta, psi = (float(a) for a in euler)
-    cf, sf = np.cos(phi), np.sin(phi)
-    ct, st = np.cos(theta), np.sin(theta)
-    cp, sp = np.cos(psi), np.sin(psi)
-    return np.array(
-        [
-            [cp * ct - sf * sp * st, -cf * sp, cp * st + ct * sf * sp],
-            [ct * sp + cp * sf * st, cf * cp, sp * st - cp * ct * sf],
-            [-cf * st, sf, cf * ct],
-        ]
-    )
+    return np.array(_zxy(phi, theta, psi))
+
+
+def rotations_zxy(euler: np.ndarray) -> np.ndarray:
+    """:func:`rotation_zxy` of many attitudes at once.
+
+    Parameters
+    ----------
+    euler : ndarray, shape (k, 3)
+        Roll, pitch, yaw per row [rad].
+
+    Returns
+    -------
+    ndarray, shape (k, 3, 3)
+    """
+    e = np.asarray(euler, dtype=float).reshape(-1, 3)
+    zeros = np.zeros(len(e))
+    entries = [[zeros + x for x in row] for row in _zxy(e[:, 0], e[:, 1], e[:, 2])]
+    return np.moveaxis(np.array(entries), -1, 0)
 
 
 @dataclass(frozen=True)

@@ -167,6 +167,11 @@ def test_pool_and_dask_local_cluster_give_identical_tables(tmp_path):
     assert a["closest_in_view"].isin([True, False]).all()
     failed_blind = (a["failed"].astype(bool) & (a["closest_in_view"] == False)).sum()  # noqa: E712
     assert s.failures_out_of_view == failed_blind
+    assert a["closest_seen"].isin([True, False]).all()
+    seen = a["closest_seen"].astype(bool)
+    assert (a["closest_seen_range"][seen] > 0).all() and a["closest_seen_range"][~seen].isna().all()
+    never = (a["failed"].astype(bool) & ~seen).sum()
+    assert s.failures_never_seen == never
     print(f"20 short flights: pool {t_pool:.1f} s, Dask LocalCluster {t_dask:.1f} s")
 
 

@@ -24,6 +24,16 @@ def at(p, yaw=0.0, pitch=0.0):
     )
 
 
+def path(*points):
+    """A 'log' through ``points``, level, heading +x; the last sample is the closest."""
+    n = len(points)
+    return SimpleNamespace(
+        position=np.array(points, dtype=float),
+        euler=np.zeros((n, 3)),
+        clearance=np.linspace(2.0, 0.5, n),
+    )
+
+
 def with_pipe_at(elevation_deg, up_down):
     """filter-wall's tank with a thin pipe along y, 1 m from P at ``elevation_deg``."""
     sc = load_scenario("filter-wall")
@@ -61,3 +71,21 @@ def test_the_body_attitude_counts():
     got = closest_approach(at(P, pitch=math.radians(20.0)), with_pipe_at(10.0, False))
     assert got.elevation_deg == pytest.approx(30.0, abs=1e-6)
     assert got.in_view is False
+
+
+def test_the_range_at_which_the_nearest_point_was_in_view():
+    # a pipe 1 m from P at 35° elevation: out of the ±15° band at P, inside it from
+    # 3 m further back (its nearest point from P, 0.99 m away on the 1 cm pipe, is then
+    # 8.4° above the horizon and 3.85 m away)
+    sc = with_pipe_at(35.0, False)
+    e = math.radians(35.0)
+    q = P + 0.99 * np.array([math.cos(e), 0.0, math.sin(e)])
+    back = P - np.array([3.0, 0.0, 0.0])
+    got = closest_approach(path(back, P), sc)
+    assert got.in_view is False
+    assert got.seen_range == pytest.approx(float(np.linalg.norm(q - back)), abs=1e-9)
+    # beyond the sensors' 5 m range from 5 m back: never seen
+    far = P - np.array([5.0, 0.0, 0.0])
+    assert math.isinf(closest_approach(path(far, P), sc).seen_range)
+    # a single sample at P: out of view, so never seen
+    assert closest_approach(at(P), sc).seen_range == math.inf

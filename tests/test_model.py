@@ -161,3 +161,13 @@ def test_rk4_integrator_matches_free_fall_and_converges(params: QuadParams) -> N
     assert np.abs(coarse - fine).max() < 1e-6
     with pytest.raises(ConfigError):
         integrator_function(params, -0.1)
+
+
+def test_rotations_of_many_attitudes_are_the_single_ones():
+    from safefly.state import rotations_zxy
+
+    euler = np.random.default_rng(3).uniform(-3.0, 3.0, size=(40, 3))
+    got = rotations_zxy(euler)
+    assert got.shape == (40, 3, 3)
+    for e, r in zip(euler, got, strict=True):
+        np.testing.assert_array_equal(r, rotation_zxy(e))

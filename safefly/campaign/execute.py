@@ -112,6 +112,9 @@ def fly(flight: Flight, spec: CampaignSpec, stacks: dict[str, Any]) -> FlightRes
         closest = closest_approach(log, scenario)
         row["closest_elevation_deg"] = closest.elevation_deg
         row["closest_in_view"] = closest.in_view
+        seen = closest.seen_range
+        row["closest_seen"] = None if math.isnan(seen) else math.isfinite(seen)
+        row["closest_seen_range"] = seen if math.isfinite(seen) else None
         row["failed"] = is_failure(m, spec)
         row["error"] = ""
         text = json.dumps(m, sort_keys=True)

@@ -196,6 +196,10 @@ class Summary:
     failures_out_of_view : int or None
         Failed flights whose nearest surface at their closest approach lay in no sensor's
         view (``closest_in_view`` false); None for a table without that column.
+    failures_never_seen : int or None
+        Failed flights whose nearest surface point at the closest approach never lay in a
+        sensor's view within range before it (``closest_seen`` false); None for a table
+        without that column.
     """
 
     flights: int
@@ -211,6 +215,7 @@ class Summary:
     flown_s: float
     mean_wall_s: float
     failures_out_of_view: int | None = None
+    failures_never_seen: int | None = None
 
 
 def summarize(df: Any, spec: CampaignSpec) -> Summary:
@@ -231,9 +236,11 @@ def summarize(df: Any, spec: CampaignSpec) -> Summary:
     )
     collided = int(df["collided"].fillna(False).astype(bool).sum()) if "collided" in df else 0
     failed = df["failed"].astype(bool)
-    out_of_view = None
+    out_of_view = never_seen = None
     if "closest_in_view" in df:
         out_of_view = int((failed & (df["closest_in_view"] == False)).sum())  # noqa: E712
+    if "closest_seen" in df:
+        never_seen = int((failed & (df["closest_seen"] == False)).sum())  # noqa: E712
     return Summary(
         flights=n,
         collisions=collided,
@@ -248,6 +255,7 @@ def summarize(df: Any, spec: CampaignSpec) -> Summary:
         flown_s=float(df["duration"].sum()),
         mean_wall_s=float(df["wall_s"].mean()),
         failures_out_of_view=out_of_view,
+        failures_never_seen=never_seen,
     )
 
 
@@ -269,6 +277,12 @@ def format_summary(
             3,
             f"failures whose nearest surface was in no sensor's view: "
             f"{s.failures_out_of_view} of {s.failures}",
+        )
+    if s.failures_never_seen is not None:
+        lines.insert(
+            4 if s.failures_out_of_view is not None else 3,
+            f"failures whose nearest surface point was never in a view within range: "
+            f"{s.failures_never_seen} of {s.failures}",
         )
     if wall_s is not None and wall_s > 0 and flown:
         lines.append(

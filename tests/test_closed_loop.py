@@ -95,6 +95,14 @@ def test_slide_along_wall_at_45_degrees(flights: dict) -> None:
     assert log.position[-1, 0] - log.position[first, 0] > 3.0
     wall_clear = 20.0 - log.position[first:, 1] - log.radius
     assert wall_clear.max() < D_SAFE + 1.2  # stays along the wall, not pushed off it
+    # the slide speed docs/filter.md quotes ("Slides in targets mode"): within d_safe +
+    # 0.5 m of the wall and 2.5 m of the end wall, 1.32 m/s along it (62 % of 2.12 m/s)
+    wall = 20.0 - log.position[:, 1] - log.radius
+    end = 20.0 - log.position[:, 0] - log.radius
+    sliding = (wall <= D_SAFE + 0.5) & (end >= D_SAFE + 1.5)
+    assert round(sliding.sum() * log.dt_att, 1) == 5.4
+    assert round(float(log.velocity[sliding, 0].mean()), 2) == 1.32
+    assert 1.2 <= float(log.clearance[sliding].min()) and float(wall[sliding].mean()) < 1.5
 
 
 def test_inside_corner_no_oscillation_not_stuck(flights: dict) -> None:

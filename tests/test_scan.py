@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -111,3 +112,35 @@ def test_from_targets_derives_the_nearest_range() -> None:
 def test_bad_input_raises_input_error_naming_the_field(build, field: str) -> None:
     with pytest.raises(InputError, match=field.replace("(", r"\(")):
         build()
+
+
+def _with_targets(targets: list) -> RadarScan:
+    """A targets scan of the default six sectors holding ``targets`` as given (the
+    constructor's own checks bypassed: what a driver could hand the filter)."""
+    good = np.array([[2.0, 1.0, 0.0, 0.0]])
+    scan = RadarScan.from_targets([good] * 6, ranges=[2.0] * 6)
+    return dataclasses.replace(scan, targets=tuple(targets))
+
+
+@pytest.mark.parametrize(
+    ("bad", "row"),
+    [
+        ("nan", [math.nan, 1.0, 0.0, 0.0]),
+        ("inf", [2.0, math.inf, 0.0, 0.0]),
+        ("negative range", [-1.0, 1.0, 0.0, 0.0]),
+        ("zero direction", [2.0, 0.0, 0.0, 0.0]),
+    ],
+)
+def test_a_bad_target_marks_only_its_sensor(bad, row) -> None:
+    good = np.array([[2.0, 1.0, 0.0, 0.0]])
+    scan = _with_targets([good, np.array([row]), np.zeros((0, 4)), good, good, good])
+    assert check_scan(scan).reasons == ("", "bad target", "", "", "", ""), bad
+    assert not check_scan(_with_targets([good] * 6)).fault.any()
+    listed = _with_targets([good, [row], [], good, good, good])  # lists, not arrays
+    assert check_scan(listed).reasons == ("", "bad target", "", "", "", ""), bad
+
+
+def test_targets_of_the_wrong_shape_are_a_programmer_error() -> None:
+    good = np.array([[2.0, 1.0, 0.0, 0.0]])
+    with pytest.raises(InputError, match="s2"):
+        check_scan(_with_targets([good, np.ones((1, 3))] + [good] * 4))

@@ -177,12 +177,29 @@ def check_scan(
                 reasons[i] = "stale"
             elif mode != "boolean" and not r >= 0.0:
                 reasons[i] = "bad range"
-    if mode == "targets":
+    if mode == "targets" and not _all_targets_good(scan.targets):
         for i, tg in enumerate(scan.targets):
             if not reasons[i] and _bad_targets(tg, scan.sensors[i].name):
                 reasons[i] = "bad target"
     fault = np.array([bool(r) for r in reasons], dtype=bool)
     return ScanCheck(rotation, ranges, ages, fault, tuple(reasons))
+
+
+def _all_targets_good(targets: tuple) -> bool:
+    """True when every sensor's targets are a float (k, 4) array that
+    :func:`_bad_targets` passes (one check over all of them; False: look per sensor)."""
+    arrays = [tg for tg in targets if not isinstance(tg, np.ndarray) or tg.size]
+    if not arrays:
+        return True
+    for tg in arrays:
+        if not isinstance(tg, np.ndarray) or tg.ndim != 2 or tg.shape[1] != 4:
+            return False
+    arr = np.concatenate(arrays) if len(arrays) > 1 else arrays[0]
+    if arr.dtype.kind != "f" or not math.isfinite(float(arr.sum())):
+        return False
+    if float(arr[:, 0].min()) < 0.0:
+        return False
+    return not bool((np.einsum("kc,kc->k", arr[:, 1:], arr[:, 1:]) < 1e-18).any())
 
 
 def _bad_targets(tg: object, name: str) -> bool:

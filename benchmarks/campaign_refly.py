@@ -64,6 +64,9 @@ def main() -> None:
             f"  {name:6s}: failures {int(failed.sum())}, collisions "
             f"{int(col.astype(bool).sum())}, worst {clr[worst]:.3f} m (flight {worst})"
         )
+    if "closest_seen" in after:
+        never = int((fa & (after["closest_seen"] == False)).sum())  # noqa: E712
+        print(f"  after : {never} failures with the nearest surface point never in a view")
     for i in fb.index[fb != fa]:
         print(f"  flight {i}: {b[i]:.3f} -> {a[i]:.3f} m ({'fixed' if fb[i] else 'new failure'})")
     if args.csv:

@@ -34,8 +34,8 @@ below ``tolerance``); a surface read in range mode is represented by its patch's
 so the memory may hold a sector whose obstacle has only moved to the edge of its view
 (until ``clear_scans`` readings beyond it).
 
-The work per scan is a few numpy passes over the points: face tests of every point
-against every pyramid, then the hold / seen / beyond logic over the (sensor, point)
+The work per scan is a few numpy passes over the points: face tests of every point within
+reach against every pyramid, then the hold / seen / beyond logic over the (sensor, point)
 pairs inside a view only (a point is in one or two views), and voxel look-ups in a
 sorted copy of the keys kept between scans.
 """
@@ -241,15 +241,19 @@ class PointMemory:
         n = len(r)
         body_t = R.T @ self._qt - (R.T @ p)[:, None]  # (3, N) body frame
         d2 = np.einsum("ij,ij->j", body_t, body_t)
-        side = self._faces @ body_t  # (4·n, N) face tests, face-major rows
+        # only points within reach can be in a view that reads them or blind and near
+        # enough to matter (new points come from readings); the rest are left alone
+        reach = float(max_range.max()) + cfg.reach_margin
+        near = np.flatnonzero(d2 <= reach * reach)
+        side = self._faces @ body_t[:, near]  # (4·n, N_near) face tests, face-major rows
         worst = np.maximum(side[:n], side[n : 2 * n])
         np.maximum(worst, side[2 * n : 3 * n], out=worst)
         np.maximum(worst, side[3 * n :], out=worst)
         pair = np.flatnonzero(worst <= 0.0)  # (sensor, point) pairs: a point is in few views
-        si, pi = np.divmod(pair, len(d2))
-        # out of every view, and near enough to matter (new points come from readings)
-        reach = float(max_range.max()) + cfg.reach_margin
-        blind = (d2 <= reach * reach) & (d2 > 1e-18)
+        si, pi = np.divmod(pair, len(near))
+        pi = near[pi]
+        blind = np.zeros(len(d2), dtype=bool)
+        blind[near] = d2[near] > 1e-18  # out of every view (below), within reach
         blind[pi] = False
         dp = np.sqrt(d2[pi])
         look = np.flatnonzero(usable[si] & (dp <= max_range[si]))

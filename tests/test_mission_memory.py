@@ -6,10 +6,10 @@ distances are the world's.
 * Flights 39 and 786, ``range`` radar past unmapped obstacles: without the detection
   memory 0.66 m (under a beam that leaves the ±15° band above the path, no up/down
   sensors) and 0.47 m (28 % missed readings); with it they keep the margin.
-* Flight 4170, ``targets`` radar with a frozen sector: the filter steered around the
-  frozen sector's block at 1.4 m/s into a mapped tank wall that it had been handed out of
-  its scan (0.014 m); with the known map's rows among its hard rows (``KnownMapRows``) it
-  keeps the margin.
+* Flights 4170 and 7088, ``targets`` radar with a frozen sector: the filter steered
+  around the frozen sector's block into a mapped tank wall that it had been handed out of
+  its scan (4170: at 1.4 m/s, 0.014 m; 7088: 0.751 m); with the known map's rows among its
+  hard rows (``KnownMapRows``) they keep the margin.
 """
 
 from __future__ import annotations
@@ -43,10 +43,11 @@ def test_the_hybrid_filter_remembers_in_every_mode():
     assert isinstance(ctl, HybridController) and ctl.filter.config.persistence
 
 
-def test_the_filters_detour_keeps_the_known_maps_limits():
-    sc = load_scenario(str(DATA / "flight-004170.toml"))
+@pytest.mark.parametrize(("flight", "quoted"), [("flight-004170", 1.58), ("flight-007088", 1.06)])
+def test_the_filters_detour_keeps_the_known_maps_limits(flight, quoted):
+    sc = load_scenario(str(DATA / f"{flight}.toml"))
     assert sc.radar.mode == "targets" and sc.radar_faults.stale
     m = metrics(simulate(sc), sc)
     assert not m["collided"]
     assert m["min_clearance"] >= sc.d_safe - 0.05
-    assert m["min_clearance"] == pytest.approx(1.58, abs=0.01)  # as the docs quote it
+    assert m["min_clearance"] == pytest.approx(quoted, abs=0.01)  # as the docs quote it

@@ -82,3 +82,9 @@ def test_short_noisy_mission_returns_to_start_without_violation():
     # it really flew the square at the set height, 2 m off the walls
     top = log.position[np.abs(log.position[:, 2] - 6.0) < 0.3]
     assert top[:, 0].max() > 9.5 and top[:, 1].max() > 9.5
+    # a soft landing: the body never goes below the floor, and it arrives slowly
+    # (the descent without the braking cap reached the pad at 1.3 m/s and sank 0.5 m)
+    z = log.position[:, 2]
+    assert z.min() >= log.radius - 0.005
+    touch = int(np.flatnonzero((z < log.radius + 0.05) & (log.t > 5.0))[0])
+    assert abs(log.velocity[touch, 2]) < 0.15

@@ -40,6 +40,7 @@ from typing import Any
 
 import numpy as np
 
+from safefly.braking_law import BrakingLaw
 from safefly.controller import Command, Observation, TickDiagnostics
 from safefly.errors import ConfigError
 from safefly.filter.config import FilterConfig
@@ -285,13 +286,25 @@ class HybridController:
         self._target = None if path is None else planner.lookahead(p, path, pts)
         return goal if self._target is None else self._target
 
-    def _goal_velocity(self, p: np.ndarray, target: np.ndarray, goal: np.ndarray) -> np.ndarray:
+    def _goal_velocity(
+        self, p: np.ndarray, target: np.ndarray, goal: np.ndarray, ground: bool = False
+    ) -> np.ndarray:
+        """The reach-goal velocity ``sat(Λ2·remaining, v_cruise)`` towards ``target`` [m/s].
+
+        In the take-off or landing phase (``ground``: the floor's row and the radar filter
+        are off) the speed is also at most the filter's braking law's stopping speed for
+        the distance to the goal, with no stand-off: the vehicle's lag then ends the
+        descent at the landing height instead of below it.
+        """
         err = target - p
         dist = float(np.linalg.norm(err))
         if dist < 1e-9:
             return np.zeros(3)
         remaining = dist + float(np.linalg.norm(goal - target))
         speed = min(self.options.v_cruise, self.options.goal_gain * remaining)
+        if ground:
+            fc = self.filter_config
+            speed = min(speed, BrakingLaw.shared(0.0, 0.0, fc.a_brake, fc.t_delay).speed_at(dist))
         return err * (speed / dist)
 
     def _ground_phase(self, p: np.ndarray, goal: np.ndarray) -> bool:
@@ -314,8 +327,8 @@ class HybridController:
         if self.local_map is not None and scan_in is not None:
             self.local_map.update(scan_in, p, bounds=derived)
         target = self._waypoint(obs.t, p, goal, v_now)
-        v_goal = self._goal_velocity(p, target, goal)
         ground = self._ground_phase(p, goal)
+        v_goal = self._goal_velocity(p, target, goal, ground)
         pts = None
         if self.local_map is not None:
             pts = self.local_map.near(p, self.options.point_influence)

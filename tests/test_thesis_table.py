@@ -102,26 +102,3 @@ def test_cells_report_errors_stops_and_misses() -> None:
     res = tt.RowResult(_row("pid-step", "pid", 1.0), "range", 12.0, hit, stop, stop, True)
     text = tt.format_tables([res])
     assert text.count("same run") == 2  # main table and path table
-
-
-@pytest.mark.parametrize(("persistence", "quoted"), [(None, None), (False, 19.79)])
-def test_the_y_step_with_the_range_radar_as_the_readme_quotes_it(persistence, quoted):
-    """safefly (the waypoint mission controller) on the thesis' y-step with its range radar:
-    with the detection memory the patch samples of the wall and roof readings, left as
-    blind points, hold it near the start; without it 19.79 s (README, Table 6.1)."""
-    import dataclasses
-
-    from safefly.scenarios import simulate
-    from safefly.sim.metrics import metrics
-
-    sc = load_scenario("pid-step")
-    table = dict(sc.filter)
-    if persistence is not None:
-        table["persistence"] = persistence
-    sc = dataclasses.replace(sc, filter=table, algorithm="safefly")
-    m = metrics(simulate(sc, duration=35.0), sc)
-    assert not m["collided"] and m["min_clearance"] >= 1.0 - 0.05
-    if quoted is None:
-        assert m["time_to_goal"] is None and m["path_length"] < 3.5  # "2.9 m flown"
-    else:
-        assert m["time_to_goal"] == pytest.approx(quoted, abs=0.01)

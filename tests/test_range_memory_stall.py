@@ -1,0 +1,50 @@
+"""The stall the README's known limits quote: range readings' patch samples in free
+space, kept by the detection memory and out of every view, brake the drone as blind
+points near walls and the roof. Distances are the world's."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from safefly.scenarios import load_scenario, simulate
+from safefly.sim.metrics import metrics
+
+
+def _fly(name: str, persistence: bool | None, **kw):
+    sc = load_scenario(name)
+    table = dict(sc.filter)
+    if persistence is not None:
+        table["persistence"] = persistence
+    sc = dataclasses.replace(sc, filter=table, **kw)
+    # the y-step runs as long as Table 6.1 flies it: 4 × the thesis' 8.65 s
+    log = simulate(sc, duration=4 * 8.65 if name == "pid-step" else None)
+    m = metrics(log, sc)
+    assert not m["collided"] and m["min_clearance"] >= sc.d_safe - 0.05
+    return log, m
+
+
+@pytest.mark.parametrize(("persistence", "quoted"), [(None, None), (False, 19.79)])
+def test_the_y_step_with_the_range_radar(persistence, quoted):
+    """safefly (the waypoint mission controller) on the thesis' y-step with its range
+    radar: held near the start with the memory (README Table 6.1: "2.9 m flown"), 19.79 s
+    without it."""
+    _log, m = _fly("pid-step", persistence, algorithm="safefly")
+    if quoted is None:
+        assert m["time_to_goal"] is None and round(m["path_length"], 1) == 2.9
+    else:
+        assert m["time_to_goal"] == pytest.approx(quoted, abs=0.01)
+
+
+@pytest.mark.parametrize(
+    ("persistence", "path", "speed"), [(None, 3.85, 0.18), (False, 15.47, 1.15)]
+)
+def test_the_range_wall_follow(persistence, path, speed):
+    log, m = _fly("wall-follow", persistence)
+    assert m["path_length"] == pytest.approx(path, abs=0.01)
+    after = log.t > 3.0
+    assert float(np.linalg.norm(log.velocity[after, :2], axis=1).mean()) == pytest.approx(
+        speed, abs=0.005
+    )

@@ -71,6 +71,9 @@ def main() -> None:
         print(f"  flight {i}: {b[i]:.3f} -> {a[i]:.3f} m ({'fixed' if fb[i] else 'new failure'})")
     if args.csv:
         both = pd.DataFrame({"before": b, "after": a, "failed_before": fb, "failed_after": fa})
+        for col in ("path_length", "time_to_goal", "mean_intervention"):
+            if col in before and col in after:
+                both[f"{col}_before"], both[f"{col}_after"] = before[col], after[col]
         both.to_csv(args.csv)
 
 

@@ -63,9 +63,7 @@ def rotations_zxy(euler: np.ndarray) -> np.ndarray:
     ndarray, shape (k, 3, 3)
     """
     e = np.asarray(euler, dtype=float).reshape(-1, 3)
-    zeros = np.zeros(len(e))
-    entries = [[zeros + x for x in row] for row in _zxy(e[:, 0], e[:, 1], e[:, 2])]
-    return np.moveaxis(np.array(entries), -1, 0)
+    return np.moveaxis(np.array(_zxy(e[:, 0], e[:, 1], e[:, 2])), -1, 0)
 
 
 @dataclass(frozen=True)

@@ -5,8 +5,8 @@ surface it came closest to: inside some sensor's field of view, the filter's row
 reading of it; in a blind zone (between the ±15° band and the up/down cones, or above and
 below the band without them) no reading ever pointed there at that moment. Then by its
 history: the least range at which that surface point was inside a field of view within
-the sensor's range at any earlier sample. A point that never was could not be in any memory: no model of
-the readings (nearest points, a point cloud) would have held it.
+the sensor's range at any earlier sample. A point that never was could not be in any
+memory: no model of the readings (nearest points, a point cloud) would have held it.
 """
 
 from __future__ import annotations

@@ -87,4 +87,6 @@ def test_short_noisy_mission_returns_to_start_without_violation():
     z = log.position[:, 2]
     assert z.min() >= log.radius - 0.005
     touch = int(np.flatnonzero((z < log.radius + 0.05) & (log.t > 5.0))[0])
-    assert abs(log.velocity[touch, 2]) < 0.15
+    assert abs(log.velocity[touch, 2]) == pytest.approx(0.09, abs=0.005)  # as docs/hybrid.md
+    # docs/hybrid.md: "mission-short in 31 s with 1.68 m"
+    assert round(done) == 31 and round(float(clearance.min()), 2) == 1.68

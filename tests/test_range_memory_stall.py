@@ -44,6 +44,8 @@ def test_the_y_step_with_the_range_radar(persistence, quoted):
 def test_the_range_wall_follow(persistence, path, speed):
     log, m = _fly("wall-follow", persistence)
     assert m["path_length"] == pytest.approx(path, abs=0.01)
+    if persistence is False:  # README: "1.15 m/s of the 1.5 asked, wall-distance RMS 0.49 m"
+        assert round(m["wall_distance_rms"], 2) == 0.49
     after = log.t > 3.0
     assert float(np.linalg.norm(log.velocity[after, :2], axis=1).mean()) == pytest.approx(
         speed, abs=0.005

@@ -102,3 +102,20 @@ def test_cells_report_errors_stops_and_misses() -> None:
     res = tt.RowResult(_row("pid-step", "pid", 1.0), "range", 12.0, hit, stop, stop, True)
     text = tt.format_tables([res])
     assert text.count("same run") == 2  # main table and path table
+
+
+@pytest.mark.parametrize(
+    ("key", "time_s", "clearance", "path"),
+    [("pid-wall", 33.95, 2.67, 2.0), ("full", 49.74, 1.70, 98.8)],
+)
+def test_safefly_cells_the_readme_quotes(key, time_s, clearance, path) -> None:
+    """README Table 6.1, column "safefly, same sensor": the wall-override row (range radar,
+    held back by the detection memory) and the full inspection (its landing capped by the
+    braking law), at the table's precision."""
+    row = next(r for r in tt.ROWS if r.key == key)
+    _thesis, safefly, _targets, _sensor, _dur = tt.row_jobs(row)
+    out = tt.run_job(safefly)
+    assert out.error == "" and not out.violated
+    assert out.time_s == pytest.approx(time_s, abs=0.005)
+    assert round(out.min_clearance, 2) == clearance
+    assert round(out.path_m, 1) == path

@@ -13,21 +13,23 @@ layer's rows, the PID wall override and the braking-model fit all use :class:`Br
 
 from __future__ import annotations
 
-import math
-from collections.abc import Callable, Iterable
+from collections.abc import Iterable
 from dataclasses import dataclass
 from functools import lru_cache
 from typing import Any
 
 import numpy as np
+from numba import njit
 
 from safefly.defaults import A_BRAKE, D_SAFE, RADIUS, T_DELAY
 from safefly.validation import check_numbers
 
 
-def _root(two_a_room: Any, at: float, sqrt: Callable[[Any], Any]) -> Any:
-    """Positive root of ``v·t + v²/(2a) = D`` from ``2·a·D`` and ``a·t`` (float or array)."""
-    return sqrt(at * at + two_a_room) - at
+@njit(cache=True)
+def root(two_a_room: Any, at: float) -> Any:
+    """Positive root of ``v·t + v²/(2a) = D`` from ``2·a·D`` and ``a·t`` (float or array;
+    compiled, so the compiled row builders share it)."""
+    return np.sqrt(at * at + two_a_room) - at
 
 
 @dataclass(frozen=True)
@@ -75,15 +77,14 @@ class BrakingLaw:
         room -= self.standoff
         np.maximum(room, 0.0, out=room)
         room *= 2.0 * self.a_brake
-        return np.maximum(_root(room, self.a_brake * self.t_delay, np.sqrt), 0.0)  # inf stays
+        return np.maximum(root(room, self.a_brake * self.t_delay), 0.0)  # inf stays
 
     def speeds_at(self, ranges: Iterable[float]) -> list[float]:
-        """:meth:`speed` of each range [m] as Python floats [m/s] (no numpy: for a handful
-        of sensors several times cheaper; ``nan`` gives 0)."""
+        """:meth:`speed` of each range [m] as Python floats [m/s] (no numpy arrays: for a
+        handful of sensors several times cheaper; ``nan`` gives 0)."""
         off, two_a, at = self.d_safe + self.radius, 2.0 * self.a_brake, self.a_brake * self.t_delay
-        sqrt = math.sqrt
         # d > off: the root is >= a·t (sqrt is correctly rounded and sqrt(fl(x²)) = |x|)
-        return [_root(two_a * (d - off), at, sqrt) if d > off else 0.0 for d in ranges]
+        return [root(two_a * (d - off), at) if d > off else 0.0 for d in ranges]
 
     def speed_at(self, d: float) -> float:
         """:meth:`speeds_at` of one range ``d`` [m]."""

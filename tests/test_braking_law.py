@@ -125,4 +125,4 @@ def test_the_formula_is_written_once() -> None:
         for line in path.read_text(encoding="utf-8").splitlines():
             if braking_root.search(line.split("#")[0]):
                 hits.append(f"{path.relative_to(root)}: {line.strip()}")
-    assert hits == ["braking_law.py: return sqrt(at * at + two_a_room) - at"], hits
+    assert hits == ["braking_law.py: return np.sqrt(at * at + two_a_room) - at"], hits

@@ -207,3 +207,33 @@ def test_speed_box_and_reachable_rows():
 def test_bad_cone_samples(ring):
     with pytest.raises(ConfigError, match="cone_samples"):
         BrakingCone(ring, RADIUS, 1, 3)
+
+
+def test_point_rows_are_the_four_corners_of_each_cone() -> None:
+    """For bearings in every direction (near-vertical ones take the other frame): four
+    unit corners per point at ``atan(√2·tan α)`` from the bearing, symmetric about it,
+    ``α = angle + asin(radius/d)`` capped at 85°, each bounded by ``v_stop(d)·cos`` of that
+    angle."""
+    from safefly.constraints.cone import MAX_HALF_ANGLE
+    from safefly.constraints.targets import point_rows
+
+    rng = np.random.default_rng(5)
+    k = 200
+    t = rng.normal(size=(k, 3))
+    t[::4, :2] *= 1e-3  # near vertical
+    t /= np.linalg.norm(t, axis=1, keepdims=True)
+    d = rng.uniform(0.05, 6.0, k)
+    angle = rng.uniform(0.0, 1.6, k)
+    A, ub = point_rows(d, t, angle, RADIUS, D_SAFE, A_BRAKE, T_DELAY)
+    assert A.shape == (4 * k, 3) and ub.shape == (4 * k,)
+    corners = A.reshape(k, 4, 3)
+    np.testing.assert_allclose(np.linalg.norm(corners, axis=2), 1.0, atol=1e-12)
+    alpha = np.minimum(angle + np.arcsin(np.minimum(RADIUS / d, 1.0)), MAX_HALF_ANGLE)
+    cos_off = np.cos(np.arctan(math.sqrt(2.0) * np.tan(alpha)))
+    np.testing.assert_allclose(
+        np.einsum("kc,kjc->kj", t, corners), cos_off[:, None] * np.ones(4), atol=1e-12
+    )
+    mean = corners.sum(axis=1)
+    np.testing.assert_allclose(mean / np.linalg.norm(mean, axis=1, keepdims=True), t, atol=1e-12)
+    stop = stopping_speed(d, D_SAFE, RADIUS, A_BRAKE, T_DELAY)
+    np.testing.assert_allclose(ub.reshape(k, 4), (stop * cos_off)[:, None] * np.ones(4), rtol=1e-12)

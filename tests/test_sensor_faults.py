@@ -256,3 +256,62 @@ def test_memory_voxel_lookup_matches_a_list_of_keys() -> None:
             mem._select(keep)
             ref = [ref[i] for i in keep]
         assert mem._sorted is None or np.array_equal(mem._sorted[:-1], np.sort(mem._keys))
+
+
+def test_memory_judges_every_point_as_a_direct_reading_of_the_rules_does() -> None:
+    """Random points around a tilted drone, random readings (misses, matches, beyond,
+    unusable sensors, target points and other sensors' samples): the compiled pass gives
+    each sensor's nearest own point in view, the blind points, the contradiction counts
+    and the seen stamps that the rules of the module doc give point by point."""
+    from safefly.radar.persistence import PointMemoryConfig
+    from safefly.state import rotation_zxy
+
+    mem, rmax = _memory()
+    n = len(rmax)
+    rng = np.random.default_rng(11)
+    normals = mem._normals
+    for trial in range(40):
+        mem.config = PointMemoryConfig(clear_scans=2 if trial % 4 == 1 else 20)
+        mem.reset()
+        p = rng.uniform(3.0, 17.0, 3)
+        R = rotation_zxy(rng.uniform(-0.4, 0.4, 3) * [1, 1, 8])
+        m = 300
+        q = p + rng.normal(size=(m, 3)) * rng.uniform(0.5, 4.0, (m, 1))
+        mem._add(q, np.full(m, 0.1), rng.integers(-1, n, m), 0.0)
+        m = mem._qt.shape[1]
+        mem._clear[:] = rng.integers(0, 3, m) * (trial % 2)
+        owner, clear0 = mem._owner.copy(), mem._clear.copy()
+        body = (mem._qt.T - p) @ R  # (m, 3) body frame
+        dist = np.linalg.norm(body, axis=1)
+        inside = (np.einsum("sfc,jc->jsf", normals, body) <= 0.0).all(axis=2)  # (m, n)
+        # readings near some points in view, so that matches happen
+        r = rng.uniform(0.5, 6.0, n)
+        for s in range(n):
+            j = np.flatnonzero(inside[:, s])
+            if len(j) and rng.random() < 0.6:
+                r[s] = dist[rng.choice(j)] + rng.uniform(-0.2, 0.2)
+        r[rng.random(n) < 0.2] = np.inf
+        usable = rng.random(n) < 0.85
+        out, held = mem.update(1.0, r, usable, rmax, p, R)
+        nearest = np.full(n, np.inf)
+        beyond, seen = np.zeros(m, bool), np.zeros(m, bool)
+        reach = rmax.max() + mem.config.reach_margin
+        for j in range(m):
+            if dist[j] > reach:
+                continue
+            for s in np.flatnonzero(inside[j] & usable & (dist[j] <= rmax)):
+                if owner[j] < 0 or owner[j] == s:
+                    nearest[s] = min(nearest[s], dist[j])
+                beyond[j] |= r[s] - dist[j] > 0.3
+                seen[j] |= abs(r[s] - dist[j]) <= 0.3
+        expect_held = usable & ~(r <= nearest + 0.3)
+        np.testing.assert_array_equal(held, expect_held)
+        np.testing.assert_allclose(out[held], nearest[held], rtol=0, atol=1e-12)
+        clear = np.where(seen, 0, clear0 + beyond)
+        keep = clear < mem.config.clear_scans
+        kept = int(keep.sum())  # the kept points come first, the reading's new ones after
+        np.testing.assert_array_equal(mem._clear[:kept], clear[keep])
+        np.testing.assert_array_equal(mem._t[:kept][seen[keep]], 1.0)
+        blind = (dist <= reach) & ~inside.any(axis=1) & keep
+        d = mem._blind[0]
+        np.testing.assert_allclose(np.sort(d), np.sort(dist[blind]), rtol=0, atol=1e-12)

@@ -3,21 +3,12 @@
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
-from safefly.braking_law import BrakingLaw
+from safefly.braking_law import root
 from safefly.constraints.cone import MAX_HALF_ANGLE
 from safefly.constraints.rows import RowBlock
 from safefly.radar.scan import RadarScan
-
-_SIGNS = np.array([[1.0, 1.0], [1.0, -1.0], [-1.0, 1.0], [-1.0, -1.0]])
-
-
-def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Row-wise cross product of (k, 3) arrays (``np.cross``'s arithmetic, without its
-    per-call overhead, which is most of the cost for a few rows)."""
-    a0, a1, a2 = a[:, 0], a[:, 1], a[:, 2]
-    b0, b1, b2 = b[:, 0], b[:, 1], b[:, 2]
-    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=1)
 
 
 def point_rows(
@@ -51,19 +42,62 @@ def point_rows(
         ``v_stop(d)`` with the margin of :mod:`safefly.constraints.cone` (one cell, so
         ``h = 1``: the corner rows are divided by ``|w|``) [m/s].
     """
-    helper = np.where(np.abs(t[:, 2:3]) < 0.9, [[0.0, 0.0, 1.0]], [[1.0, 0.0, 0.0]])
-    e1 = _cross(helper, t)
-    e1 /= np.linalg.norm(e1, axis=1, keepdims=True)
-    e2 = _cross(t, e1)
-    alpha = angle + np.arcsin(np.clip(radius / np.maximum(d, 1e-12), 0, 1))
-    ta = np.tan(np.minimum(alpha, MAX_HALF_ANGLE))
-    corners = t[:, None, :] + ta[:, None, None] * (
-        _SIGNS[None, :, 0:1] * e1[:, None, :] + _SIGNS[None, :, 1:2] * e2[:, None, :]
+    return _point_rows(
+        np.asarray(d, dtype=float),
+        np.asarray(t, dtype=float),
+        np.asarray(angle, dtype=float),
+        float(radius),
+        float(d_safe + radius),
+        2.0 * a_brake,
+        a_brake * t_delay,
+        float(MAX_HALF_ANGLE),
     )
-    corners /= np.linalg.norm(corners, axis=2, keepdims=True)
-    factor = 1.0 / np.sqrt(1.0 + 2.0 * ta**2)
-    stop = BrakingLaw.shared(d_safe, radius, a_brake, t_delay).speed(d)
-    return corners.reshape(-1, 3), np.repeat(stop * factor, 4)
+
+
+@njit(cache=True)
+def _point_rows(
+    d: np.ndarray,
+    t: np.ndarray,
+    angle: np.ndarray,
+    radius: float,
+    standoff: float,
+    two_a: float,
+    at: float,
+    max_half: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`point_rows` compiled: per point the frame ``(e1, e2)`` ⟂ ``t`` (``e1`` from
+    the vertical, or from ``x`` for a near-vertical ``t``), the four corners
+    ``t + tan(α)·(±e1 ± e2)`` normalised, and ``v_stop(d)/sqrt(1 + 2·tan²α)``."""
+    k = len(d)
+    A = np.empty((4 * k, 3))
+    ub = np.empty(4 * k)
+    for i in range(k):
+        tx, ty, tz = t[i, 0], t[i, 1], t[i, 2]
+        if abs(tz) < 0.9:  # e1 = z × t
+            ax, ay, az = -ty, tx, 0.0
+        else:  # e1 = x × t
+            ax, ay, az = 0.0, -tz, ty
+        n = np.sqrt(ax * ax + ay * ay + az * az)
+        ax, ay, az = ax / n, ay / n, az / n
+        bx, by, bz = ty * az - tz * ay, tz * ax - tx * az, tx * ay - ty * ax  # e2 = t × e1
+        ratio = radius / max(d[i], 1e-12)
+        alpha = angle[i] + np.arcsin(min(max(ratio, 0.0), 1.0))
+        ta = np.tan(min(alpha, max_half))
+        room = d[i] - standoff
+        stop = max(root(two_a * max(room, 0.0), at), 0.0)
+        bound = stop * (1.0 / np.sqrt(1.0 + 2.0 * ta * ta))
+        for c in range(4):
+            s1 = 1.0 if c < 2 else -1.0
+            s2 = 1.0 if c % 2 == 0 else -1.0
+            cx = tx + ta * (s1 * ax + s2 * bx)
+            cy = ty + ta * (s1 * ay + s2 * by)
+            cz = tz + ta * (s1 * az + s2 * bz)
+            cn = np.sqrt(cx * cx + cy * cy + cz * cz)
+            A[4 * i + c, 0] = cx / cn
+            A[4 * i + c, 1] = cy / cn
+            A[4 * i + c, 2] = cz / cn
+            ub[4 * i + c] = bound
+    return A, ub
 
 
 class TargetCones:

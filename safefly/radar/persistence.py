@@ -34,10 +34,10 @@ below ``tolerance``); a surface read in range mode is represented by its patch's
 so the memory may hold a sector whose obstacle has only moved to the edge of its view
 (until ``clear_scans`` readings beyond it).
 
-The work per scan is a few numpy passes over the points: face tests of every point within
-reach against every pyramid, then the hold / seen / beyond logic over the (sensor, point)
-pairs inside a view only (a point is in one or two views), and voxel look-ups in a
-sorted copy of the keys kept between scans.
+The work per scan is one compiled pass over the points (numba): face tests of every point
+within reach against every pyramid and the hold / seen / beyond logic of the (sensor,
+point) pairs inside a view; then numpy voxel look-ups of the new points in a sorted copy
+of the keys kept between scans.
 """
 
 from __future__ import annotations
@@ -46,6 +46,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from safefly.errors import ConfigError
 from safefly.validation import check_numbers
@@ -238,52 +239,34 @@ class PointMemory:
         ``explained``: sensors whose reading lies within ``tolerance`` of a point in view
         that holds them)."""
         cfg = self.config
-        n = len(r)
-        body_t = R.T @ self._qt - (R.T @ p)[:, None]  # (3, N) body frame
-        d2 = np.einsum("ij,ij->j", body_t, body_t)
         # only points within reach can be in a view that reads them or blind and near
         # enough to matter (new points come from readings); the rest are left alone
         reach = float(max_range.max()) + cfg.reach_margin
-        near = np.flatnonzero(d2 <= reach * reach)
-        side = self._faces @ body_t[:, near]  # (4·n, N_near) face tests, face-major rows
-        worst = np.maximum(side[:n], side[n : 2 * n])
-        np.maximum(worst, side[2 * n : 3 * n], out=worst)
-        np.maximum(worst, side[3 * n :], out=worst)
-        pair = np.flatnonzero(worst <= 0.0)  # (sensor, point) pairs: a point is in few views
-        si, pi = np.divmod(pair, len(near))
-        pi = near[pi]
-        blind = np.zeros(len(d2), dtype=bool)
-        blind[near] = d2[near] > 1e-18  # out of every view (below), within reach
-        blind[pi] = False
-        dp = np.sqrt(d2[pi])
-        look = np.flatnonzero(usable[si] & (dp <= max_range[si]))
-        if len(look):
-            si, pi, dp = si[look], pi[look], dp[look]
-            po = self._owner[pi]
-            own = (po < 0) | (po == si)
-            near = np.full(n, np.inf)
-            np.minimum.at(near, si[own], dp[own])
-            held[:] = usable & ~(r <= near + cfg.tolerance)  # a miss (inf) or far beyond
-            out[held] = near[held]
-            gap = r[si] - dp  # reading minus the point's distance, per pair
-            self._clear[pi[gap > cfg.tolerance]] += 1  # beyond: one contradiction per scan
-            match = np.abs(gap) <= cfg.tolerance
-            seen = pi[match]
-            explained[si[match & own]] = True
-            self._clear[seen] = 0
-            self._t[seen] = t
-        else:
-            held[:] = usable & ~(r <= np.inf)
-            out[held] = np.inf
-        gone = (self._clear >= cfg.clear_scans) | (t - self._t > cfg.ttl)
-        any_gone = bool(gone.any())
-        if any_gone:
-            blind &= ~gone
+        nearest, blind, gone, d2 = _judge_points(
+            self._qt,
+            p,
+            R,
+            self._faces,
+            r,
+            usable,
+            max_range,
+            self._owner,
+            self._clear,
+            self._t,
+            explained,
+            t,
+            reach * reach,
+            cfg.tolerance,
+            cfg.clear_scans,
+            cfg.ttl,
+        )
+        held[:] = usable & ~(r <= nearest + cfg.tolerance)  # a miss (inf) or far beyond
+        out[held] = nearest[held]
         b = np.flatnonzero(blind)
         if len(b):
             d_k = np.sqrt(d2[b])
             self._blind = (d_k, (self._qt[:, b].T - p) / d_k[:, None], self._ang[b])
-        if any_gone:
+        if gone.any():
             self._select(np.flatnonzero(~gone))
 
     def _select(self, keep: np.ndarray) -> None:
@@ -337,3 +320,99 @@ class PointMemory:
             idx = np.argpartition(dist, k - 1)[:k]
         angle = np.arcsin(np.minimum(rho[idx] / dist[idx], 1.0))
         return dist[idx], dirs[idx], angle
+
+
+@njit(cache=True)
+def _judge_points(
+    qt: np.ndarray,
+    p: np.ndarray,
+    R: np.ndarray,
+    faces: np.ndarray,
+    r: np.ndarray,
+    usable: np.ndarray,
+    max_range: np.ndarray,
+    owner: np.ndarray,
+    clear: np.ndarray,
+    stamp: np.ndarray,
+    explained: np.ndarray,
+    t: float,
+    reach2: float,
+    tol: float,
+    clear_scans: int,
+    ttl: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """:meth:`PointMemory._judge` over the points ``qt`` (3, N), compiled.
+
+    Per point within ``sqrt(reach2)``: the sensors whose pyramid holds it (all four face
+    tests ``faces[f·n + s]·x <= 0`` in the body frame), none: blind. Per (sensor, point)
+    pair of a usable sensor within its range: a point of the sensor's own (``owner``
+    ``-1`` or the sensor) gives the sensor's nearest remembered distance; a reading more
+    than ``tol`` beyond counts one contradiction of the point per scan, one within
+    ``tol`` sees it again (count reset, ``stamp = t``; ``explained`` for an own point).
+    Updates ``clear``, ``stamp`` and ``explained`` in place.
+
+    Returns
+    -------
+    nearest : ndarray, shape (n,)
+        Per sensor the nearest own point in view [m] (``inf``: none).
+    blind : ndarray of bool, shape (N,)
+        Within reach, in no view, not dropped.
+    gone : ndarray of bool, shape (N,)
+        ``clear_scans`` contradictions, or not seen for more than ``ttl``.
+    d2 : ndarray, shape (N,)
+        Squared distances of the points within reach [m²] (others unset).
+    """
+    n = len(r)
+    m = qt.shape[1]
+    nearest = np.full(n, np.inf)
+    blind = np.zeros(m, dtype=np.bool_)
+    gone = np.zeros(m, dtype=np.bool_)
+    d2 = np.empty(m)
+    # the body frame: b = Rᵀ q − Rᵀ p
+    o0 = R[0, 0] * p[0] + R[1, 0] * p[1] + R[2, 0] * p[2]
+    o1 = R[0, 1] * p[0] + R[1, 1] * p[1] + R[2, 1] * p[2]
+    o2 = R[0, 2] * p[0] + R[1, 2] * p[1] + R[2, 2] * p[2]
+    for j in range(m):
+        qx, qy, qz = qt[0, j], qt[1, j], qt[2, j]
+        bx = R[0, 0] * qx + R[1, 0] * qy + R[2, 0] * qz - o0
+        by = R[0, 1] * qx + R[1, 1] * qy + R[2, 1] * qz - o1
+        bz = R[0, 2] * qx + R[1, 2] * qy + R[2, 2] * qz - o2
+        dd = bx * bx + by * by + bz * bz
+        d2[j] = dd
+        if dd > reach2:
+            continue
+        in_view = False
+        beyond = False
+        seen = False
+        dp = np.sqrt(dd)
+        for s in range(n):
+            worst = -np.inf
+            for f in range(4):
+                a = faces[f * n + s]
+                worst = max(worst, a[0] * bx + a[1] * by + a[2] * bz)
+            if worst > 0.0:
+                continue
+            in_view = True
+            if not usable[s] or dp > max_range[s]:
+                continue
+            own = owner[j] < 0 or owner[j] == s
+            if own and dp < nearest[s]:
+                nearest[s] = dp
+            gap = r[s] - dp
+            if gap > tol:
+                beyond = True
+            if abs(gap) <= tol:
+                seen = True
+                if own:
+                    explained[s] = True
+        if beyond:
+            clear[j] += 1
+        if seen:
+            clear[j] = 0
+            stamp[j] = t
+        blind[j] = not in_view and dd > 1e-18
+    for j in range(m):
+        gone[j] = clear[j] >= clear_scans or t - stamp[j] > ttl
+        if gone[j]:
+            blind[j] = False
+    return nearest, blind, gone, d2

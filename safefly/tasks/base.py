@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -48,7 +49,7 @@ class TaskRow:
     @property
     def is_band(self) -> bool:
         """True for an inequality (band) row."""
-        return bool(np.isfinite(self.lower) or np.isfinite(self.upper))
+        return math.isfinite(self.lower) or math.isfinite(self.upper)
 
 
 class Task(Protocol):

@@ -30,9 +30,9 @@ Assumptions: static obstacles, no missed detections (a missed detection would ma
 occupied cell free), and the pose (position, ``scan.rotation``) is known; a GPS-free drone
 uses odometry, whose drift over ``ttl`` must stay below the cell size.
 
-Cost: the cell offsets within reach of any sensor, their positions and per-sensor
-circumscribing-cone thresholds are precomputed once per array geometry; a scan is a few
-vectorised numpy passes (``python benchmarks/free_space_speed.py``).
+Cost: the grid columns within reach of any sensor and their positions are precomputed
+once per array geometry; a scan is one compiled (numba) sweep over the sensors' columns
+and cells (``python benchmarks/free_space_speed.py``).
 """
 
 from __future__ import annotations
@@ -41,6 +41,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from safefly.errors import ConfigError, InputError
 from safefly.radar.geometry import build_pyramids
@@ -160,9 +161,10 @@ class FreeSpaceMemory:
     ``(c_x, c_y)``, so the cells of one grid column that pass form an interval of ``c_z``:
     each face ``a·c ± h‖a‖₁ <= 0`` bounds ``a_z·c_z`` and the ball bounds ``|c_z|``. The
     memory therefore solves, per sensor, one interval per column of the grid within
-    ``max_range`` (about ``π(R/cell)²`` columns, vectorised over sensors and columns) and
-    expands only the passing cells. The result is the same set as the 8-corner test per
-    cell (``tests/test_free_space.py`` checks it against brute force).
+    ``max_range`` (about ``π(R/cell)²`` columns; those outside the sensor's horizontal
+    wedge are skipped first) and visits only the passing cells. The result is the same set
+    as the 8-corner test per cell (``tests/test_free_space.py`` checks it against brute
+    force).
     """
 
     def __init__(self, extent: object, config: FreeSpaceConfig | None = None) -> None:
@@ -263,15 +265,16 @@ class FreeSpaceMemory:
         return geom
 
     @staticmethod
-    def _columns(
+    def _wedges(
         geom: _Geometry, edges_w: np.ndarray, normals_z: np.ndarray, sensors: np.ndarray
-    ) -> np.ndarray:
-        """Which columns can meet each sensor's field of view: bool (len(sensors), C).
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The column test of each sensor: a superset of the columns that can meet its
+        field of view.
 
-        A superset from the horizontal projection of the world-frame pyramid: a pyramid
-        that contains no vertical direction projects into the 2-D wedge of its projected
-        edge rays (a column meets it only if its offset centre lies within ``spread`` of
-        both bounding half-planes), one that does into the disc of radius
+        From the horizontal projection of the world-frame pyramid: a pyramid that
+        contains no vertical direction projects into the 2-D wedge of its projected edge
+        rays (a column meets it only if its offset centre lies within ``spread`` of both
+        bounding half-planes), one that does into the disc of radius
         ``max_range·max sin(edge angle from vertical)`` (on a great-circle arc that angle
         peaks at an end).
 
@@ -285,6 +288,16 @@ class FreeSpaceMemory:
             Vertical components of their world-frame face normals.
         sensors : ndarray of int, shape (s,)
             Sensor indices.
+
+        Returns
+        -------
+        sides : ndarray, shape (s, 2, 2)
+            Per sensor the inward normals ``k`` of the wedge's two half-planes: a column
+            centre ``o`` (2,) passes if ``min(k₀·o, k₁·o) >= margin``.
+        margin : ndarray, shape (s,)
+            ``−spread``, or ``−inf`` where the wedge is everything.
+        reach : ndarray, shape (s,)
+            A column passes only if ``col_rmin <= reach`` [m].
         """
         rmax = geom.max_range[sensors]
         exy = np.hypot(edges_w[:, :, 0], edges_w[:, :, 1])  # (s, 4)
@@ -295,73 +308,13 @@ class FreeSpaceMemory:
         lo, hi = rel.min(axis=1), rel.max(axis=1)
         a1, a2 = az[:, 0] + lo, az[:, 0] + hi  # the wedge's bounding directions
         everywhere = vertical | (hi - lo >= np.pi - 1e-6)
-        m = np.where(everywhere, -np.inf, -geom.spread)[:, None]
+        margin = np.where(everywhere, -np.inf, -geom.spread)
         # signed distances of the column centres left of direction 1 and right of 2
-        ang = np.concatenate([a1, a2])
-        sgn = np.repeat([1.0, -1.0], len(a1))[:, None]
-        k = sgn * np.stack([-np.sin(ang), np.cos(ang)], axis=1)
-        side = k @ geom.col_pxy  # (2s, C)
-        ns = len(sensors)
+        sides = np.empty((len(sensors), 2, 2))
+        sides[:, 0, 0], sides[:, 0, 1] = -np.sin(a1), np.cos(a1)
+        sides[:, 1, 0], sides[:, 1, 1] = np.sin(a2), -np.cos(a2)
         reach = np.where(vertical, rmax * exy.max(axis=1), rmax) + 1e-9
-        return (np.minimum(side[:ns], side[ns:]) >= m) & (geom.col_rmin <= reach[:, None])
-
-    def _intervals(
-        self,
-        normals_t: np.ndarray,
-        rmax: np.ndarray,
-        cx: np.ndarray,
-        cy: np.ndarray,
-        dz: float,
-        inside: np.ndarray,
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """Per (sensor, column) pair, the interval of height offsets ``k`` of passing cells.
-
-        Parameters
-        ----------
-        normals_t : ndarray, shape (3, 4, P)
-            World-frame face normals of each pair's sensor (component, face, pair).
-        rmax : ndarray, shape (P,)
-            Its range [m].
-        cx, cy : ndarray, shape (P,)
-            Each pair's column centre relative to the drone [m].
-        dz : float
-            Height of the drone cell's centre relative to the drone [m]; a cell ``k``
-            above has ``c_z = k·cell + dz``.
-        inside : ndarray of bool, shape (P,)
-            True: cells entirely inside the field of view (marking); False: a superset
-            of the cells that meet it (bounding).
-
-        Returns
-        -------
-        lo, hi : ndarray of int, shape (P,)
-            Inclusive bounds (empty where ``lo > hi``).
-        """
-        cell = self.config.cell
-        h = 0.5 * cell
-        s_in = np.where(inside, 1.0, -1.0)  # +1: farthest corner counts, -1: nearest point
-        ax, ay, az = normals_t[0], normals_t[1], normals_t[2]  # (4, P) each
-        l1 = h * (np.abs(ax) + np.abs(ay) + np.abs(az)) + _EPS
-        # face j passes iff a_z·c_z <= rhs: a·c + h‖a‖₁ <= 0 (inside), a·c - h‖a‖₁ <= 0
-        rhs = -(s_in * l1) - (ax * cx + ay * cy)
-        up = az > 1e-12
-        down = az < -1e-12
-        zb = rhs / np.where(up | down, az, 1.0)
-        flat_fail = ~(up | down) & (rhs < 0.0)
-        zhi = np.where(up, zb, np.where(flat_fail, -np.inf, np.inf)).min(axis=0)
-        zlo = np.where(down, zb, -np.inf).max(axis=0)
-        # ball: farthest corner <= rmax - eps (inside), nearest point <= rmax (meets)
-        ex = np.maximum(np.abs(cx) + s_in * h, 0.0)
-        ey = np.maximum(np.abs(cy) + s_in * h, 0.0)
-        r_in = np.where(inside, rmax - _EPS, rmax)
-        rem = r_in * r_in - (ex * ex + ey * ey)
-        zmax = np.sqrt(np.maximum(rem, 0.0)) - s_in * h
-        zhi = np.minimum(zhi, zmax)
-        zlo = np.maximum(zlo, -zmax)
-        bad = (rem < 0.0) | (zlo > zhi)
-        lo = np.ceil((np.where(bad, 0.0, zlo) - dz) / cell).astype(np.int64)
-        hi = np.floor((np.where(bad, 0.0, zhi) - dz) / cell).astype(np.int64)
-        hi[bad] = lo[bad] - 1
-        return lo, hi
+        return sides, margin, reach
 
     # ------------------------------------------------------------------ per scan
     def update(self, scan: RadarScan, position: np.ndarray) -> DerivedScan:
@@ -397,7 +350,6 @@ class FreeSpaceMemory:
         geom = self._geometry(scan.sensors)
         cfg = self.config
         cell = cfg.cell
-        h = 0.5 * cell
         nx, ny, nz = self.shape
         detected = np.asarray(scan.detected, dtype=bool)
         healthy = np.asarray(scan.healthy, dtype=bool)
@@ -427,65 +379,36 @@ class FreeSpaceMemory:
         used = np.concatenate([empty, det])
         if used.size:
             n_mark = empty.size
-            cols = self._columns(geom, both[used, 4:], both[used, :4, 2], used)
+            sides, margin, reach = self._wedges(geom, both[used, 4:], both[used, :4, 2], used)
             r = geom.reach
-            col_ok: np.ndarray | None = None
+            col_ok = np.ones(len(geom.col_x), dtype=bool)
             if not (r <= i0[0] < nx - r and r <= i0[1] < ny - r):  # ball leaves the grid
                 gx, gy = i0[0] + geom.col_x, i0[1] + geom.col_y
                 col_ok = (gx >= 0) & (gx < nx) & (gy >= 0) & (gy < ny)
-                cols[:n_mark] &= col_ok  # never mark outside the grid
-            base = (int(i0[0]) * ny + int(i0[1])) * nz + int(i0[2])
-            row, col = np.nonzero(cols)
-            sens = used[row]
-            mark = row < n_mark
-            ccx = geom.col_x * cell + delta[0]
-            ccy = geom.col_y * cell + delta[1]
-            cx, cy = ccx[col], ccy[col]
-            lo, hi = self._intervals(
-                normals_t.take(sens, axis=2), geom.max_range[sens], cx, cy, dz, mark
+            marked, best = _sweep(
+                normals_t,
+                geom.max_range,
+                used,
+                n_mark,
+                sides,
+                margin,
+                reach,
+                geom.col_pxy,
+                geom.col_rmin,
+                col_ok,
+                geom.col_x * cell + delta[0],
+                geom.col_y * cell + delta[1],
+                geom.col_flat,
+                (int(i0[0]) * ny + int(i0[1])) * nz + int(i0[2]),
+                dz,
+                cell,
+                kz_min,
+                kz_max,
+                fu,
+                stamps[empty] + cfg.ttl,
+                t,
             )
-            # marking stays in the grid; bounding also sees the never-free cells just outside
-            lo = np.maximum(lo, np.where(mark, kz_min, kz_min - 1))
-            hi = np.minimum(hi, np.where(mark, kz_max, kz_max + 1))
-            # Expand the intervals to cells. Pairs are sorted by sensor row, so the marking
-            # pairs, their cells, and then each bounding sensor's cells are contiguous.
-            counts = np.maximum(hi - lo + 1, 0)
-            start = np.cumsum(counts) - counts
-            n_pm = int(np.count_nonzero(mark))  # marking pairs
-            n_items = int(counts[:n_pm].sum())
-            # flat grid index of cell k of a pair: its column's bottom cell + k
-            first_flat = base + geom.col_flat[col] + lo - start
-            if n_items:
-                flat = np.arange(n_items) + np.repeat(first_flat[:n_pm], counts[:n_pm])
-                until = stamps[empty] + cfg.ttl
-                if until.min() == until.max():
-                    value: float | np.ndarray = float(until[0])
-                else:
-                    value = np.repeat((stamps[sens[:n_pm]] + cfg.ttl), counts[:n_pm])
-                fu[flat] = np.maximum(fu[flat], value)
-                marked = n_items
             if det.size:
-                q_counts = counts[n_pm:]
-                q_index = np.arange(n_items, n_items + int(q_counts.sum()))
-                q_kz = q_index - np.repeat((start - lo)[n_pm:], q_counts)
-                valid = (q_kz >= kz_min) & (q_kz <= kz_max)
-                if col_ok is not None:
-                    valid &= np.repeat(col_ok[col[n_pm:]], q_counts)
-                flat = q_index + np.repeat(first_flat[n_pm:], q_counts)
-                free = np.zeros(len(q_kz), dtype=bool)
-                free[valid] = fu[flat[valid]] >= t
-                ez = np.maximum(np.abs(q_kz * cell + dz) - h, 0.0)
-                ex = np.maximum(np.abs(ccx[col[n_pm:]]) - h, 0.0)
-                ey = np.maximum(np.abs(ccy[col[n_pm:]]) - h, 0.0)
-                d2 = np.where(free, np.inf, np.repeat(ex * ex + ey * ey, q_counts) + ez * ez)
-                # nearest not-free cell per detecting sensor (its cells are contiguous)
-                per_sensor = np.bincount(row[n_pm:] - n_mark, q_counts, minlength=det.size)
-                per_sensor = per_sensor.astype(np.int64)
-                best = np.full(det.size, np.inf)
-                some = per_sensor > 0
-                if some.any():
-                    starts = (np.cumsum(per_sensor) - per_sensor)[some]
-                    best[some] = np.minimum.reduceat(d2, starts)
                 # every meeting cell free: a moving object or a false return, assume the worst
                 found = np.isfinite(best)
                 bounds[det] = np.where(found, np.minimum(np.sqrt(best), geom.max_range[det]), 0.0)
@@ -543,3 +466,141 @@ class FreeSpaceMemory:
         if p.shape != (3,) or not math.isfinite(sum(p.tolist())):
             raise InputError(f"position must be 3 finite numbers [m], got {position!r}")
         return p, rot, t, t - stamps
+
+
+@njit(cache=True)
+def _sweep(
+    normals_t: np.ndarray,
+    max_range: np.ndarray,
+    used: np.ndarray,
+    n_mark: int,
+    sides: np.ndarray,
+    margin: np.ndarray,
+    reach: np.ndarray,
+    col_pxy: np.ndarray,
+    col_rmin: np.ndarray,
+    col_ok: np.ndarray,
+    ccx: np.ndarray,
+    ccy: np.ndarray,
+    col_flat: np.ndarray,
+    base: int,
+    dz: float,
+    cell: float,
+    kz_min: int,
+    kz_max: int,
+    free_until: np.ndarray,
+    until: np.ndarray,
+    t: float,
+) -> tuple[int, np.ndarray]:
+    """Mark the first ``n_mark`` sensors of ``used`` free, bound the others (compiled).
+
+    For each (sensor, column) pair that passes the sensor's column test
+    (:meth:`FreeSpaceMemory._wedges`; marking only in the grid), the cells of the column that pass
+    form an interval of heights (see :class:`FreeSpaceMemory`): marking pairs take the
+    cells entirely inside the field of view (farthest corner in every face and the ball),
+    bounding pairs a superset of those that meet it (nearest point). A marking pair sets
+    ``free_until = max(free_until, until[u])`` on its cells (in the grid only); a bounding
+    pair takes the least squared distance to a cell that is not free at ``t`` (cells
+    outside the grid are never free).
+
+    Parameters
+    ----------
+    normals_t : ndarray, shape (3, 4, S)
+        World-frame face normals (component, face, sensor).
+    max_range : ndarray, shape (S,)
+        The sensors' ranges [m].
+    used : ndarray of int, shape (U,)
+        Sensors, the ``n_mark`` marking ones first.
+    sides, margin, reach : ndarray, shapes (U, 2, 2), (U,), (U,)
+        Each used sensor's column test.
+    col_pxy : ndarray, shape (2, C)
+        Column offset centres [m].
+    col_rmin : ndarray, shape (C,)
+        Least horizontal distance of any point of each column [m].
+    col_ok : ndarray of bool, shape (C,)
+        Columns inside the grid.
+    ccx, ccy : ndarray, shape (C,)
+        Column centres relative to the drone [m].
+    col_flat : ndarray of int, shape (C,)
+        Flat grid offset of each column's bottom cell from the drone's cell.
+    base : int
+        Flat index of the drone's cell.
+    dz : float
+        Height of the drone cell's centre relative to the drone [m].
+    cell : float
+        Cell edge [m].
+    kz_min, kz_max : int
+        Grid layers as offsets from the drone's cell.
+    free_until : ndarray, shape (N,)
+        The grid's free-until times [s], updated in place.
+    until : ndarray, shape (n_mark,)
+        Free-until time each marking sensor gives [s].
+    t : float
+        Scan time [s].
+
+    Returns
+    -------
+    marked : int
+        Cells marked (with repetitions).
+    best : ndarray, shape (U − n_mark,)
+        Per bounding sensor the least squared distance to a cell not free [m²] (``inf``:
+        every meeting cell free).
+    """
+    h = 0.5 * cell
+    marked = 0
+    best = np.full(len(used) - n_mark, np.inf)
+    for u in range(len(used)):
+        s = used[u]
+        mark = u < n_mark
+        s_in = 1.0 if mark else -1.0  # +1: farthest corner counts, -1: nearest point
+        r_in = max_range[s] - _EPS if mark else max_range[s]
+        k_lo = kz_min if mark else kz_min - 1  # bounding sees the layers just outside
+        k_hi = kz_max if mark else kz_max + 1
+        k0x, k0y, k1x, k1y = sides[u, 0, 0], sides[u, 0, 1], sides[u, 1, 0], sides[u, 1, 1]
+        for c in range(len(ccx)):
+            if col_rmin[c] > reach[u] or (mark and not col_ok[c]):
+                continue
+            ox, oy = col_pxy[0, c], col_pxy[1, c]
+            if min(k0x * ox + k0y * oy, k1x * ox + k1y * oy) < margin[u]:
+                continue
+            cx, cy = ccx[c], ccy[c]
+            zhi, zlo = np.inf, -np.inf
+            for j in range(4):
+                ax, ay, az = normals_t[0, j, s], normals_t[1, j, s], normals_t[2, j, s]
+                l1 = h * (abs(ax) + abs(ay) + abs(az)) + _EPS
+                # face j passes iff a_z·c_z <= rhs
+                rhs = -(s_in * l1) - (ax * cx + ay * cy)
+                if az > 1e-12:
+                    zhi = min(zhi, rhs / az)
+                elif az < -1e-12:
+                    zlo = max(zlo, rhs / az)
+                elif rhs < 0.0:
+                    zhi = -np.inf
+            ex = max(abs(cx) + s_in * h, 0.0)
+            ey = max(abs(cy) + s_in * h, 0.0)
+            rem = r_in * r_in - (ex * ex + ey * ey)
+            zmax = np.sqrt(max(rem, 0.0)) - s_in * h
+            zhi = min(zhi, zmax)
+            zlo = max(zlo, -zmax)
+            if rem < 0.0 or zlo > zhi:
+                continue
+            lo = max(int(np.ceil((zlo - dz) / cell)), k_lo)
+            hi = min(int(np.floor((zhi - dz) / cell)), k_hi)
+            first = base + col_flat[c]
+            if mark:
+                value = until[u]
+                for k in range(lo, hi + 1):
+                    if free_until[first + k] < value:
+                        free_until[first + k] = value
+                marked += max(hi - lo + 1, 0)
+                continue
+            gx, gy = max(abs(cx) - h, 0.0), max(abs(cy) - h, 0.0)
+            dxy = gx * gx + gy * gy
+            for k in range(lo, hi + 1):
+                if kz_min <= k <= kz_max and col_ok[c] and free_until[first + k] >= t:
+                    continue
+                ez = max(abs(k * cell + dz) - h, 0.0)
+                d2 = dxy + ez * ez
+                if d2 < best[u - n_mark]:
+                    best[u - n_mark] = d2
+    return marked, best

@@ -163,17 +163,14 @@ class LowLevelStack:
         target = ca.SX.sym("target", 3)
         yaw = ca.SX.sym("yaw")
         pos = position_pd_sym(p, g.position, x0, xr0, yaw)
+        step = self._attitude_step()
         x, xr = x0, xr0
         xs, fs = [], []
         for j in range(self.n_att):
             yaw_des = pos.yaw0 + pos.yaw_rate_des * (j * r.attitude_dt)
             euler_des = ca.vertcat(pos.roll_des, pos.pitch_des, yaw_des)
             omega_des = ca.vertcat(0.0, 0.0, pos.yaw_rate_des)
-            u2 = attitude_pd_sym(p, g.attitude, x, euler_des, omega_des)
-            forces = mix_sym(p, pos.u1, u2)
-            x = rk4_sym(p, x, forces, r.attitude_dt, r.dynamics_per_attitude)
-            for _ in range(self._ref_per_att):
-                xr = reference_step_sym(self.reference, xr, flag, target)
+            x, xr, forces = step(x, xr, flag, target, euler_des, omega_des, pos.u1)
             xs.append(x)
             fs.append(forces)
         return ca.Function(
@@ -182,6 +179,30 @@ class LowLevelStack:
             [x, xr, ca.horzcat(*xs), ca.horzcat(*fs)],
             ["x", "xr", "flag", "target", "yaw"],
             ["x_next", "xr_next", "xs", "forces"],
+        )
+
+    def _attitude_step(self) -> ca.Function:
+        """One attitude period as a symbolic Function, built once and expanded ``n_att``
+        times by :meth:`_build` (cheaper than building each period's graph anew):
+        ``(x, xr, flag, target, euler_des, omega_des, u1) -> (x⁺, xr⁺, forces)``."""
+        p, g, r = self.params, self.gains, self.rates
+        x = ca.SX.sym("x", STATE_SIZE)
+        xr = ca.SX.sym("xr", REFERENCE_SIZE)
+        flag = ca.SX.sym("flag")
+        target = ca.SX.sym("target", 3)
+        euler_des = ca.SX.sym("euler_des", 3)
+        omega_des = ca.SX.sym("omega_des", 3)
+        u1 = ca.SX.sym("u1")
+        u2 = attitude_pd_sym(p, g.attitude, x, euler_des, omega_des)
+        forces = mix_sym(p, u1, u2)
+        x_next = rk4_sym(p, x, forces, r.attitude_dt, r.dynamics_per_attitude)
+        xr_next = xr
+        for _ in range(self._ref_per_att):
+            xr_next = reference_step_sym(self.reference, xr_next, flag, target)
+        return ca.Function(
+            "attitude_step",
+            [x, xr, flag, target, euler_des, omega_des, u1],
+            [x_next, xr_next, forces],
         )
 
     def initial_reference(self, x: np.ndarray) -> np.ndarray:

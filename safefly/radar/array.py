@@ -3,22 +3,18 @@
 from __future__ import annotations
 
 import math
-from typing import Any
 
 import numpy as np
 
 from safefly.errors import ConfigError, InputError
 from safefly.radar.config import RadarConfig, RadarFaults, sensor_specs
 from safefly.radar.faults import EMPTY_TARGETS, SensorFrames, corrupt
-from safefly.radar.geometry import (
-    box_ranges,
-    build_pyramids,
-    cylinder_ranges,
-    halfspace_ranges,
-    k_smallest,
-    segment_ranges,
-    sensor_axes,
-)
+from safefly.radar.geometry.box import box_kernel
+from safefly.radar.geometry.capsule import segment_kernel
+from safefly.radar.geometry.cones import build_pyramids, sensor_axes
+from safefly.radar.geometry.cylinder import cylinder_kernel
+from safefly.radar.geometry.halfspace import halfspace_kernel
+from safefly.radar.geometry.pairs import jit
 from safefly.radar.scan import RadarScan
 from safefly.world.world import World
 
@@ -77,14 +73,13 @@ class RadarArray:
         self._healthy = ~self._dead
         self._healthy.setflags(write=False)
         pk = world.packed
-        counts = np.cumsum([6, len(pk.cyl_index), len(pk.seg_index), len(pk.box_index)])
-        self._n_rows = int(counts[-1])
-        self._tank = tuple(float(v) for v in pk.tank_size)
-        self._hull = _bounding_capsules(world)
-        self._kinds = (
-            ("cyl", int(counts[0]), int(counts[1])),
-            ("seg", int(counts[1]), int(counts[2])),
-            ("box", int(counts[2]), int(counts[3])),
+        self._n_rows = 6 + len(pk.cyl_index) + len(pk.seg_index) + len(pk.box_index)
+        self._scene = (
+            pk.tank_size,
+            _bounding_capsules(world),
+            (pk.cyl_center, pk.cyl_radius, pk.cyl_z),
+            (pk.seg_a, pk.seg_b, pk.seg_radius),
+            (pk.box_min, pk.box_max),
         )
         self.reset()
 
@@ -148,95 +143,22 @@ class RadarArray:
         pairs that cannot be among the sensor's k nearest are skipped: the k
         smallest entries of each column, their points and their order under a
         stable sort are those of the full table; other entries may be ``inf``
-        or larger than the exact range.
+        or larger than the exact range. The work is one compiled call,
+        :func:`_scene_hits`.
         """
         cones = self._pyramids.rotated(rot)
-        rmax = self.config.max_range
-        n_s = len(self.sensors)
-        if per_primitive:
-            dist = np.full((self._n_rows, n_s), np.inf)
-            points: np.ndarray | None = np.zeros((self._n_rows, n_s, 3))
-        else:
-            best = np.full(n_s, np.inf)
-            points = None
-        filled = 0  # rows put so far
-
-        def put(rows: np.ndarray, result: tuple[np.ndarray, np.ndarray | None]) -> None:
-            nonlocal best, filled
-            if per_primitive:
-                dist[rows], points[rows] = result  # type: ignore[index]
-            else:
-                best = np.minimum(best, result[0].min(axis=0))
-            filled += len(rows)
-
-        def bound(first: int, m: int) -> np.ndarray | None:
-            """Bound for ``m`` rows from row ``first`` on: running minimum, k nearest or None."""
-            if not per_primitive:
-                return best
-            if nearest == 0 or filled + m <= nearest:
-                return None  # no pruning asked, or at most k primitives: none can be pruned
-            prior = dist[:first]  # every row put so far (the others are inf)
-            if first < nearest:
-                prior = np.concatenate([prior, np.full((nearest - first, n_s), np.inf)])
-            return k_smallest(prior, nearest)
-
-        # Only primitives whose nearest point is within range can be seen at all.
-        px, py, pz = p.tolist()
-        lx, ly, lz = self._tank
-        h = [px, py, pz, lx - px, ly - py, lz - pz]
-        near = [i for i in range(6) if h[i] <= rmax]
-        if near:
-            put(
-                np.array(near),
-                halfspace_ranges(
-                    _WALL_NORMALS[near],
-                    np.array([h[i] for i in near]),
-                    cones,
-                    with_points=per_primitive,
-                ),
-            )
-        for ranges_of, first, rows, args in self._near_primitives(p):
-            res = ranges_of(
-                *args,
-                cones,
-                rmax,
-                with_points=per_primitive,
-                bound=bound(first, len(rows)),
-            )
-            put(rows, res)
-        if per_primitive:
-            return np.where(dist <= rmax, dist, np.inf), points
-        return np.where(best <= rmax, best, np.inf), None
-
-    def _near_primitives(self, p: np.ndarray) -> list[tuple[Any, int, np.ndarray, tuple]]:
-        """Per primitive type with something within range of ``p`` (3,) [m]: its range
-        function, its first row, the rows of the near primitives and their apex-centred
-        parameters. Bounding capsules cull all primitives in one pass (a superset:
-        the range functions test exactly)."""
-        h0, hd, inv, hr = self._hull
-        if not len(h0):
-            return []
-        rel = p - h0
-        tau = np.minimum(np.maximum((rel * hd).sum(axis=1) * inv, 0.0), 1.0)
-        off = rel - tau[:, None] * hd
-        near = np.flatnonzero((off * off).sum(axis=1) <= (self.config.max_range + hr) ** 2)
-        pk = self.world.packed
-        out: list[tuple[Any, int, np.ndarray, tuple]] = []
-        for kind, first, stop in self._kinds:
-            i = near[(near >= first - 6) & (near < stop - 6)] - (first - 6)
-            if not len(i):
-                continue
-            if kind == "cyl":
-                fn, args = (
-                    cylinder_ranges,
-                    (pk.cyl_center[i] - p[:2], pk.cyl_radius[i], pk.cyl_z[i] - p[2]),
-                )
-            elif kind == "seg":
-                fn, args = segment_ranges, (pk.seg_a[i] - p, pk.seg_b[i] - p, pk.seg_radius[i])
-            else:
-                fn, args = box_ranges, (pk.box_min[i] - p, pk.box_max[i] - p)
-            out.append((fn, first, first + i, args))
-        return out
+        dist, points, best = _scene_hits(
+            p,
+            cones.normals,
+            cones.edges,
+            cones.gram,
+            self.config.max_range,
+            per_primitive,
+            nearest,
+            _WALL_NORMALS,
+            *self._scene,
+        )
+        return (dist, points) if per_primitive else (best, None)
 
     # ------------------------------------------------------------------ scan
 
@@ -401,6 +323,152 @@ class RadarArray:
         # inf sorts last, so the finite detections of each sensor are a prefix.
         counts = np.isfinite(table[:, :, 0]).sum(axis=1).tolist()
         return [table[i, :c].copy() for i, c in enumerate(counts)]
+
+
+@jit
+def _scene_hits(
+    p,
+    normals,
+    edges,
+    gram,
+    max_range,
+    per_primitive,
+    nearest,
+    wall_normals,
+    tank,
+    hull,
+    cyl,
+    seg,
+    box,
+):
+    """:meth:`RadarArray._hits` on arrays: walls, culling, then each primitive type's kernel.
+
+    Parameters
+    ----------
+    p : ndarray, shape (3,)
+        Apex (drone centre), world frame [m].
+    normals, edges : ndarray, shape (S, 4, 3)
+        The sensor cones in world orientation; ``gram`` (S, 4, 4) their normals' Gram matrices.
+    max_range : float
+        Sensor range [m].
+    per_primitive : bool
+        Fill the per-primitive table (else only the per-sensor minimum).
+    nearest : int
+        With ``per_primitive``: ``k > 0`` prunes to each sensor's k nearest, 0 does not.
+    wall_normals : ndarray, shape (6, 3)
+        The tank walls' inward normals (:data:`_WALL_NORMALS`).
+    tank : ndarray, shape (3,)
+        Tank size [m].
+    hull : tuple of ndarray
+        :func:`_bounding_capsules` of the world.
+    cyl, seg, box : tuple of ndarray
+        The world's packed cylinders ``(center, radius, z)``, segments ``(a, b, radius)``
+        and boxes ``(min, max)``.
+
+    Returns
+    -------
+    dist : ndarray, shape (6 + n_obstacles, S), or (0, S) without ``per_primitive``
+        Per-primitive ranges, ``inf`` beyond ``max_range`` [m].
+    points : ndarray, shape (6 + n_obstacles, S, 3), or (0, S, 3)
+        The nearest points relative to ``p`` [m].
+    best : ndarray, shape (S,)
+        Without ``per_primitive``: the nearest range per sensor, ``inf`` beyond
+        ``max_range`` [m] (else unused).
+    """
+    s = len(normals)
+    n_cyl, n_seg, n_box = len(cyl[1]), len(seg[2]), len(box[0])
+    n_rows = 6 + n_cyl + n_seg + n_box if per_primitive else 0
+    dist = np.full((n_rows, s), np.inf)
+    points = np.zeros((n_rows, s, 3))
+    best = np.full(s, np.inf)
+    filled = 0  # rows put so far
+
+    # Walls within range.
+    px, py, pz = p[0], p[1], p[2]
+    h = np.array([px, py, pz, tank[0] - px, tank[1] - py, tank[2] - pz])
+    walls = np.flatnonzero(h <= max_range)
+    if len(walls):
+        res = halfspace_kernel(wall_normals[walls], h[walls], normals, edges, gram)
+        filled = _put(dist, points, best, walls, res, filled)
+
+    # Only primitives whose bounding capsule comes within range can be seen at all.
+    h0, hd, inv, hr = hull
+    near = np.zeros(len(hr), dtype=np.bool_)
+    for o in range(len(hr)):
+        rx, ry, rz = px - h0[o, 0], py - h0[o, 1], pz - h0[o, 2]
+        tau = min(max((rx * hd[o, 0] + ry * hd[o, 1] + rz * hd[o, 2]) * inv[o], 0.0), 1.0)
+        ox, oy, oz = rx - tau * hd[o, 0], ry - tau * hd[o, 1], rz - tau * hd[o, 2]
+        near[o] = ox * ox + oy * oy + oz * oz <= (max_range + hr[o]) ** 2
+
+    first = 6
+    i = np.flatnonzero(near[:n_cyl])
+    if len(i):
+        limit, running = _limit(dist, best, first, len(i), filled, per_primitive, nearest)
+        center, radius, z = cyl[0][i] - p[:2], cyl[1][i], cyl[2][i] - pz
+        res = cylinder_kernel(center, radius, z, normals, edges, max_range, limit, running)
+        filled = _put(dist, points, best, first + i, res, filled)
+    first += n_cyl
+    i = np.flatnonzero(near[n_cyl : n_cyl + n_seg])
+    if len(i):
+        limit, running = _limit(dist, best, first, len(i), filled, per_primitive, nearest)
+        a, b = seg[0][i] - p, seg[1][i] - p
+        res = segment_kernel(a, b, seg[2][i], normals, edges, max_range, limit, running)
+        filled = _put(dist, points, best, first + i, res, filled)
+    first += n_seg
+    i = np.flatnonzero(near[n_cyl + n_seg :])
+    if len(i):
+        limit, running = _limit(dist, best, first, len(i), filled, per_primitive, nearest)
+        lo, hi = box[0][i] - p, box[1][i] - p
+        res = box_kernel(lo, hi, normals, edges, max_range, limit, running)
+        filled = _put(dist, points, best, first + i, res, filled)
+
+    for k in range(s):
+        if not best[k] <= max_range:
+            best[k] = np.inf
+        for r in range(n_rows):
+            if not dist[r, k] <= max_range:
+                dist[r, k] = np.inf
+    return dist, points, best
+
+
+@jit
+def _put(dist, points, best, rows, res, filled):
+    """Store a kernel's result ``res`` for the table ``rows``; return the new row count.
+
+    Into ``dist``/``points`` when they hold the per-primitive table, else the
+    per-sensor minimum into ``best``.
+    """
+    d, pts = res
+    if len(dist):
+        for r in range(len(rows)):
+            dist[rows[r]] = d[r]
+            points[rows[r]] = pts[r]
+    else:
+        for r in range(len(rows)):
+            for k in range(len(best)):
+                best[k] = min(best[k], d[r, k])
+    return filled + len(rows)
+
+
+@jit
+def _limit(dist, best, first, m, filled, per_primitive, nearest):
+    """Per-sensor limit and its kind for ``m`` rows from row ``first`` on (see ``solve_pairs``).
+
+    Without ``per_primitive``: the running minimum ``best`` (a copy). With
+    ``nearest = k``: each sensor's k-th smallest range among the rows before
+    ``first`` (every row put so far; the others are inf), ``inf`` when no pruning
+    is asked, when at most k primitives are in play, or when fewer than k rows
+    come before.
+    """
+    s = len(best)
+    if not per_primitive:
+        return best.copy(), True
+    limit = np.full(s, np.inf)
+    if nearest == 0 or filled + m <= nearest or first < nearest:
+        return limit, False
+    for k in range(s):
+        limit[k] = np.sort(dist[:first, k])[nearest - 1]
+    return limit, False
 
 
 def _bounding_capsules(world: World) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:

@@ -24,9 +24,9 @@ the in-plane query for cylinders and capsules, a convex one-dimensional problem
 (over the cylinder's height / the capsule's axis parameter) solved by the
 safeguarded Newton iteration of :func:`~safefly.radar.geometry.pairs.newton_min`.
 
-Modules, one per primitive: :mod:`.cones` (the pyramids), :mod:`.pairs` (culling,
-the per-pair driver and the Newton solve), :mod:`.halfspace` (tank walls),
-:mod:`.box`, :mod:`.cylinder`, :mod:`.capsule`.
+Modules, one per primitive: :mod:`.cones` (the pyramids), :mod:`.pairs` (the
+per-pair driver, the cone test, the Newton solve, the compiler settings),
+:mod:`.halfspace` (tank walls), :mod:`.box`, :mod:`.cylinder`, :mod:`.capsule`.
 
 Pruning (exact, it never changes a result)
 ------------------------------------------
@@ -51,11 +51,19 @@ Pruning (exact, it never changes a result)
   them has k primitives strictly nearer and is skipped; the k nearest (values,
   points, and their order under a stable sort, ties included) stay exact.
 
-Cost: at the sizes of a scan (a few primitives within range, 6–8 sensors) numpy
-call overhead, not arithmetic, dominates. The support test and the nearest
-points are vectorised over all (primitive, sensor) pairs of one type; the few
-pairs that survive are then solved one by one in Python floats. Walls are one
-closed-form batch.
+Cost: at the sizes of a scan (a few primitives within range, 6–8 sensors) Python
+and numpy call overhead, not arithmetic, would dominate, so the work is compiled
+with numba. Each primitive module has one kernel that loops over its (primitive,
+sensor) pairs (nearest point, support test, then :func:`~.pairs.solve_pairs` with the
+module's scalar edge-ray and in-plane kernels); the walls are one closed-form
+kernel. The public range functions below hand their arrays to these kernels, and
+:class:`~safefly.radar.array.RadarArray` calls them from its own compiled scan.
+Compiling them costs seconds once; the machine code is cached in ``__pycache__``
+(or ``NUMBA_CACHE_DIR``) for the next process. numba's cache of a function is
+invalidated only by a change to that function's own file: after editing a kernel
+that other files call (everything in :mod:`.pairs`), delete the caches
+(``find safefly -name '*.nb[ic]' -delete``). The range functions load on first use,
+so importing the pyramids (as the onboard filter does) does not import numba.
 
 All range functions take ``m`` primitives of one type and ``S`` sensors; they
 return distances ``(m, S)`` [m] (``inf`` where ``K ∩ C`` is empty or, for the
@@ -63,12 +71,26 @@ pruned pairs, beyond ``max_range``) and the minimising points ``(m, S, 3)`` in
 the apex-centred world frame (zeros where the distance is inf).
 """
 
-from safefly.radar.geometry.box import box_ranges
-from safefly.radar.geometry.capsule import segment_ranges
+from importlib import import_module
+from typing import Any
+
 from safefly.radar.geometry.cones import Pyramids, build_pyramids, sensor_axes
-from safefly.radar.geometry.cylinder import cylinder_ranges
-from safefly.radar.geometry.halfspace import halfspace_ranges
-from safefly.radar.geometry.pairs import k_smallest
+
+_COMPILED = {
+    "box_ranges": "box",
+    "cylinder_ranges": "cylinder",
+    "halfspace_ranges": "halfspace",
+    "segment_ranges": "capsule",
+}
+"""The range functions, loaded (with numba) on first use so that the onboard users of
+the pyramids do not import numba."""
+
+
+def __getattr__(name: str) -> Any:
+    if name in _COMPILED:
+        return getattr(import_module(f"safefly.radar.geometry.{_COMPILED[name]}"), name)
+    raise AttributeError(f"module 'safefly.radar.geometry' has no attribute {name!r}")
+
 
 __all__ = [
     "Pyramids",
@@ -76,7 +98,6 @@ __all__ = [
     "build_pyramids",
     "cylinder_ranges",
     "halfspace_ranges",
-    "k_smallest",
     "segment_ranges",
     "sensor_axes",
 ]

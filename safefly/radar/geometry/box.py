@@ -1,4 +1,10 @@
-"""Axis-aligned boxes: support test, slab test along the edge rays, in-plane nearest point."""
+"""Axis-aligned boxes: support test, slab test along the edge rays, in-plane nearest point.
+
+:func:`box_ranges` checks nothing and hands its arrays to one compiled kernel
+(:func:`box_kernel`), which loops over the (box, sensor) pairs: nearest point,
+support test, then :func:`~safefly.radar.geometry.pairs.solve_pairs` with this
+module's scalar kernels :func:`_ray` and :func:`_in_plane`.
+"""
 
 from __future__ import annotations
 
@@ -7,7 +13,7 @@ import math
 import numpy as np
 
 from safefly.radar.geometry.cones import Pyramids
-from safefly.radar.geometry.pairs import CONE_TOL, Point, clamp0, faces, no_hits, solve_pairs
+from safefly.radar.geometry.pairs import CONE_TOL, jit, kernel_ranges, pair_arrays, solve_pairs
 
 
 def box_ranges(
@@ -25,37 +31,50 @@ def box_ranges(
     ``inf``. ``with_points``, ``bound`` and the returns as in
     :func:`~safefly.radar.geometry.cylinder.cylinder_ranges`.
     """
-    a = cones.normals
-    a_pt = clamp0(lo, hi)
-    a_norm = np.sqrt((a_pt * a_pt).sum(axis=1))
-    side = faces(a_pt, a)
-    # Support test on the box cut to the cube |x_i| <= max_range.
-    lo_c, hi_c = np.maximum(lo, -max_range), np.minimum(hi, max_range)
-    af = a.reshape(-1, 3)
-    low_sup = np.minimum(lo_c[:, None, :] * af[None], hi_c[:, None, :] * af[None]).sum(axis=2)
-    relevant = (low_sup.reshape(side.shape).max(axis=2) <= CONE_TOL * (1.0 + max_range)) & (
-        np.all(lo_c <= hi_c, axis=1) & (a_norm <= max_range)
-    )[:, None]
-    if not relevant.any():
-        return no_hits(relevant.shape, with_points)
-
-    rows = np.concatenate([lo, hi], axis=1).tolist()
-
-    def ray(i: int, e: list[float]) -> float:
-        return _ray(rows[i], e)
-
-    def in_plane(i: int, pa: list[float]) -> tuple[float, Point]:
-        return _in_plane(pa, rows[i])
-
-    return solve_pairs(relevant, a_pt, a_norm, side, cones, ray, in_plane, bound, with_points)
+    return kernel_ranges(box_kernel, (lo, hi), cones, max_range, with_points, bound)
 
 
-def _ray(bounds: list[float], e: list[float]) -> float:
-    """Entry distance of the unit ray ``e`` into the box ``bounds = lo + hi`` (``inf``: miss).
+@jit
+def box_kernel(lo, hi, normals, edges, max_range, limit, running):
+    """:func:`box_ranges`'s kernel (arguments as in :func:`~.pairs.kernel_ranges`)."""
+    m, s = len(lo), len(normals)
+    a_pt, a_norm, relevant = pair_arrays(m, s)
+    rows = np.empty((m, 6))  # lo, hi: the layout _ray and _in_plane read
+    lo_c, hi_c = np.empty(3), np.empty(3)
+    tol = CONE_TOL * (1.0 + max_range)
+    for i in range(m):
+        inside = True
+        for c in range(3):
+            a_pt[i, c] = min(max(lo[i, c], 0.0), hi[i, c])
+            rows[i, c], rows[i, c + 3] = lo[i, c], hi[i, c]
+            # Support test on the box cut to the cube |x_c| <= max_range.
+            lo_c[c], hi_c[c] = max(lo[i, c], -max_range), min(hi[i, c], max_range)
+            inside = inside and lo_c[c] <= hi_c[c]
+        a_norm[i] = math.sqrt(a_pt[i, 0] ** 2 + a_pt[i, 1] ** 2 + a_pt[i, 2] ** 2)
+        if not (inside and a_norm[i] <= max_range):
+            continue
+        for k in range(s):
+            low = -math.inf
+            for j in range(4):
+                sup = 0.0
+                for c in range(3):
+                    sup += min(lo_c[c] * normals[k, j, c], hi_c[c] * normals[k, j, c])
+                low = max(low, sup)
+            if low <= tol:
+                relevant[i, k] = True
+    return solve_pairs(
+        relevant, a_pt, a_norm, normals, edges, rows, _ray, _in_plane, limit, running
+    )
+
+
+@jit
+def _ray(bounds, ex, ey, ez):
+    """Entry distance of the unit ray ``e`` into the box ``bounds = lo + hi`` (``inf``: miss) [m].
 
     The slab test: the ray is inside slab ``c`` for ``t`` between ``lo_c/e_c`` and
     ``hi_c/e_c`` (everywhere or nowhere when ``e_c = 0``).
     """
+    e = (ex, ey, ez)
     t_in, t_out = -math.inf, math.inf
     for c in range(3):
         lo, hi, ec = bounds[c], bounds[c + 3], e[c]
@@ -73,15 +92,17 @@ def _ray(bounds: list[float], e: list[float]) -> float:
     return math.inf
 
 
-def _in_plane(pa: list[float], bounds: list[float]) -> tuple[float, Point]:
+@jit
+def _in_plane(bounds, pax, pay, paz):
     """Nearest point of ``box ∩ {x : pa·x = 0}`` to the origin, ``bounds = lo + hi``.
 
     It is the nearest over the six faces of the segments ``face ∩ plane``: the
     line where a face's plane meets ``pa·x = 0`` has foot point ``x0`` (nearest
     to the origin) and unit direction ``d``; the box's other two slabs cut it to
     ``[lam_lo, lam_hi]`` and the nearest point takes ``lam`` = 0 clamped to it.
-    Returns the distance (``inf``: no intersection) and the point.
+    Returns the distance (``inf``: no intersection) [m] and the point.
     """
+    pa = (pax, pay, paz)
     best, point = math.inf, (0.0, 0.0, 0.0)
     for f in range(6):
         axis = f % 3
@@ -90,16 +111,20 @@ def _in_plane(pa: list[float], bounds: list[float]) -> tuple[float, Point]:
         if not denom > 1e-12:
             continue
         value = bounds[f]
-        x0 = [value * ((1.0 if c == axis else 0.0) - ak * pa[c]) / denom for c in range(3)]
+        x0 = (
+            value * ((1.0 if axis == 0 else 0.0) - ak * pax) / denom,
+            value * ((1.0 if axis == 1 else 0.0) - ak * pay) / denom,
+            value * ((1.0 if axis == 2 else 0.0) - ak * paz) / denom,
+        )
         if x0[0] * x0[0] + x0[1] * x0[1] + x0[2] * x0[2] >= best * best:
             continue  # the whole line is no nearer than the best face so far
         sq = math.sqrt(denom)
         if axis == 0:
-            d = (0.0, -pa[2] / sq, pa[1] / sq)
+            d = (0.0, -paz / sq, pay / sq)
         elif axis == 1:
-            d = (pa[2] / sq, 0.0, -pa[0] / sq)
+            d = (paz / sq, 0.0, -pax / sq)
         else:
-            d = (-pa[1] / sq, pa[0] / sq, 0.0)
+            d = (-pay / sq, pax / sq, 0.0)
         lam_lo, lam_hi = -math.inf, math.inf
         for c in range(3):
             lo_b, hi_b = bounds[c] - x0[c], bounds[c + 3] - x0[c]

@@ -1,4 +1,10 @@
-"""Vertical cylinders: support test, edge-ray entry and the in-plane Newton solve."""
+"""Vertical cylinders: support test, edge-ray entry and the in-plane Newton solve.
+
+:func:`cylinder_ranges` checks nothing and hands its arrays to one compiled kernel
+(:func:`cylinder_kernel`), which loops over the (cylinder, sensor) pairs: nearest
+point, support test, then :func:`~safefly.radar.geometry.pairs.solve_pairs` with
+this module's scalar kernels :func:`_ray` and :func:`_in_plane`.
+"""
 
 from __future__ import annotations
 
@@ -10,11 +16,10 @@ from safefly.radar.geometry.cones import Pyramids
 from safefly.radar.geometry.pairs import (
     CONE_TOL,
     EPS,
-    Point,
-    clamp0,
-    faces,
+    jit,
+    kernel_ranges,
     newton_min,
-    no_hits,
+    pair_arrays,
     solve_pairs,
 )
 
@@ -60,57 +65,51 @@ def cylinder_ranges(
     dist : ndarray, shape (m, S)
     points : ndarray, shape (m, S, 3), or None
     """
-    a = cones.normals
-    z0, z1 = z[:, 0], z[:, 1]
-    rho = np.hypot(center[:, 0], center[:, 1])
-    shrink = np.where(rho > radius, 1.0 - radius / np.where(rho > 0, rho, 1.0), 0.0)
-    a_xy = center * shrink[:, None]
-    a_pt = np.concatenate([a_xy, clamp0(z0, z1)[:, None]], axis=1)
-    a_norm = np.sqrt((a_pt * a_pt).sum(axis=1))
-    side = faces(a_pt, a)
-    # Support test on the cylinder cut to |z| <= max_range.
-    zl, zh = np.maximum(z0, -max_range), np.minimum(z1, max_range)
-    af = a.reshape(-1, 3)
-    low_sup = (
-        center @ af[:, :2].T
-        - radius[:, None] * np.hypot(af[:, 0], af[:, 1])[None]
-        + np.minimum(zl[:, None] * af[None, :, 2], zh[:, None] * af[None, :, 2])
-    ).reshape(side.shape)
-    relevant = (low_sup.max(axis=2) <= CONE_TOL * (1.0 + max_range)) & (
-        (zl <= zh) & (a_norm <= max_range)
-    )[:, None]
-    if not relevant.any():
-        return no_hits(relevant.shape, with_points)
-
-    rows = np.column_stack([center, radius, z0, z1, rho * rho - radius * radius, a_xy]).tolist()
-
-    def ray(i: int, e: list[float]) -> float:
-        cx, cy, r, lo, hi, qc, _, _ = rows[i]
-        return _ray(cx, cy, r, lo, hi, qc, e[0], e[1], e[2])
-
-    def in_plane(i: int, pa: list[float]) -> tuple[float, Point]:
-        cx, cy, r, lo, hi, _, nx, ny = rows[i]
-        return _in_plane(pa[0], pa[1], pa[2], cx, cy, r, lo, hi, nx, ny)
-
-    return solve_pairs(relevant, a_pt, a_norm, side, cones, ray, in_plane, bound, with_points)
+    return kernel_ranges(cylinder_kernel, (center, radius, z), cones, max_range, with_points, bound)
 
 
-def _ray(
-    cx: float,
-    cy: float,
-    r: float,
-    z0: float,
-    z1: float,
-    qc: float,
-    ex: float,
-    ey: float,
-    ez: float,
-) -> float:
-    """Entry distance of the unit ray ``(ex, ey, ez)`` into the cylinder (``inf``: miss).
+@jit
+def cylinder_kernel(center, radius, z, normals, edges, max_range, limit, running):
+    """:func:`cylinder_ranges`'s kernel (arguments as in :func:`~.pairs.kernel_ranges`)."""
+    m, s = len(radius), len(normals)
+    a_pt, a_norm, relevant = pair_arrays(m, s)
+    # Row layout read by _ray and _in_plane: cx, cy, r, z0, z1, |c|² - r², the
+    # nearest point (nx, ny) of the cross-section disc.
+    rows = np.empty((m, 8))
+    tol = CONE_TOL * (1.0 + max_range)
+    for i in range(m):
+        cx, cy, r, z0, z1 = center[i, 0], center[i, 1], radius[i], z[i, 0], z[i, 1]
+        rho = math.hypot(cx, cy)
+        shrink = 1.0 - r / (rho if rho > 0 else 1.0) if rho > r else 0.0
+        nx, ny = cx * shrink, cy * shrink
+        a_pt[i, 0], a_pt[i, 1], a_pt[i, 2] = nx, ny, min(max(z0, 0.0), z1)
+        a_norm[i] = math.sqrt(nx * nx + ny * ny + a_pt[i, 2] * a_pt[i, 2])
+        rows[i] = (cx, cy, r, z0, z1, rho * rho - r * r, nx, ny)
+        # Support test on the cylinder cut to |z| <= max_range.
+        zl, zh = max(z0, -max_range), min(z1, max_range)
+        if not (zl <= zh and a_norm[i] <= max_range):
+            continue
+        for k in range(s):
+            low = -math.inf
+            for j in range(4):
+                ax, ay, az = normals[k, j, 0], normals[k, j, 1], normals[k, j, 2]
+                low = max(low, cx * ax + cy * ay - r * math.hypot(ax, ay) + min(zl * az, zh * az))
+            if low <= tol:
+                relevant[i, k] = True
+    return solve_pairs(
+        relevant, a_pt, a_norm, normals, edges, rows, _ray, _in_plane, limit, running
+    )
 
-    ``(cx, cy)`` axis, ``r`` radius, ``(z0, z1)`` heights, ``qc = |c|² - r²``.
-    The first of the lateral surface and the two caps.
+
+@jit
+def _ray(row, ex, ey, ez):
+    """Entry distance of the unit ray ``(ex, ey, ez)`` into the cylinder (``inf``: miss) [m].
+
+    ``row`` is the cylinder's row in :func:`cylinder_kernel`: axis ``(cx, cy)``,
+    radius ``r``, heights ``(z0, z1)``, ``qc = |c|² - r²``. The first of the
+    lateral surface and the two caps.
     """
+    cx, cy, r, z0, z1, qc = row[0], row[1], row[2], row[3], row[4], row[5]
     t = math.inf
     qa = ex * ex + ey * ey
     qb = ex * cx + ey * cy
@@ -130,16 +129,17 @@ def _ray(
     return t
 
 
-def _derivs(
-    k: float, cn: float, ct: float, r2: float, kk: float, k2r2: float, z: float
-) -> tuple[float, float]:
+@jit
+def _derivs(params, z):
     """First and second derivative of the squared in-plane distance at height ``z``.
 
-    In the plane, a point at height ``z`` is ``k·z·nh + lam·th + z·ez`` (see
-    :func:`_in_plane`); the cross-section's chord at that height is centred at
-    ``ct`` along ``th`` with half-length ``w = sqrt(r² - (k·z - cn)²)``, and
-    ``lam`` is 0 clamped to the chord.
+    ``params = (k, cn, ct, r², k² + 1, k²·r²)``. In the plane, a point at height
+    ``z`` is ``k·z·nh + lam·th + z·ez`` (see :func:`_in_plane`); the
+    cross-section's chord at that height is centred at ``ct`` along ``th`` with
+    half-length ``w = sqrt(r² - (k·z - cn)²)``, and ``lam`` is 0 clamped to the
+    chord.
     """
+    k, cn, ct, r2, kk, k2r2 = params
     u = k * z - cn
     w2 = r2 - u * u
     w = math.sqrt(w2) if w2 > 0.0 else 0.0
@@ -154,28 +154,20 @@ def _derivs(
     return kk * z + lam * d1, kk + d1 * d1 + lam * sgn * k2r2 / (sw * sw * sw)
 
 
-def _in_plane(
-    pax: float,
-    pay: float,
-    paz: float,
-    cx: float,
-    cy: float,
-    r: float,
-    lo_z: float,
-    hi_z: float,
-    nx: float,
-    ny: float,
-) -> tuple[float, Point]:
+@jit
+def _in_plane(row, pax, pay, paz):
     """Nearest point of ``cylinder ∩ {x : pa·x = 0}`` to the origin.
 
-    ``(pax, pay, paz)`` unit plane normal, ``(cx, cy)`` axis, ``r`` radius,
-    ``(lo_z, hi_z)`` heights, ``(nx, ny)`` nearest point of the cross-section
-    disc (for the horizontal plane). A tilted plane cuts the cylinder in a
-    region whose points are ``sig(z)·nh + lam·th + z·ez`` with ``nh`` the plane
-    normal's horizontal direction, ``th ⟂ nh`` and ``sig = k·z``; the squared
-    distance is convex in ``z`` and minimised by :func:`newton_min`. Returns the
-    distance (``inf``: no intersection) and the point.
+    ``(pax, pay, paz)`` unit plane normal; ``row`` the cylinder's row in
+    :func:`cylinder_kernel`: axis ``(cx, cy)``, radius ``r``, heights
+    ``(lo_z, hi_z)`` and ``(nx, ny)``, the nearest point of the cross-section disc
+    (for the horizontal plane). A tilted plane cuts the cylinder in a region whose
+    points are ``sig(z)·nh + lam·th + z·ez`` with ``nh`` the plane normal's
+    horizontal direction, ``th ⟂ nh`` and ``sig = k·z``; the squared distance is
+    convex in ``z`` and minimised by :func:`~safefly.radar.geometry.pairs.newton_min`.
+    Returns the distance (``inf``: no intersection) [m] and the point.
     """
+    cx, cy, r, lo_z, hi_z, nx, ny = row[0], row[1], row[2], row[3], row[4], row[6], row[7]
     axy = math.hypot(pax, pay)
     if axy <= 1e-9:  # horizontal plane z = 0: the disc at z = 0, if the cylinder spans it
         if lo_z <= 0.0 <= hi_z:
@@ -195,11 +187,11 @@ def _in_plane(
         if lo > hi:
             return math.inf, (0.0, 0.0, 0.0)
     r2 = r * r
-    kk, k2r2 = k * k + 1.0, k * k * r2
-    zeta = newton_min(lambda z: _derivs(k, cn, ct, r2, kk, k2r2, z), lo, hi, min(max(lo, 0.0), hi))
+    params = (k, cn, ct, r2, k * k + 1.0, k * k * r2)
+    zeta = newton_min(_derivs, params, lo, hi, min(max(lo, 0.0), hi))
     u = k * zeta - cn
     w = math.sqrt(max(r2 - u * u, 0.0))
     lam = min(max(ct - w, 0.0), ct + w)
     sig = k * zeta
-    pt = (sig * nhx - lam * nhy, sig * nhy + lam * nhx, zeta)
-    return math.sqrt(pt[0] ** 2 + pt[1] ** 2 + zeta * zeta), pt
+    px, py = sig * nhx - lam * nhy, sig * nhy + lam * nhx
+    return math.sqrt(px**2 + py**2 + zeta * zeta), (px, py, zeta)

@@ -1,11 +1,13 @@
-"""Tank walls: range to half-spaces seen from inside, in closed form."""
+"""Tank walls: range to half-spaces seen from inside, in closed form (one compiled kernel)."""
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
 from safefly.radar.geometry.cones import Pyramids
-from safefly.radar.geometry.pairs import CONE_TOL, EPS
+from safefly.radar.geometry.pairs import CONE_TOL, EPS, jit
 
 
 def halfspace_ranges(
@@ -34,33 +36,64 @@ def halfspace_ranges(
     dist : ndarray, shape (m, S)
     points : ndarray, shape (m, S, 3), or None
     """
-    m, s = len(n), len(cones.normals)
-    v = (n @ cones.both.reshape(-1, 3).T).reshape(m, 2, s, 4)
-    na, ne = v[:, 0], v[:, 1]  # n·a_j, n·e_k
-    # Face j candidate u = (n - (n·a_j) a_j) / |...|: in the cone iff
-    # n·a_i - (n·a_j)(a_j·a_i) <= 0 for every i.
-    side = na[..., None, :] - na[..., :, None] * cones.gram  # (m, S, j, i)
-    npp = 1.0 - na * na
-    vals = np.empty((m, s, 9))
-    vals[:, :, 0] = np.where(na.max(axis=2) <= CONE_TOL, 1.0, -np.inf)
-    b_ok = (side.max(axis=3) <= CONE_TOL) & (npp > EPS)
-    vals[:, :, 1:5] = np.where(b_ok, np.sqrt(np.maximum(npp, 0.0)), -np.inf)
-    vals[:, :, 5:] = ne
-    if with_points:
-        k = np.argmax(vals, axis=2)
-        ii, jj = np.indices((m, s), sparse=True)
-        best = vals[ii, jj, k]
-    else:
-        best = vals.max(axis=2)
-    hp = np.maximum(h, 0.0)[:, None]
-    dist = np.where(best > EPS, hp / np.maximum(best, EPS), np.where(hp > 0.0, np.inf, 0.0))
-    if not with_points:
-        return dist, None
-    # The minimising point: dist times the unit direction of the winning candidate.
-    u = np.empty((m, s, 9, 3))
-    u[:, :, 0] = n[:, None, :]
-    u_face = n[:, None, None, :] - na[..., None] * cones.normals
-    u[:, :, 1:5] = u_face / np.sqrt(np.maximum(npp, EPS))[..., None]
-    u[:, :, 5:] = cones.edges
-    pts = np.where(np.isfinite(dist)[..., None], dist[..., None] * u[ii, jj, k], 0.0)
+    dist, points = halfspace_kernel(n, h, cones.normals, cones.edges, cones.gram)
+    return dist, (points if with_points else None)
+
+
+@jit
+def halfspace_kernel(n, h, normals, edges, gram):
+    """:func:`halfspace_ranges` on arrays: ``normals``, ``edges`` (S, 4, 3), ``gram`` (S, 4, 4).
+
+    Per (half-space, sensor) pair the nine candidate values ``n·u`` (``u = n``,
+    the four face projections, the four edge rays; ``-inf`` where a candidate is
+    not in the cone) and the first largest wins. Returns the distances (m, S) and
+    the points (m, S, 3) [m].
+    """
+    m, s = len(n), len(normals)
+    dist = np.empty((m, s))
+    pts = np.zeros((m, s, 3))
+    na = np.empty(4)  # n·a_j
+    npp = np.empty(4)  # |n - (n·a_j) a_j|²
+    for i in range(m):
+        nx, ny, nz = n[i, 0], n[i, 1], n[i, 2]
+        hp = max(h[i], 0.0)
+        for k in range(s):
+            for j in range(4):
+                na[j] = nx * normals[k, j, 0] + ny * normals[k, j, 1] + nz * normals[k, j, 2]
+                npp[j] = 1.0 - na[j] * na[j]
+            best = 1.0 if max(na[0], na[1], na[2], na[3]) <= CONE_TOL else -math.inf
+            win = 0
+            # Face j candidate u = (n - (n·a_j) a_j) / |...|: in the cone iff
+            # n·a_i - (n·a_j)(a_j·a_i) <= 0 for every i.
+            for j in range(4):
+                side = -math.inf
+                for c in range(4):
+                    side = max(side, na[c] - na[j] * gram[k, j, c])
+                if side <= CONE_TOL and npp[j] > EPS:
+                    v = math.sqrt(max(npp[j], 0.0))
+                    if v > best:
+                        best, win = v, 1 + j
+            for j in range(4):
+                v = nx * edges[k, j, 0] + ny * edges[k, j, 1] + nz * edges[k, j, 2]
+                if v > best:
+                    best, win = v, 5 + j
+            if best > EPS:
+                d = hp / max(best, EPS)
+            else:
+                d = math.inf if hp > 0.0 else 0.0
+            dist[i, k] = d
+            if not math.isfinite(d):
+                continue
+            # The minimising point: d times the unit direction of the winning candidate.
+            if win == 0:
+                ux, uy, uz = nx, ny, nz
+            elif win < 5:
+                j = win - 1
+                scale = math.sqrt(max(npp[j], EPS))
+                ux = (nx - na[j] * normals[k, j, 0]) / scale
+                uy = (ny - na[j] * normals[k, j, 1]) / scale
+                uz = (nz - na[j] * normals[k, j, 2]) / scale
+            else:
+                ux, uy, uz = edges[k, win - 5, 0], edges[k, win - 5, 1], edges[k, win - 5, 2]
+            pts[i, k, 0], pts[i, k, 1], pts[i, k, 2] = d * ux, d * uy, d * uz
     return dist, pts

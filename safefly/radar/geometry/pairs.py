@@ -1,17 +1,28 @@
-"""What all primitives share: nearest-point sides, culling, the per-pair driver, Newton.
+"""What all primitives share: the per-pair driver, the cone test and the safeguarded Newton.
 
-A primitive module computes, vectorised over its ``m`` primitives and the ``S``
-sensors, the nearest points ``A`` and which pairs survive the support test; then
-:func:`solve_pairs` runs the few surviving pairs one by one in Python floats,
-asking the module only for its two scalar sub-queries (edge-ray entry and
-in-plane nearest point).
+A primitive module's compiled kernel computes, for its ``m`` primitives and the
+``S`` sensors, the nearest points ``A`` and which pairs survive the support test;
+:func:`solve_pairs` then solves the surviving pairs one by one, asking the module
+only for its two scalar sub-queries (edge-ray entry and in-plane nearest point).
+Those are handed to it as compiled functions; :func:`solve_pairs` and
+:func:`newton_min` take function arguments and are therefore inlined into each
+kernel that calls them (numba's ``inline="always"``), which keeps the kernels
+cacheable.
+
+The kernels here and in the primitive modules are compiled by numba with numpy's
+error model (a division by zero gives ``inf`` or ``nan``, as in numpy, it does not
+raise) and cached where numba can write (see the package docstring); without a
+writable cache directory they are compiled in every process, with a warning.
 """
 
 from __future__ import annotations
 
+import functools
 import math
-from collections.abc import Callable, Sequence
+import warnings
+from collections.abc import Callable
 
+import numba
 import numpy as np
 
 from safefly.radar.geometry.cones import Pyramids
@@ -19,49 +30,84 @@ from safefly.radar.geometry.cones import Pyramids
 EPS = 1e-12
 CONE_TOL = 1e-9
 MAX_ITERS = 60
-
-Point = tuple[float, float, float]
-RayEntry = Callable[[int, Sequence[float]], float]
-"""``ray(i, e)``: distance along the unit ray ``e`` to primitive ``i`` (``inf``: miss)."""
-InPlane = Callable[[int, Sequence[float]], tuple[float, Point]]
-"""``in_plane(i, a)``: nearest point of primitive ``i`` in the plane ``a·x = 0``, and its norm."""
+NEWTON_TOL = 1e-10
 
 
-def clamp0(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
-    """``0`` clamped to ``[lo, hi]`` elementwise (``np.clip(0, lo, hi)`` without its overhead)."""
-    return np.minimum(np.maximum(lo, 0.0), hi)
+def _compiler(**options: object) -> Callable[[Callable], Callable]:
+    """``numba.njit`` with numpy's error model, cached where numba can write its cache."""
+
+    def compile_(func: Callable) -> Callable:
+        try:
+            return numba.njit(cache=True, error_model="numpy", **options)(func)
+        except RuntimeError:  # numba found no writable cache directory
+            _warn_uncached()
+            return numba.njit(error_model="numpy", **options)(func)
+
+    return compile_
 
 
-def faces(a_pt: np.ndarray, normals: np.ndarray) -> np.ndarray:
-    """Sides ``a_j·A`` (m, S, 4) of the nearest points ``a_pt`` (m, 3) for cones ``normals``."""
-    return (a_pt @ normals.reshape(-1, 3).T).reshape(len(a_pt), *normals.shape[:2])
+@functools.cache
+def _warn_uncached() -> None:
+    warnings.warn(
+        "numba has no writable cache directory (the package's __pycache__, NUMBA_CACHE_DIR "
+        "or the user cache directory): the radar kernels are compiled in every process",
+        RuntimeWarning,
+        stacklevel=4,
+    )
 
 
-def k_smallest(values: np.ndarray, k: int) -> np.ndarray:
-    """The ``k`` smallest entries of each column of ``values`` (n, S), ``n >= k >= 1``.
-
-    Returns shape (k, S): unordered except that the last row is each column's
-    ``k``-th smallest (so it is also the row-wise maximum).
-    """
-    return np.partition(values, k - 1, axis=0)[:k]
+jit = _compiler()
+"""Decorator of the geometry kernels."""
+jit_inline = _compiler(inline="always")
+"""Decorator of the kernels that take function arguments (inlined into their callers)."""
 
 
-def no_hits(shape: tuple[int, int], with_points: bool) -> tuple[np.ndarray, np.ndarray | None]:
-    """The result of a batch with no relevant pair: ``inf`` (m, S) and zero points (m, S, 3)."""
-    return np.full(shape, np.inf), (np.zeros((*shape, 3)) if with_points else None)
-
-
-def solve_pairs(
-    relevant: np.ndarray,
-    a_pt: np.ndarray,
-    a_norm: np.ndarray,
-    side: np.ndarray,
+def kernel_ranges(
+    kernel: Callable,
+    args: tuple[np.ndarray, ...],
     cones: Pyramids,
-    ray: RayEntry,
-    in_plane: InPlane,
-    bound: np.ndarray | None,
+    max_range: float,
     with_points: bool,
+    bound: np.ndarray | None,
 ) -> tuple[np.ndarray, np.ndarray | None]:
+    """Run a primitive type's compiled kernel on ``args`` and the ``cones``.
+
+    Parameters
+    ----------
+    kernel : compiled function
+        ``kernel(*args, normals, edges, max_range, limit, running)`` returning the
+        distances (m, S) and the points (m, S, 3) [m].
+    args : tuple of ndarray
+        The primitives' apex-centred parameters.
+    cones : Pyramids
+        The sensor cones.
+    max_range : float
+        Sensor range [m].
+    with_points : bool
+        Return the points (else ``None``).
+    bound : ndarray, shape (S,) or (k, S), or None
+        As in :func:`~safefly.radar.geometry.cylinder.cylinder_ranges` [m]; it
+        becomes the ``limit`` of :func:`solve_pairs`: a copy of a running bound
+        (shape (S,)), the largest of the k smallest ranges per sensor, or ``inf``.
+    """
+    if bound is None:
+        limit, running = np.full(len(cones.normals), np.inf), False
+    elif bound.ndim == 1:
+        limit, running = np.array(bound, dtype=float), True
+    else:
+        limit, running = np.ascontiguousarray(bound.max(axis=0), dtype=float), False
+    dist, points = kernel(*args, cones.normals, cones.edges, float(max_range), limit, running)
+    return dist, (points if with_points else None)
+
+
+@jit
+def pair_arrays(m, s):
+    """Empty nearest points ``A`` (m, 3), their norms (m,) and a ``relevant`` mask (m, S)."""
+    return np.empty((m, 3)), np.empty(m), np.zeros((m, s), dtype=np.bool_)
+
+
+@jit_inline
+def solve_pairs(relevant, a_pt, a_norm, normals, edges, rows, ray, in_plane, limit, running):
     """Best of the candidates A, B_j and C_k for every relevant (primitive, sensor) pair.
 
     Parameters
@@ -72,113 +118,105 @@ def solve_pairs(
         Nearest point of each primitive to the apex (candidate A) [m].
     a_norm : ndarray, shape (m,)
         Its norm [m].
-    side : ndarray, shape (m, S, 4)
-        ``a_j·A`` per face (see :func:`faces`).
-    cones : Pyramids
-        The sensor cones.
-    ray, in_plane : callable
-        The primitive type's scalar sub-queries (see :data:`RayEntry`, :data:`InPlane`).
-    bound : ndarray, shape (S,) or (k, S), optional
-        Shape (S,): per-sensor range already realised elsewhere [m]; a pair whose
-        ``|A|`` is not below it, or below the range of an earlier pair of the same
-        sensor, is skipped (the per-sensor minimum stays exact). Shape (k, S): the
-        k smallest ranges of other primitives, in any order (``inf`` where fewer);
-        pairs whose ``|A|`` is above the largest are skipped (the k nearest stay
-        exact). ``None``: every relevant pair in full.
-    with_points : bool
-        Also return the minimising points.
+    normals, edges : ndarray, shape (S, 4, 3)
+        The sensor cones' face normals and edge rays.
+    rows : ndarray, shape (m, c)
+        One row of precomputed values per primitive, in the layout its type's
+        ``ray`` and ``in_plane`` read.
+    ray : compiled function
+        ``ray(row, ex, ey, ez)``: distance along the unit ray ``e`` to the
+        primitive (``inf``: miss) [m].
+    in_plane : compiled function
+        ``in_plane(row, ax, ay, az)``: nearest point of the primitive in the plane
+        ``a·x = 0`` and its norm, as ``(distance, (x, y, z))`` (``inf``: no
+        intersection) [m].
+    limit : ndarray, shape (S,)
+        Per-sensor limit [m] (see :func:`kernel_ranges`). A pair whose ``|A|`` is
+        above it is skipped; with ``running`` also one whose ``|A|`` equals it,
+        and it is lowered to every range found (pairs in row-major order), so
+        the per-sensor minimum stays exact. Modified in place.
+    running : bool
+        See ``limit``.
 
     Returns
     -------
     dist : ndarray, shape (m, S)
-        ``inf`` for pairs that are not relevant or skipped.
-    points : ndarray, shape (m, S, 3), or None
-        Zeros where ``dist`` is inf.
+        ``inf`` for pairs that are not relevant or skipped [m].
+    points : ndarray, shape (m, S, 3)
+        The minimising points, zeros where ``dist`` is inf [m].
     """
     m, s = relevant.shape
-    best: list[float] | None = None
-    if bound is not None:
-        if bound.ndim == 1:
-            relevant = relevant & (a_norm[:, None] < bound)
-            best = bound.tolist()
-        else:
-            relevant = relevant & (a_norm[:, None] <= bound.max(axis=0))
     dist = np.full((m, s), np.inf)
-    pts = np.zeros((m, s, 3)) if with_points else None
-    mi, si = np.nonzero(relevant)
-    if not len(mi):
-        return dist, pts
-    normals = cones.normals.tolist()
-    edges = cones.edges.tolist()
-    a_rows = a_pt.tolist()
-    a_norms = a_norm.tolist()
-    sides = side.tolist()
-    for i, k in zip(mi.tolist(), si.tolist(), strict=True):
-        an = a_norms[i]
-        if best is not None and an >= best[k]:
-            continue
-        sd = sides[i][k]
-        if max(sd) <= CONE_TOL * (1.0 + an):
-            d, p = an, a_rows[i]
-        else:
-            d, p = math.inf, (0.0, 0.0, 0.0)
+    pts = np.zeros((m, s, 3))
+    sd = np.empty(4)
+    for i in range(m):
+        an = a_norm[i]
+        row = rows[i]
+        for k in range(s):
+            if not relevant[i, k] or (an >= limit[k] if running else an > limit[k]):
+                continue
             nk = normals[k]
+            ax, ay, az = a_pt[i, 0], a_pt[i, 1], a_pt[i, 2]
             for j in range(4):
-                if sd[j] > 0.0:
-                    bd, bp = in_plane(i, nk[j])
-                    if bd < d and in_cone(bp, bd, nk):
-                        d, p = bd, bp
-            for e in edges[k]:
-                t = ray(i, e)
-                if t < d:
-                    d, p = t, (t * e[0], t * e[1], t * e[2])
-        if d == math.inf:
-            continue
-        dist[i, k] = d
-        if pts is not None:
-            pts[i, k] = p
-        if best is not None and d < best[k]:
-            best[k] = d
+                sd[j] = ax * nk[j, 0] + ay * nk[j, 1] + az * nk[j, 2]  # a_j·A
+            if max(sd[0], sd[1], sd[2], sd[3]) <= CONE_TOL * (1.0 + an):
+                d, px, py, pz = an, ax, ay, az
+            else:
+                d, px, py, pz = math.inf, 0.0, 0.0, 0.0
+                for j in range(4):
+                    if sd[j] > 0.0:
+                        bd, bp = in_plane(row, nk[j, 0], nk[j, 1], nk[j, 2])
+                        if bd < d and in_cone(bp[0], bp[1], bp[2], bd, nk):
+                            d, px, py, pz = bd, bp[0], bp[1], bp[2]
+                for j in range(4):
+                    ex, ey, ez = edges[k, j, 0], edges[k, j, 1], edges[k, j, 2]
+                    t = ray(row, ex, ey, ez)
+                    if t < d:
+                        d, px, py, pz = t, t * ex, t * ey, t * ez
+            if d == math.inf:
+                continue
+            dist[i, k] = d
+            pts[i, k, 0], pts[i, k, 1], pts[i, k, 2] = px, py, pz
+            if running and d < limit[k]:
+                limit[k] = d
     return dist, pts
 
 
-def in_cone(p: Sequence[float], norm: float, normals: Sequence[Sequence[float]]) -> bool:
-    """Whether the point ``p`` with norm ``norm`` lies in the cone of the four ``normals``."""
-    x, y, z = p
+@jit
+def in_cone(x, y, z, norm, normals):
+    """Whether the point ``(x, y, z)`` [m] with norm ``norm`` is in the cone ``normals`` (4, 3)."""
     tol = CONE_TOL * (1.0 + norm)
-    return all(a[0] * x + a[1] * y + a[2] * z <= tol for a in normals)
+    for j in range(4):
+        if normals[j, 0] * x + normals[j, 1] * y + normals[j, 2] * z > tol:
+            return False
+    return True
 
 
-def newton_min(
-    derivs: Callable[[float], tuple[float, float]],
-    lo: float,
-    hi: float,
-    x0: float,
-    tol: float = 1e-10,
-) -> float:
+@jit_inline
+def newton_min(derivs, params, lo, hi, x0):
     """Minimiser of a convex 1-D function on ``[lo, hi]``: Newton safeguarded by bisection.
 
-    ``derivs(x)`` returns the first and second derivatives. An end point is
-    returned directly when the derivative does not change sign there. The
-    bracket keeps ``f'(a) < 0 <= f'(b)``; a Newton step is taken only if it stays
-    in the bracket and at least halves the previous step (rtsafe's rule),
-    otherwise the bracket is bisected. It stops when the Newton step or the
-    bracket is below ``tol·(1 + |x|)``.
+    ``derivs(params, x)`` returns the first and second derivatives at ``x``. An
+    end point is returned directly when the derivative does not change sign
+    there. The bracket keeps ``f'(a) < 0 <= f'(b)``; a Newton step is taken only
+    if it stays in the bracket and at least halves the previous step (rtsafe's
+    rule), otherwise the bracket is bisected. It stops when the Newton step or
+    the bracket is below ``NEWTON_TOL·(1 + |x|)``.
     """
-    if derivs(lo)[0] >= 0.0:
+    if derivs(params, lo)[0] >= 0.0:
         return lo
-    if derivs(hi)[0] <= 0.0:
+    if derivs(params, hi)[0] <= 0.0:
         return hi
     a, b = lo, hi
     x = x0 if a < x0 < b else 0.5 * (a + b)
     last = b - a
     for _ in range(MAX_ITERS):
-        g1, g2 = derivs(x)
+        g1, g2 = derivs(params, x)
         if g1 < 0.0:
             a = x
         else:
             b = x
-        step_tol = tol * (1.0 + abs(x))
+        step_tol = NEWTON_TOL * (1.0 + abs(x))
         dx = g1 / g2 if g2 > 0.0 and math.isfinite(g2) else math.inf
         if abs(dx) <= step_tol:
             return x - dx

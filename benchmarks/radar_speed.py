@@ -5,7 +5,9 @@ random poses inside the tank (drone level and tilted), then the scan cost in the
 empty tank at its centre and near the corner [2, 2, 18] (the sim-speed case;
 ``range`` mode, 6 + 2 sensors, small random tilts), and beside them the flown
 controller tick (``SafetyController.update`` on ``valve-push``: targets, memory,
-altitude hold) measured in the same run.
+altitude hold) measured in the same run. The radar's numba kernels are loaded from
+their cache (or, the first time, compiled) by the flown tick's warm-up, before any
+scan is timed.
 """
 
 from __future__ import annotations

@@ -32,7 +32,7 @@ NOTEBOOKS_ENV = "SAFEFLY_DOCS_NOTEBOOKS"
 
 #: API reference groups (layers of docs/architecture.md, bottom first): title -> modules.
 API_GROUPS: dict[str, tuple[str, ...]] = {
-    "Values and errors": ("errors", "validation", "defaults", "state", "braking_law"),
+    "Values and errors": ("errors", "validation", "defaults", "state", "braking_law", "jit"),
     "Onboard library": (
         "controller",
         "radar",

@@ -19,13 +19,13 @@ from functools import lru_cache
 from typing import Any
 
 import numpy as np
-from numba import njit
 
 from safefly.defaults import A_BRAKE, D_SAFE, RADIUS, T_DELAY
+from safefly.jit import jit
 from safefly.validation import check_numbers
 
 
-@njit(cache=True)
+@jit
 def root(two_a_room: Any, at: float) -> Any:
     """Positive root of ``v·t + v²/(2a) = D`` from ``2·a·D`` and ``a·t`` (float or array;
     compiled, so the compiled row builders share it)."""

@@ -32,6 +32,7 @@ LAYER_OF: Mapping[str, str] = {
     "safefly.state": "values",
     "safefly.defaults": "values",
     "safefly.braking_law": "values",
+    "safefly.jit": "values",
     "safefly.controller": "onboard",
     "safefly.radar": "onboard",
     "safefly.constraints": "onboard",

@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
 from safefly.braking_law import root
 from safefly.constraints.cone import MAX_HALF_ANGLE
 from safefly.constraints.rows import RowBlock
+from safefly.jit import jit
 from safefly.radar.scan import RadarScan
 
 
@@ -54,7 +54,7 @@ def point_rows(
     )
 
 
-@njit(cache=True)
+@jit
 def _point_rows(
     d: np.ndarray,
     t: np.ndarray,

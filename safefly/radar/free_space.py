@@ -41,9 +41,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
 from safefly.errors import ConfigError, InputError
+from safefly.jit import jit
 from safefly.radar.geometry import build_pyramids
 from safefly.radar.scan import RadarScan, SensorSpec
 from safefly.validation import check_numbers
@@ -468,7 +468,7 @@ class FreeSpaceMemory:
         return p, rot, t, t - stamps
 
 
-@njit(cache=True)
+@jit
 def _sweep(
     normals_t: np.ndarray,
     max_range: np.ndarray,

@@ -46,9 +46,9 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
 from safefly.errors import ConfigError
+from safefly.jit import jit
 from safefly.validation import check_numbers
 
 
@@ -322,7 +322,7 @@ class PointMemory:
         return dist[idx], dirs[idx], angle
 
 
-@njit(cache=True)
+@jit
 def _judge_points(
     qt: np.ndarray,
     p: np.ndarray,

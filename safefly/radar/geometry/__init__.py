@@ -58,12 +58,11 @@ sensor) pairs (nearest point, support test, then :func:`~.pairs.solve_pairs` wit
 module's scalar edge-ray and in-plane kernels); the walls are one closed-form
 kernel. The public range functions below hand their arrays to these kernels, and
 :class:`~safefly.radar.array.RadarArray` calls them from its own compiled scan.
-Compiling them costs seconds once; the machine code is cached in ``__pycache__``
-(or ``NUMBA_CACHE_DIR``) for the next process. numba's cache of a function is
-invalidated only by a change to that function's own file: after editing a kernel
-that other files call (everything in :mod:`.pairs`), delete the caches
-(``find safefly -name '*.nb[ic]' -delete``). The range functions load on first use,
-so importing the pyramids (as the onboard filter does) does not import numba.
+Compiling them costs seconds once; the machine code is cached for the next process
+(:mod:`safefly.jit`, which also says when to delete the caches by hand: after editing
+a kernel that other files call, everything in :mod:`.pairs`). The range functions load
+on first use, so importing the pyramids (as the onboard filter does) does not load
+the radar's kernels.
 
 All range functions take ``m`` primitives of one type and ``S`` sensors; they
 return distances ``(m, S)`` [m] (``inf`` where ``K ∩ C`` is empty or, for the
@@ -82,8 +81,8 @@ _COMPILED = {
     "halfspace_ranges": "halfspace",
     "segment_ranges": "capsule",
 }
-"""The range functions, loaded (with numba) on first use so that the onboard users of
-the pyramids do not import numba."""
+"""The range functions, loaded (with their compiled kernels) on first use so that the
+onboard users of the pyramids do not load them."""
 
 
 def __getattr__(name: str) -> Any:

@@ -9,57 +9,24 @@ Those are handed to it as compiled functions; :func:`solve_pairs` and
 kernel that calls them (numba's ``inline="always"``), which keeps the kernels
 cacheable.
 
-The kernels here and in the primitive modules are compiled by numba with numpy's
-error model (a division by zero gives ``inf`` or ``nan``, as in numpy, it does not
-raise) and cached where numba can write (see the package docstring); without a
-writable cache directory they are compiled in every process, with a warning.
+The kernels here and in the primitive modules are compiled by :data:`safefly.jit.jit`
+(numpy's error model, cached; see :mod:`safefly.jit`).
 """
 
 from __future__ import annotations
 
-import functools
 import math
-import warnings
 from collections.abc import Callable
 
-import numba
 import numpy as np
 
+from safefly.jit import jit, jit_inline
 from safefly.radar.geometry.cones import Pyramids
 
 EPS = 1e-12
 CONE_TOL = 1e-9
 MAX_ITERS = 60
 NEWTON_TOL = 1e-10
-
-
-def _compiler(**options: object) -> Callable[[Callable], Callable]:
-    """``numba.njit`` with numpy's error model, cached where numba can write its cache."""
-
-    def compile_(func: Callable) -> Callable:
-        try:
-            return numba.njit(cache=True, error_model="numpy", **options)(func)
-        except RuntimeError:  # numba found no writable cache directory
-            _warn_uncached()
-            return numba.njit(error_model="numpy", **options)(func)
-
-    return compile_
-
-
-@functools.cache
-def _warn_uncached() -> None:
-    warnings.warn(
-        "numba has no writable cache directory (the package's __pycache__, NUMBA_CACHE_DIR "
-        "or the user cache directory): the radar kernels are compiled in every process",
-        RuntimeWarning,
-        stacklevel=4,
-    )
-
-
-jit = _compiler()
-"""Decorator of the geometry kernels."""
-jit_inline = _compiler(inline="always")
-"""Decorator of the kernels that take function arguments (inlined into their callers)."""
 
 
 def kernel_ranges(

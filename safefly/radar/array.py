@@ -327,20 +327,20 @@ class RadarArray:
 
 @jit
 def _scene_hits(
-    p,
-    normals,
-    edges,
-    gram,
-    max_range,
-    per_primitive,
-    nearest,
-    wall_normals,
-    tank,
-    hull,
-    cyl,
-    seg,
-    box,
-):
+    p: np.ndarray,
+    normals: np.ndarray,
+    edges: np.ndarray,
+    gram: np.ndarray,
+    max_range: float,
+    per_primitive: bool,
+    nearest: int,
+    wall_normals: np.ndarray,
+    tank: np.ndarray,
+    hull: tuple[np.ndarray, ...],
+    cyl: tuple[np.ndarray, ...],
+    seg: tuple[np.ndarray, ...],
+    box: tuple[np.ndarray, ...],
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """:meth:`RadarArray._hits` on arrays: walls, culling, then each primitive type's kernel.
 
     Parameters
@@ -432,7 +432,14 @@ def _scene_hits(
 
 
 @jit
-def _put(dist, points, best, rows, res, filled):
+def _put(
+    dist: np.ndarray,
+    points: np.ndarray,
+    best: np.ndarray,
+    rows: np.ndarray,
+    res: tuple[np.ndarray, np.ndarray],
+    filled: int,
+) -> int:
     """Store a kernel's result ``res`` for the table ``rows``; return the new row count.
 
     Into ``dist``/``points`` when they hold the per-primitive table, else the
@@ -451,7 +458,15 @@ def _put(dist, points, best, rows, res, filled):
 
 
 @jit
-def _limit(dist, best, first, m, filled, per_primitive, nearest):
+def _limit(
+    dist: np.ndarray,
+    best: np.ndarray,
+    first: int,
+    m: int,
+    filled: int,
+    per_primitive: bool,
+    nearest: int,
+) -> tuple[np.ndarray, bool]:
     """Per-sensor limit and its kind for ``m`` rows from row ``first`` on (see ``solve_pairs``).
 
     Without ``per_primitive``: the running minimum ``best`` (a copy). With

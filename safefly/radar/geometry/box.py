@@ -35,7 +35,15 @@ def box_ranges(
 
 
 @jit
-def box_kernel(lo, hi, normals, edges, max_range, limit, running):
+def box_kernel(
+    lo: np.ndarray,
+    hi: np.ndarray,
+    normals: np.ndarray,
+    edges: np.ndarray,
+    max_range: float,
+    limit: np.ndarray,
+    running: bool,
+) -> tuple[np.ndarray, np.ndarray]:
     """:func:`box_ranges`'s kernel (arguments as in :func:`~.pairs.kernel_ranges`)."""
     m, s = len(lo), len(normals)
     a_pt, a_norm, relevant = pair_arrays(m, s)
@@ -68,7 +76,7 @@ def box_kernel(lo, hi, normals, edges, max_range, limit, running):
 
 
 @jit
-def _ray(bounds, ex, ey, ez):
+def _ray(bounds: np.ndarray, ex: float, ey: float, ez: float) -> float:
     """Entry distance of the unit ray ``e`` into the box ``bounds = lo + hi`` (``inf``: miss) [m].
 
     The slab test: the ray is inside slab ``c`` for ``t`` between ``lo_c/e_c`` and
@@ -93,7 +101,9 @@ def _ray(bounds, ex, ey, ez):
 
 
 @jit
-def _in_plane(bounds, pax, pay, paz):
+def _in_plane(
+    bounds: np.ndarray, pax: float, pay: float, paz: float
+) -> tuple[float, tuple[float, float, float]]:
     """Nearest point of ``box ∩ {x : pa·x = 0}`` to the origin, ``bounds = lo + hi``.
 
     It is the nearest over the six faces of the segments ``face ∩ plane``: the

@@ -44,7 +44,16 @@ def segment_ranges(
 
 
 @jit
-def segment_kernel(a0, b0, radius, normals, edges, max_range, limit, running):
+def segment_kernel(
+    a0: np.ndarray,
+    b0: np.ndarray,
+    radius: np.ndarray,
+    normals: np.ndarray,
+    edges: np.ndarray,
+    max_range: float,
+    limit: np.ndarray,
+    running: bool,
+) -> tuple[np.ndarray, np.ndarray]:
     """:func:`segment_ranges`'s kernel (arguments as in :func:`~.pairs.kernel_ranges`)."""
     m, s = len(radius), len(normals)
     a_pt, a_norm, relevant = pair_arrays(m, s)
@@ -103,7 +112,7 @@ def segment_kernel(a0, b0, radius, normals, edges, max_range, limit, running):
 
 
 @jit
-def _ray(row, ex, ey, ez):
+def _ray(row: np.ndarray, ex: float, ey: float, ez: float) -> float:
     """Entry distance of the unit ray ``(ex, ey, ez)`` into one capsule (``inf``: miss) [m].
 
     ``row`` is the capsule's row in :func:`segment_kernel`. The first of the
@@ -133,7 +142,7 @@ def _ray(row, ex, ey, ez):
 
 
 @jit
-def _derivs(params, t):
+def _derivs(params: tuple[float, ...], t: float) -> tuple[float, float]:
     """First and second derivative of the in-plane disc distance at axis parameter ``t``.
 
     ``params = (h_a, h_d, s_aa, s_ad, s_dd, r², ddq, h_d²)`` (see
@@ -156,7 +165,9 @@ def _derivs(params, t):
 
 
 @jit
-def _in_plane(row, pax, pay, paz):
+def _in_plane(
+    row: np.ndarray, pax: float, pay: float, paz: float
+) -> tuple[float, tuple[float, float, float]]:
     """Nearest point of ``capsule ∩ {x : pa·x = 0}`` to the origin.
 
     ``(pax, pay, paz)`` unit plane normal; ``row`` the capsule's row in

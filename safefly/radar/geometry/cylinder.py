@@ -69,7 +69,16 @@ def cylinder_ranges(
 
 
 @jit
-def cylinder_kernel(center, radius, z, normals, edges, max_range, limit, running):
+def cylinder_kernel(
+    center: np.ndarray,
+    radius: np.ndarray,
+    z: np.ndarray,
+    normals: np.ndarray,
+    edges: np.ndarray,
+    max_range: float,
+    limit: np.ndarray,
+    running: bool,
+) -> tuple[np.ndarray, np.ndarray]:
     """:func:`cylinder_ranges`'s kernel (arguments as in :func:`~.pairs.kernel_ranges`)."""
     m, s = len(radius), len(normals)
     a_pt, a_norm, relevant = pair_arrays(m, s)
@@ -102,7 +111,7 @@ def cylinder_kernel(center, radius, z, normals, edges, max_range, limit, running
 
 
 @jit
-def _ray(row, ex, ey, ez):
+def _ray(row: np.ndarray, ex: float, ey: float, ez: float) -> float:
     """Entry distance of the unit ray ``(ex, ey, ez)`` into the cylinder (``inf``: miss) [m].
 
     ``row`` is the cylinder's row in :func:`cylinder_kernel`: axis ``(cx, cy)``,
@@ -130,7 +139,7 @@ def _ray(row, ex, ey, ez):
 
 
 @jit
-def _derivs(params, z):
+def _derivs(params: tuple[float, ...], z: float) -> tuple[float, float]:
     """First and second derivative of the squared in-plane distance at height ``z``.
 
     ``params = (k, cn, ct, r², k² + 1, k²·r²)``. In the plane, a point at height
@@ -155,7 +164,9 @@ def _derivs(params, z):
 
 
 @jit
-def _in_plane(row, pax, pay, paz):
+def _in_plane(
+    row: np.ndarray, pax: float, pay: float, paz: float
+) -> tuple[float, tuple[float, float, float]]:
     """Nearest point of ``cylinder ∩ {x : pa·x = 0}`` to the origin.
 
     ``(pax, pay, paz)`` unit plane normal; ``row`` the cylinder's row in

@@ -41,7 +41,9 @@ def halfspace_ranges(
 
 
 @jit
-def halfspace_kernel(n, h, normals, edges, gram):
+def halfspace_kernel(
+    n: np.ndarray, h: np.ndarray, normals: np.ndarray, edges: np.ndarray, gram: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """:func:`halfspace_ranges` on arrays: ``normals``, ``edges`` (S, 4, 3), ``gram`` (S, 4, 4).
 
     Per (half-space, sensor) pair the nine candidate values ``n·u`` (``u = n``,

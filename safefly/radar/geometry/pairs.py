@@ -68,13 +68,24 @@ def kernel_ranges(
 
 
 @jit
-def pair_arrays(m, s):
+def pair_arrays(m: int, s: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Empty nearest points ``A`` (m, 3), their norms (m,) and a ``relevant`` mask (m, S)."""
     return np.empty((m, 3)), np.empty(m), np.zeros((m, s), dtype=np.bool_)
 
 
 @jit_inline
-def solve_pairs(relevant, a_pt, a_norm, normals, edges, rows, ray, in_plane, limit, running):
+def solve_pairs(
+    relevant: np.ndarray,
+    a_pt: np.ndarray,
+    a_norm: np.ndarray,
+    normals: np.ndarray,
+    edges: np.ndarray,
+    rows: np.ndarray,
+    ray: Callable,
+    in_plane: Callable,
+    limit: np.ndarray,
+    running: bool,
+) -> tuple[np.ndarray, np.ndarray]:
     """Best of the candidates A, B_j and C_k for every relevant (primitive, sensor) pair.
 
     Parameters
@@ -150,7 +161,7 @@ def solve_pairs(relevant, a_pt, a_norm, normals, edges, rows, ray, in_plane, lim
 
 
 @jit
-def in_cone(x, y, z, norm, normals):
+def in_cone(x: float, y: float, z: float, norm: float, normals: np.ndarray) -> bool:
     """Whether the point ``(x, y, z)`` [m] with norm ``norm`` is in the cone ``normals`` (4, 3)."""
     tol = CONE_TOL * (1.0 + norm)
     for j in range(4):
@@ -160,7 +171,9 @@ def in_cone(x, y, z, norm, normals):
 
 
 @jit_inline
-def newton_min(derivs, params, lo, hi, x0):
+def newton_min(
+    derivs: Callable, params: tuple[float, ...], lo: float, hi: float, x0: float
+) -> float:
     """Minimiser of a convex 1-D function on ``[lo, hi]``: Newton safeguarded by bisection.
 
     ``derivs(params, x)`` returns the first and second derivatives at ``x``. An

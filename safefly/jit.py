@@ -10,21 +10,27 @@ the simulated radar's geometry) is decorated with :data:`jit` or :data:`jit_inli
   or to ``NUMBA_CACHE_DIR``, so only the first process compiles (seconds); without a
   writable cache directory the kernels are compiled in every process, with a warning.
 
-numba invalidates a function's cache only when that function's own file changes. A
-kernel that calls a kernel of another module keeps the machine code of the callee it
-was compiled with: after editing such a callee (``braking_law.root``, the radar's
-:mod:`~safefly.radar.geometry.pairs`), delete the caches
-(``find safefly -name '*.nb[ic]' -delete``). An installed release replaces every file,
-which invalidates them all.
+numba invalidates a function's cache only when that function's own file changes, but a
+kernel that calls a kernel of another module (``braking_law.root``, the radar's
+:mod:`~safefly.radar.geometry.pairs`) keeps the machine code of the callee it was
+compiled with. So on import :func:`clear_stale_caches` deletes the package's caches
+whenever any module that uses this decorator changed since they were written (a digest of
+those modules' sources in ``__pycache__/numba-sources.sha256``); the next process
+compiles them again.
 """
 
 from __future__ import annotations
 
 import functools
+import hashlib
 import warnings
 from collections.abc import Callable
+from pathlib import Path
 
 import numba
+
+#: Text that marks a module whose functions this decorator compiles.
+_USES_JIT = b"from safefly.jit import"
 
 
 def _compiler(**options: object) -> Callable[[Callable], Callable]:
@@ -54,3 +60,43 @@ jit = _compiler()
 """Decorator of a compiled kernel."""
 jit_inline = _compiler(inline="always")
 """Decorator of a kernel that takes function arguments (inlined into its callers)."""
+
+
+def kernel_sources_digest(package: Path) -> str:
+    """SHA-256 over the sources of this module and of every module of ``package`` that
+    imports from it (relative path and bytes, in path order)."""
+    h = hashlib.sha256()
+    for path in sorted(package.rglob("*.py")):
+        data = path.read_bytes()
+        if _USES_JIT in data or path.name == "jit.py":
+            h.update(path.relative_to(package).as_posix().encode())
+            h.update(data)
+    return h.hexdigest()
+
+
+def clear_stale_caches(package: Path) -> bool:
+    """Delete ``package``'s numba caches (``*.nbi``, ``*.nbc``) when the sources of its
+    compiled modules changed since the caches were written; True when it deleted them.
+
+    Nothing happens (False) where the package cannot be written (an installed release,
+    whose files all change together, which numba notices itself).
+    """
+    stamp = package / "__pycache__" / "numba-sources.sha256"
+    digest = kernel_sources_digest(package)
+    try:
+        if stamp.read_text() == digest:
+            return False
+    except OSError:
+        pass
+    try:
+        for pattern in ("*.nbi", "*.nbc"):
+            for cache in package.rglob(pattern):
+                cache.unlink(missing_ok=True)
+        stamp.parent.mkdir(exist_ok=True)
+        stamp.write_text(digest)
+    except OSError:
+        return False
+    return True
+
+
+clear_stale_caches(Path(__file__).resolve().parent)

@@ -7,6 +7,7 @@ import math
 import numpy as np
 
 from safefly.errors import ConfigError, InputError
+from safefly.jit import jit
 from safefly.radar.config import RadarConfig, RadarFaults, sensor_specs
 from safefly.radar.faults import EMPTY_TARGETS, SensorFrames, corrupt
 from safefly.radar.geometry.box import box_kernel
@@ -14,7 +15,6 @@ from safefly.radar.geometry.capsule import segment_kernel
 from safefly.radar.geometry.cones import build_pyramids, sensor_axes
 from safefly.radar.geometry.cylinder import cylinder_kernel
 from safefly.radar.geometry.halfspace import halfspace_kernel
-from safefly.radar.geometry.pairs import jit
 from safefly.radar.scan import RadarScan
 from safefly.world.world import World
 

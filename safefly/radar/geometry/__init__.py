@@ -59,8 +59,8 @@ module's scalar edge-ray and in-plane kernels); the walls are one closed-form
 kernel. The public range functions below hand their arrays to these kernels, and
 :class:`~safefly.radar.array.RadarArray` calls them from its own compiled scan.
 Compiling them costs seconds once; the machine code is cached for the next process
-(:mod:`safefly.jit`, which also says when to delete the caches by hand: after editing
-a kernel that other files call, everything in :mod:`.pairs`). The range functions load
+(:mod:`safefly.jit`, which also clears the caches after an edit of any compiled module,
+:mod:`.pairs` included, whose kernels the others inline). The range functions load
 on first use, so importing the pyramids (as the onboard filter does) does not load
 the radar's kernels.
 

@@ -12,8 +12,9 @@ import math
 
 import numpy as np
 
+from safefly.jit import jit
 from safefly.radar.geometry.cones import Pyramids
-from safefly.radar.geometry.pairs import CONE_TOL, jit, kernel_ranges, pair_arrays, solve_pairs
+from safefly.radar.geometry.pairs import CONE_TOL, kernel_ranges, pair_arrays, solve_pairs
 
 
 def box_ranges(

@@ -12,11 +12,11 @@ import math
 
 import numpy as np
 
+from safefly.jit import jit
 from safefly.radar.geometry.cones import Pyramids
 from safefly.radar.geometry.pairs import (
     CONE_TOL,
     EPS,
-    jit,
     kernel_ranges,
     newton_min,
     pair_arrays,

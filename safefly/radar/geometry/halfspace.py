@@ -6,8 +6,9 @@ import math
 
 import numpy as np
 
+from safefly.jit import jit
 from safefly.radar.geometry.cones import Pyramids
-from safefly.radar.geometry.pairs import CONE_TOL, EPS, jit
+from safefly.radar.geometry.pairs import CONE_TOL, EPS
 
 
 def halfspace_ranges(

@@ -137,6 +137,7 @@ class _Geometry:
     col_rmin: np.ndarray  # (C,) min horizontal distance of any point of the column [m]
     spread: float  # every point of a column is within this of its offset centre [m]
     col_flat: np.ndarray  # (C,) flat grid-index offset of each column's bottom cell
+    col_all: np.ndarray  # (C,) True: every column in the grid (when the ball stays in it)
     reach: int  # max |column offset| [cells]
 
 
@@ -258,6 +259,7 @@ class FreeSpaceMemory:
             col_rmin=np.maximum(r0 - spread, 0.0),
             spread=spread + 1e-9,
             col_flat=(ox * self.shape[1] + oy) * self.shape[2],
+            col_all=np.ones(len(ox), dtype=bool),
             reach=int(np.abs(np.concatenate([ox, oy])).max()),
         )
         self._geom = geom
@@ -381,7 +383,7 @@ class FreeSpaceMemory:
             n_mark = empty.size
             sides, margin, reach = self._wedges(geom, both[used, 4:], both[used, :4, 2], used)
             r = geom.reach
-            col_ok = np.ones(len(geom.col_x), dtype=bool)
+            col_ok = geom.col_all
             if not (r <= i0[0] < nx - r and r <= i0[1] < ny - r):  # ball leaves the grid
                 gx, gy = i0[0] + geom.col_x, i0[1] + geom.col_y
                 col_ok = (gx >= 0) & (gx < nx) & (gy >= 0) & (gy < ny)

@@ -264,18 +264,28 @@ def test_position_mode_ignores_velocity_tuning() -> None:
     np.testing.assert_allclose(ends[1], ends[0], rtol=0, atol=1e-12)
 
 
-def test_changed_reference_tuning_changes_compiled_source() -> None:
-    """The compile cache is keyed by the generated C source: a new tuning must change it."""
-    import casadi as ca
-
+def test_compiled_library_key_follows_the_configuration_and_the_graph_sources(tmp_path) -> None:
+    """The compiled tick is cached under a key of everything that builds its graph: a new
+    tuning, another vehicle or an edited graph module gives another key."""
+    from safefly.control.compile import config_key
+    from safefly.control.stack import _GRAPH_SOURCES
     from safefly.reference import ReferenceConfig
 
-    def source(cfg: ReferenceConfig) -> str:
-        fn = LowLevelStack(reference=cfg, compile=False).function
-        gen = ca.CodeGenerator("tick.c", {"with_header": False})
-        gen.add(fn)
-        return gen.dump()
+    def key(reference=None, params=None, sources=_GRAPH_SOURCES):
+        reference = ReferenceConfig() if reference is None else reference
+        params = QuadParams.meam620() if params is None else params
+        return config_key((params, Gains(), reference, Rates()), sources)
 
-    base = source(ReferenceConfig())
-    assert source(ReferenceConfig(velocity_omega0=9.0)) != base
-    assert source(ReferenceConfig(velocity_a_max=2.5)) != base
+    base = key()
+    assert key() == base
+    assert key(ReferenceConfig(velocity_omega0=9.0)) != base
+    assert key(ReferenceConfig(velocity_a_max=2.5)) != base
+    assert key(params=QuadParams.preset("inspection")) != base
+    inertia = QuadParams.meam620().inertia.copy()
+    inertia[0, 0] *= 1.0 + 1e-12  # beyond what an array's repr prints
+    assert key(params=QuadParams.meam620().with_(inertia=inertia)) != base
+    names = {p.name for p in _GRAPH_SOURCES}
+    assert {"stack.py", "laws.py", "dynamics.py", "filter.py", "state.py"} <= names
+    edited = tmp_path / "laws.py"
+    edited.write_text(_GRAPH_SOURCES[0].read_text() + "\n# edited\n")
+    assert key(sources=(edited, *_GRAPH_SOURCES[1:])) != base

@@ -15,11 +15,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from pathlib import Path
 
 import casadi as ca
 import numpy as np
 
-from safefly.control.compile import compile_function, find_compiler
+from safefly.control.compile import compile_cached, config_key, find_compiler
 from safefly.control.gains import Gains, Rates
 from safefly.control.laws import attitude_pd_sym, mix_sym, position_pd_sym
 from safefly.errors import ConfigError, InputError
@@ -66,6 +67,18 @@ def _vector(name: str, value: np.ndarray, size: int) -> np.ndarray:
     if not np.all(np.isfinite(arr)):
         raise InputError(f"{name} must be finite, got {arr.tolist()}")
     return arr
+
+
+#: The modules whose code builds the tick's graph: their text is part of the key of the
+#: compiled library (an edit compiles anew).
+_GRAPH_SOURCES = (
+    *sorted(
+        path
+        for package in ("control", "model", "reference")
+        for path in (Path(__file__).parents[1] / package).glob("*.py")
+    ),
+    Path(__file__).parents[1] / "state.py",
+)
 
 
 class LowLevelStack:
@@ -120,11 +133,24 @@ class LowLevelStack:
             )
         if compile not in (True, False, "auto"):
             raise ConfigError(f"compile must be True, False or 'auto', got {compile!r}")
-        self.function = self._build()
+        self._function: ca.Function | None = None
         use_c = compile is True or (compile == "auto" and find_compiler() is not None)
         self.compiled = use_c
-        self._runner = compile_function(self.function) if use_c else self.function
+        if use_c:
+            values = (self.params, self.gains, self.reference, self.rates)
+            key = config_key(values, _GRAPH_SOURCES)
+            self._runner = compile_cached("lowlevel_tick", key, lambda: self.function)
+        else:
+            self._runner = self.function
         self._setup_buffers()
+
+    @property
+    def function(self) -> ca.Function:
+        """The symbolic tick (see the class doc), built on first use (a compiled stack
+        whose library is cached never needs it)."""
+        if self._function is None:
+            self._function = self._build()
+        return self._function
 
     def _setup_buffers(self) -> None:
         buf, trigger = self._runner.buffer()

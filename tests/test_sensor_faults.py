@@ -315,3 +315,31 @@ def test_memory_judges_every_point_as_a_direct_reading_of_the_rules_does() -> No
         blind = (dist <= reach) & ~inside.any(axis=1) & keep
         d = mem._blind[0]
         np.testing.assert_allclose(np.sort(d), np.sort(dist[blind]), rtol=0, atol=1e-12)
+
+
+def test_home_sensor_is_the_deepest_pyramid_over_the_remembered_attitudes() -> None:
+    """The compiled home search against a direct numpy reading of the rule: depth of the
+    command in pyramid s at attitude j is −max over faces of n·(R_jᵀ d); the deepest
+    wins unless the previous home is within the hysteresis at its own best attitude."""
+    from safefly.constraints.coverage import HOME_HYSTERESIS, Coverage
+    from safefly.radar.scan import default_sensors
+    from safefly.state import rotation_zxy
+
+    cov = Coverage(default_sensors(up_down=True))
+    rng = np.random.default_rng(7)
+    flips = 0
+    for _ in range(400):
+        Rs = np.array([rotation_zxy(rng.uniform(-0.4, 0.4, 3) * [1, 1, 8]) for _ in range(5)])
+        d = rng.normal(size=3)
+        d /= np.linalg.norm(d)
+        previous = int(rng.integers(len(cov.normals)))
+        depth = -np.einsum("sfc,jc->jsf", cov.normals, d @ Rs).max(axis=2)  # (j, s)
+        j, k = np.unravel_index(int(np.argmax(depth)), depth.shape)
+        jp = int(np.argmax(depth[:, previous]))
+        keep = depth[jp, previous] >= depth[j, k] - HOME_HYSTERESIS
+        want = (jp, previous) if keep else (int(j), int(k))
+        got = cov.home(d, Rs, previous)
+        assert got[:2] == want
+        assert got[2] == pytest.approx(depth.max(), abs=1e-12)
+        flips += not keep
+    assert 50 < flips < 350  # both branches of the hysteresis are exercised

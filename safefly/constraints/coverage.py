@@ -45,6 +45,7 @@ import math
 import numpy as np
 
 from safefly.constraints.cone import sensor_frame
+from safefly.jit import jit
 from safefly.radar.scan import SensorSpec
 
 #: Directions tested for coverage (a Fibonacci sphere; spacing about 2.5°).
@@ -143,7 +144,6 @@ class Coverage:
         n_directions: int = N_DIRECTIONS,
     ) -> None:
         self.normals = np.array([face_normals(s) for s in sensors])
-        self._normals_t = np.ascontiguousarray(self.normals.reshape(-1, 3).T)  # (3, n·4)
         dirs = sphere_directions(n_directions)
         inside = (np.einsum("sfc,dc->sdf", self.normals, dirs) <= _FACE_TOL).all(axis=2)
         self.covered = inside.any(axis=0)
@@ -179,24 +179,54 @@ class Coverage:
             faces[rest[int(np.argmax((~inner[meets][:, rest]).sum(axis=0)))]] = True
         return faces
 
-    def depths(self, d_bodies: np.ndarray) -> np.ndarray:
-        """How deep each direction lies in each pyramid, shape (r, n).
+    def home(self, d: np.ndarray, attitudes: np.ndarray, previous: int) -> tuple[int, int, float]:
+        """``(attitude, sensor, depth)``: the pyramid that holds the command most deeply.
 
-        ``d_bodies`` (r, 3): one direction per remembered attitude (body frames). Positive:
-        inside (the sine of the angle to the nearest face, for unit directions).
+        Parameters
+        ----------
+        d : ndarray, shape (3,)
+            Unit command, world frame.
+        attitudes : ndarray, shape (r, 3, 3)
+            Remembered body-to-world rotations.
+        previous : int
+            The previous home sensor: kept (at its best attitude) unless another holds the
+            command deeper by more than :data:`HOME_HYSTERESIS`, so the home does not flip
+            as the body pitches.
+
+        Returns
+        -------
+        attitude, sensor : int
+            Index of the attitude and of the home sensor.
+        depth : float
+            How deep the command lies in the deepest pyramid at any attitude (the sine of
+            the angle to its nearest face; negative: outside every pyramid).
         """
-        side = d_bodies @ self._normals_t  # (r, n·4)
-        return -side.reshape(len(d_bodies), -1, 4).max(axis=2)
+        return _home(d, attitudes, self.normals, previous, HOME_HYSTERESIS)
 
-    def home(self, depth: np.ndarray, previous: int) -> tuple[int, int]:
-        """``(attitude, sensor)`` whose pyramid holds the command most deeply.
 
-        ``depth`` is :meth:`depths` of the unit command. The previous home sensor is kept
-        (at its best attitude) unless another holds the command deeper by more than
-        :data:`HOME_HYSTERESIS`, so the home does not flip as the body pitches.
-        """
-        j, k = np.unravel_index(int(np.argmax(depth)), depth.shape)
-        jp = int(np.argmax(depth[:, previous]))
-        if depth[jp, previous] >= depth[j, k] - HOME_HYSTERESIS:
-            return jp, previous
-        return int(j), int(k)
+@jit
+def _home(
+    d: np.ndarray, attitudes: np.ndarray, normals: np.ndarray, previous: int, hysteresis: float
+) -> tuple[int, int, float]:
+    """:meth:`Coverage.home`, compiled: depth of ``d`` in pyramid ``s`` at attitude ``j``
+    is ``−max_f normals[s, f]·(R_jᵀ d)``; the first deepest (attitude-major) wins ties."""
+    best_j, best_s, best = 0, 0, -np.inf
+    prev_j, prev = 0, -np.inf
+    for j in range(attitudes.shape[0]):
+        R = attitudes[j]
+        bx = R[0, 0] * d[0] + R[1, 0] * d[1] + R[2, 0] * d[2]
+        by = R[0, 1] * d[0] + R[1, 1] * d[1] + R[2, 1] * d[2]
+        bz = R[0, 2] * d[0] + R[1, 2] * d[1] + R[2, 2] * d[2]
+        for s in range(normals.shape[0]):
+            side = -np.inf
+            for f in range(4):
+                n = normals[s, f]
+                side = max(side, n[0] * bx + n[1] * by + n[2] * bz)
+            depth = -side
+            if depth > best:
+                best_j, best_s, best = j, s, depth
+            if s == previous and depth > prev:
+                prev_j, prev = j, depth
+    if prev >= best - hysteresis:
+        return prev_j, previous, best
+    return best_j, best_s, best

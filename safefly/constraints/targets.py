@@ -145,22 +145,32 @@ class TargetCones:
 
     def rows(self, scan: RadarScan, use: np.ndarray) -> RowBlock:
         """Rows in the world frame for sensors with ``use[i]`` True (others ``+inf``)."""
-        A = np.zeros((self.m, 3))
-        A[:, 0] = 1.0
-        ub = np.full(self.m, np.inf)
+        A, ub = np.empty((self.m, 3)), np.empty(self.m)
+        self.fill(scan, use, A, ub)
+        return RowBlock(self.kind, A, np.full(self.m, -np.inf), ub, self.sensor_index)
+
+    def fill(self, scan: RadarScan, use: np.ndarray, A_out: np.ndarray, ub_out: np.ndarray) -> None:
+        """:meth:`rows` written into preallocated arrays (the per-tick hot path).
+
+        ``A_out`` (m, 3) receives the unit row directions (unused slots ``[1, 0, 0]``),
+        ``ub_out`` (m,) their bounds [m/s] (unused slots ``+inf``).
+        """
+        A_out[:] = (1.0, 0.0, 0.0)
+        ub_out[:] = np.inf
         picked: list[np.ndarray] = []
         slots: list[int] = []
-        for i in np.flatnonzero(use):
+        for i in np.flatnonzero(use).tolist():
             tg = np.asarray(scan.targets[i], dtype=float)
-            tg = tg[np.argsort(tg[:, 0])[: self.slots]]
+            if len(tg) > 1:
+                tg = tg[np.argsort(tg[:, 0])[: self.slots]]
             picked.append(tg)
             slots.extend(range(i * self.slots, i * self.slots + len(tg)))
         if picked:
-            tg = np.concatenate(picked)
+            tg = np.concatenate(picked) if len(picked) > 1 else picked[0]
             t = tg[:, 1:] / np.linalg.norm(tg[:, 1:], axis=1, keepdims=True)
             t = t @ np.asarray(scan.rotation, dtype=float).T
             idx = (4 * np.asarray(slots)[:, None] + np.arange(4)[None, :]).ravel()
-            A[idx], ub[idx] = point_rows(
+            A_out[idx], ub_out[idx] = point_rows(
                 tg[:, 0],
                 t,
                 np.full(len(tg), self.angle_noise),
@@ -169,4 +179,3 @@ class TargetCones:
                 self.a_brake,
                 self.t_delay,
             )
-        return RowBlock(self.kind, A, np.full(self.m, -np.inf), ub, self.sensor_index)

@@ -112,7 +112,7 @@ class _Layout:
         )
         self.row_sensor_names = tuple(sensor_of) + (None,) * (self.mz + self.mp + self.mu + 3)
         # integer ids of each row's name and sensor, numbered in order of first appearance
-        # so that np.unique over binding rows lists them as the rows come
+        # so that the sorted ids of the binding rows list them as the rows come
         self.name_list, self.name_id = _first_ids(self.row_names)
         self.sensor_list, self.sensor_id = _first_ids(self.row_sensor_names)
         self.recovery = (
@@ -171,9 +171,8 @@ class _Layout:
         speed = math.sqrt(float(d_world @ d_world))
         j = self.home_att
         if speed > 1e-6:
-            depth = cov.depths((d_world / speed) @ Rs)  # the command in each body frame
-            j, self.home = cov.home(depth, self.home)
-            blind = stop_blind and not bool(depth.max() >= -1e-9)
+            j, self.home, deepest = cov.home(d_world / speed, Rs, self.home)
+            blind = stop_blind and not deepest >= -1e-9
         else:
             j, blind = min(j, self.att_n - 1), False
         self.home_att = j
@@ -359,9 +358,8 @@ class SafetyFilter:
         table_rows = lay.braking.fill(readings, R, hard_A[: lay.mb], ub[: lay.mb])
         constrained = min(readings.stop.tolist()) < math.inf
         if lay.targets is not None:
-            tgt = lay.targets.rows(radar, readings.use_targets)
-            hard_A[lay.mb : lay.mb + lay.mt] = tgt.A
-            ub[lay.mb : lay.mb + lay.mt] = tgt.ub
+            rows = slice(lay.mb, lay.mb + lay.mt)
+            lay.targets.fill(radar, readings.use_targets, hard_A[rows], ub[rows])
             constrained = constrained or bool(readings.use_targets.any())
         soft_lb, soft_ub = _NEG_INF3, _POS_INF3
         if state is not None:
@@ -417,10 +415,11 @@ class SafetyFilter:
         v, viol, active_idx = check
         solve_us = sum(lv.solve_us for lv in levels) if len(levels) != 1 else levels[0].solve_us
         if active_idx:
-            active = tuple(lay.name_list[k] for k in np.unique(lay.name_id[active_idx]).tolist())
+            name_id, sensor_id = lay.name_id, lay.sensor_id
+            active = tuple(lay.name_list[k] for k in sorted({name_id[i] for i in active_idx}))
             act_sensors = tuple(
                 lay.sensor_list[k]
-                for k in np.unique(lay.sensor_id[active_idx]).tolist()
+                for k in sorted({sensor_id[i] for i in active_idx})
                 if lay.sensor_list[k] is not None
             )
         else:
@@ -578,11 +577,11 @@ class SafetyFilter:
         return v, viol, active
 
 
-def _first_ids(names: tuple) -> tuple[tuple, np.ndarray]:
+def _first_ids(names: tuple) -> tuple[tuple, tuple[int, ...]]:
     """``(distinct names in order of first appearance, id of each entry)``."""
     distinct = tuple(dict.fromkeys(names))
     index = {n: k for k, n in enumerate(distinct)}
-    return distinct, np.array([index[n] for n in names], dtype=np.int64)
+    return distinct, tuple(index[n] for n in names)
 
 
 def _task_rows(

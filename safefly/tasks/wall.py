@@ -57,18 +57,26 @@ class WallDistance:
         self.gain, self.v_max, self.radius = float(gain), float(v_max), float(radius)
         self.name = f"wall_{side}"
         self._side_body = _SIDES[side]
+        self._on_side: tuple[object, np.ndarray] = ((), np.zeros(0, dtype=int))
 
     def _sensors_on_side(self, scan: RadarScan) -> np.ndarray:
+        """Horizontal sensors whose width holds the side direction (kept per sensor set:
+        a tuple of SensorSpecs cannot change in place)."""
+        known, idx = self._on_side
+        if known is scan.sensors and type(known) is tuple:
+            return idx
         side_az = np.arctan2(self._side_body[1], self._side_body[0])
-        idx = []
+        found = []
         for i, s in enumerate(scan.sensors):
             b = np.asarray(s.boresight, dtype=float)
             if abs(b[2]) >= 0.9:
                 continue
             err = np.angle(np.exp(1j * (np.arctan2(b[1], b[0]) - side_az)))
             if abs(err) <= s.half_width + 1e-6:
-                idx.append(i)
-        return np.asarray(idx, dtype=int)
+                found.append(i)
+        idx = np.asarray(found, dtype=int)
+        self._on_side = (scan.sensors, idx)
+        return idx
 
     def _target_distance(self, scan: RadarScan) -> float | None:
         """Smallest distance [m] (centre to surface) measured *along the side direction*.
@@ -127,7 +135,7 @@ class WallDistance:
     def rate(self, d: float, distance: float | None = None) -> float:
         """``sat(k·(d − d*))`` [m/s] for a clearance ``d`` [m] (``d*`` overridable)."""
         ref = self.distance if distance is None else distance
-        return float(np.clip(self.gain * (d - ref), -self.v_max, self.v_max))
+        return max(-self.v_max, min(self.v_max, self.gain * (float(d) - ref)))
 
     def row(self, scan: RadarScan | None, state: VehicleState | None) -> TaskRow | None:
         """Row ``n·v = sat(k·(d − d*))`` from the scan; None without a usable range."""

@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from safefly.campaign.closest import closest_approach
-from safefly.campaign.generate import Flight, body_radius, generate_flight
+from safefly.campaign.generate import Flight, body_radius, generate_scenario
 from safefly.campaign.spec import CampaignSpec
 from safefly.errors import CampaignError, SafeflyError
 
@@ -80,7 +80,9 @@ def is_failure(m: dict[str, Any], spec: CampaignSpec) -> bool:
     return bool(clear < spec.d_safe - spec.fail_tolerance)
 
 
-def fly(flight: Flight, spec: CampaignSpec, stacks: dict[str, Any]) -> FlightResult:
+def fly(
+    flight: Flight, spec: CampaignSpec, stacks: dict[str, Any], scenario: Any = None
+) -> FlightResult:
     """Fly one flight and measure it (errors become a failed row, never an exception).
 
     Parameters
@@ -91,6 +93,8 @@ def fly(flight: Flight, spec: CampaignSpec, stacks: dict[str, Any]) -> FlightRes
         Its campaign (for the failure rule).
     stacks : dict
         Low-level stacks by preset name, reused across flights; filled on demand.
+    scenario : Scenario, optional
+        ``flight.scenario()`` when the caller has it already.
     """
     from safefly.scenarios.run import simulate
     from safefly.sim.metrics import metrics
@@ -98,7 +102,8 @@ def fly(flight: Flight, spec: CampaignSpec, stacks: dict[str, Any]) -> FlightRes
     t0 = time.perf_counter()
     row: dict[str, Any] = dict(flight.params)
     try:
-        scenario = flight.scenario()
+        if scenario is None:
+            scenario = flight.scenario()
         if scenario.quad not in stacks:
             from safefly.control.stack import LowLevelStack
             from safefly.model.params import QuadParams
@@ -129,7 +134,11 @@ def run_chunk(spec: CampaignSpec, indices: Sequence[int]) -> list[FlightResult]:
     """Generate and fly flights ``indices`` of ``spec`` (the unit of work of every executor)."""
     radius = body_radius(spec)
     stacks: dict[str, Any] = {}
-    return [fly(generate_flight(spec, int(i), radius), spec, stacks) for i in indices]
+    results = []
+    for i in indices:
+        flight, scenario = generate_scenario(spec, int(i), radius)
+        results.append(fly(flight, spec, stacks, scenario))
+    return results
 
 
 def chunks(indices: Sequence[int], size: int) -> list[list[int]]:

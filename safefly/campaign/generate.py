@@ -423,6 +423,8 @@ def body_radius(spec: CampaignSpec) -> float:
 def generate_flight(spec: CampaignSpec, index: int, radius: float | None = None) -> Flight:
     """Flight ``index`` of ``spec`` (deterministic; see the module doc).
 
+    :func:`generate_scenario` gives the parsed scenario with it.
+
     Parameters
     ----------
     spec : CampaignSpec
@@ -438,16 +440,30 @@ def generate_flight(spec: CampaignSpec, index: int, radius: float | None = None)
         No draw the scenario loader accepts in :data:`MAX_ATTEMPTS` attempts; the message
         gives the loader's last complaint (naming the key).
     """
+    return generate_scenario(spec, index, radius)[0]
+
+
+def generate_scenario(
+    spec: CampaignSpec, index: int, radius: float | None = None
+) -> tuple[Flight, Any]:
+    """:func:`generate_flight` and the :class:`~safefly.scenarios.Scenario` the loader
+    made of it (``flight.scenario()``, parsed once).
+
+    Raises
+    ------
+    CampaignError
+        As :func:`generate_flight`.
+    """
     r = body_radius(spec) if radius is None else radius
     last = ""
     for attempt in range(MAX_ATTEMPTS):
         flight = _attempt(spec, index, attempt, r)
         try:
-            flight.scenario()
+            scenario = flight.scenario()
         except ScenarioError as exc:
             last = str(exc)
             continue
-        return flight
+        return flight, scenario
     raise CampaignError(
         f"{spec.source}: flight {index}: no valid scenario in {MAX_ATTEMPTS} draws; last: {last}"
     )

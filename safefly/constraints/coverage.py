@@ -145,10 +145,10 @@ class Coverage:
     ) -> None:
         self.normals = np.array([face_normals(s) for s in sensors])
         dirs = sphere_directions(n_directions)
-        inside = (np.einsum("sfc,dc->sdf", self.normals, dirs) <= _FACE_TOL).all(axis=2)
-        self.covered = inside.any(axis=0)
-        self.blind = not bool(self.covered.all())
         n = len(sensors)
+        side = (dirs @ self.normals.reshape(-1, 3).T).reshape(len(dirs), n, 4)
+        self.covered = (side <= _FACE_TOL).all(axis=2).any(axis=1)
+        self.blind = not bool(self.covered.all())
         self.active = np.zeros((n, 4), dtype=bool)
         if self.blind:
             blind_dirs = dirs[~self.covered]
@@ -167,9 +167,8 @@ class Coverage:
         b_side = blind_dirs @ self.normals[k].T  # (b, 4)
         inner = b_side <= _FACE_TOL
         # a face borders blind space when it alone keeps some blind direction out
-        faces = np.array(
-            [(~inner[:, f] & np.delete(inner, f, axis=1).all(axis=1)).any() for f in range(4)]
-        )
+        alone = (~inner).sum(axis=1) == 1
+        faces = (~inner & alone[:, None]).any(axis=0)
         while not faces.all():
             meets = inner[:, faces].all(axis=1)
             if not meets.any():

@@ -84,12 +84,14 @@ def corrupt(
         tg = None
     elif not (faults.p_miss or faults.p_false or faults.noise_std or faults.p_outlier):
         tg = list(targets)  # only directions may change: new arrays where they do
-        if faults.angle_std > 0.0:
-            for i, t in enumerate(tg):
-                if len(t):
-                    t = t.copy()
-                    t[:, 1:] = _perturb_directions(t[:, 1:], faults.angle_std, rng)
-                    tg[i] = t
+        counts = [len(t) for t in tg]
+        if faults.angle_std > 0.0 and sum(counts):
+            table = np.concatenate([t for t in tg if len(t)])
+            table[:, 1:] = _perturb_directions(table[:, 1:], faults.angle_std, rng)
+            k = 0
+            for i, c in enumerate(counts):
+                if c:
+                    tg[i], k = table[k : k + c], k + c
         return r, tg
     else:
         tg = [t.copy() for t in targets]
@@ -137,11 +139,10 @@ def corrupt(
         for i in np.flatnonzero(jump):
             if counts[i]:
                 table[first[i], 0] = r[i]
-    if faults.angle_std > 0.0:
-        for i in range(s):
-            if counts[i]:
-                rows = slice(first[i], first[i] + counts[i])
-                table[rows, 1:] = _perturb_directions(table[rows, 1:], faults.angle_std, rng)
+    if faults.angle_std > 0.0 and len(table):
+        # one draw for every sensor's targets, in sensor order (the same numbers as one
+        # draw per sensor)
+        table[:, 1:] = _perturb_directions(table[:, 1:], faults.angle_std, rng)
     # Nearest first within each sensor (stable), then the reported range follows it.
     sensor = np.repeat(np.arange(s), counts)
     table = table[np.lexsort((table[:, 0], sensor))]

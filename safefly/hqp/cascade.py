@@ -169,6 +169,7 @@ class Cascade:
         self.A[: self.m_hard, 0] = 1.0  # placeholder until the first data arrives
         self.A[self.r_task :, 0] = 1.0
         self.P = np.zeros((6, 6))
+        self._P_reg = np.diag(np.full(6, 2.0 * _REG))
         self.q = np.zeros(6)
         self._P_cache: dict[float, np.ndarray] = {}
         A_pattern = np.zeros((m, 6), dtype=bool)
@@ -392,22 +393,21 @@ class Cascade:
                 A[kb + i, 0:3] = t.J
                 l[kb + i], u[kb + i] = t.lower, t.upper
             sol = None
+            x_above = np.concatenate([v, slack])
             for objective in ((eq, True), (rows, False)) if band else ((eq, False),):
                 obj_rows, keep_band = objective
                 if not keep_band:
                     l[kb : kb + len(band)] = -np.inf
                     u[kb : kb + len(band)] = np.inf
-                P[:] = 0.0
-                P[0:3, 0:3] = 2.0 * _REG * np.eye(3)
-                P[3, 3] = P[4, 4] = P[5, 5] = 2.0 * _REG
-                q[0:3] = -2.0 * _REG * v
-                q[3:6] = -2.0 * _REG * slack
+                # the regulariser _REG·‖x − x_above‖², plus the rows' least squares
+                np.copyto(P, self._P_reg)
+                np.multiply(x_above, -2.0 * _REG, out=q)
                 if obj_rows:
                     J = np.array([t.J for t in obj_rows], dtype=float)
                     e = np.array([t.target for t in obj_rows], dtype=float)
                     P[0:3, 0:3] += 2.0 * (J.T @ J)
                     q[0:3] -= 2.0 * (J.T @ e)
-                sol = self._task_qp(f"tasks:{lev}", P, q, np.concatenate([v, slack]))
+                sol = self._task_qp(f"tasks:{lev}", P, q, x_above)
                 if sol.ok:
                     break
             assert sol is not None

@@ -18,6 +18,7 @@ and the set distance yields, so the drone never pins itself in front of the obje
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -120,71 +121,64 @@ class WallFollow:
         self.velocity = v.copy()
         return self
 
-    def lane_lower(self, scan: RadarScan, d: float, n: np.ndarray, t: np.ndarray) -> float:
+    def lane_lower(
+        self, scan: RadarScan, d: float, n: np.ndarray, t: np.ndarray, table: np.ndarray
+    ) -> float:
         """Lower edge ``d_lo`` of the band [m] for clearance ``d`` and directions ``n``, ``t``.
 
-        Each horizontal detection ``p = r·R·u`` (relative, world) has along-track
-        position ``h = t·p`` and lateral position from the wall ``a = d + radius − n·p``
-        (body centre at ``d + radius``). If a detection with ``h`` in
-        ``[−behind, lookahead]`` lies in the lane (``0.3 < a < d* + 2·radius + d_safe``:
-        it would be closer than ``d_safe`` when passed at ``d*``), the drone must pass
-        the outermost such window point: ``d_lo = max(a) + d_safe + margin``. Returns
-        ``d* − band`` when the lane is clear or that detour exceeds ``max_detour``.
+        ``table`` is :func:`horizontal_targets` of ``scan``. Each detection
+        ``p = r·R·u`` (relative, world) has along-track position ``h = t·p`` and lateral
+        position from the wall ``a = d + radius − n·p`` (body centre at ``d + radius``).
+        If a detection with ``h`` in ``[−behind, lookahead]`` lies in the lane
+        (``0.3 < a < d* + 2·radius + d_safe``: it would be closer than ``d_safe`` when
+        passed at ``d*``), the drone must pass the outermost such window point:
+        ``d_lo = max(a) + d_safe + margin``. Returns ``d* − band`` when the lane is clear
+        or that detour exceeds ``max_detour``.
         """
         lc = self.lane
         base = self.distance - lc.band
-        if scan.mode != "targets" or not scan.targets:
+        if not len(table):
             return base
         R = np.asarray(scan.rotation, dtype=float)
-        blocks = []
-        for s, tg, ok in zip(scan.sensors, scan.targets, scan.healthy, strict=False):
-            if ok and abs(float(s.boresight[2])) < 0.9 and len(tg):
-                tg = np.asarray(tg, dtype=float)
-                blocks.append((tg[:, 1:4] * tg[:, :1]) @ R.T)
-        if not blocks:
-            return base
-        p = np.concatenate(blocks)
+        p = (table[:, 1:4] * table[:, :1]) @ R.T
         h = p @ t
         a = d + self.radius - p @ n
         win = (h >= -lc.behind) & (h <= lc.lookahead) & (a > 0.3)
-        if not np.any(win):
+        if not win.any():
             return base
         lane_edge = self.distance + 2.0 * self.radius + lc.d_safe
-        if not np.any(a[win] < lane_edge):
+        if not (a[win] < lane_edge).any():
             return base
         need = float(a[win].max()) + lc.d_safe + lc.margin
         if need - self.distance > lc.max_detour:
             return base
         return max(base, need)
 
-    def wall_clearance(self, scan: RadarScan | None) -> float | None:
+    def wall_clearance(
+        self, scan: RadarScan | None, table: np.ndarray | None = None
+    ) -> float | None:
         """Clearance to the followed wall itself [m].
 
         ``targets`` mode: the *farthest* detection within :data:`WALL_CONE` of the side
         direction, ``r·(u·side) − radius`` (an object between the drone and the wall,
         e.g. a beam or a passed valve, is nearer along the same bearing and is handled
-        by the lane check instead). Otherwise (or without such a detection) the
+        by the lane check instead); ``table`` is :func:`horizontal_targets` of ``scan``
+        when the caller has it. Otherwise (or without such a detection) the
         :class:`~safefly.tasks.wall.WallDistance` reading.
         """
-        if scan is not None and scan.mode == "targets" and scan.targets:
-            side = self.wall._side_body
-            cos_min = float(np.cos(WALL_CONE))
-            best = -np.inf
-            for s, tg, ok in zip(scan.sensors, scan.targets, scan.healthy, strict=False):
-                if not ok or abs(float(s.boresight[2])) >= 0.9 or len(tg) == 0:
-                    continue
-                tg = np.asarray(tg, dtype=float)
-                c = tg[:, 1:4] @ side
-                sel = c >= cos_min
-                if np.any(sel):
-                    best = max(best, float(np.max(tg[sel, 0] * c[sel])))
-            if np.isfinite(best):
-                return best - self.radius
+        if scan is not None and scan.mode == "targets":
+            if table is None:
+                table = horizontal_targets(scan)
+            c = table[:, 1:4] @ self.wall._side_body
+            sel = c >= math.cos(WALL_CONE)
+            if sel.any():
+                return float((table[sel, 0] * c[sel]).max()) - self.radius
         return self.wall.clearance(scan)
 
     def rows(self, scan: RadarScan | None, state: VehicleState | None) -> list[TaskRow]:
         """This tick's rows (empty without a usable wall reading)."""
-        d = self.wall_clearance(scan)
+        table = horizontal_targets(scan) if scan is not None else _NO_TARGETS
+        d = self.wall_clearance(scan, table)
         if d is None or scan is None:
             return []
         n = self.wall.normal(scan)
@@ -196,7 +190,7 @@ class WallFollow:
         out: list[TaskRow] = []
         if speed > 1e-6:
             t = t / speed
-            lo = self.lane_lower(scan, d, n, t)
+            lo = self.lane_lower(scan, d, n, t, table)
         else:
             lo = self.distance - self.lane.band
         # lifted for a detour: a narrow band, so progress cannot drift the drone further out
@@ -211,3 +205,23 @@ class WallFollow:
     def row(self, scan: RadarScan | None, state: VehicleState | None) -> TaskRow | None:
         """The exact-distance row alone (single-row protocol; prefer :meth:`rows`)."""
         return self.wall.row(scan, state)
+
+
+_NO_TARGETS = np.zeros((0, 4))
+_NO_TARGETS.flags.writeable = False
+
+
+def horizontal_targets(scan: RadarScan) -> np.ndarray:
+    """The detections ``[r, ux, uy, uz]`` (body frame) of the scan's healthy horizontal
+    sensors (boresight ``|z| < 0.9``), one table, shape (k, 4); empty outside ``targets``
+    mode."""
+    if scan.mode != "targets" or not scan.targets:
+        return _NO_TARGETS
+    blocks = [
+        tg
+        for s, tg, ok in zip(scan.sensors, scan.targets, scan.healthy, strict=False)
+        if ok and len(tg) and abs(float(s.boresight[2])) < 0.9
+    ]
+    if not blocks:
+        return _NO_TARGETS
+    return np.asarray(np.concatenate(blocks) if len(blocks) > 1 else blocks[0], dtype=float)

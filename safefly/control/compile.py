@@ -4,9 +4,9 @@ The casadi virtual machine runs the ~40k-instruction low-level tick in ~100 µs;
 with ``gcc -O2`` it takes ~20 µs.  Shared libraries are cached (``$SAFEFLY_CACHE`` or
 ``~/.cache/safefly``), so each configuration is compiled once (~5–10 s) per machine.
 A library is named by a key computed before any graph is built (:func:`config_key`: the
-configuration values, the source of the modules that build the graph, casadi's version,
-and the compiler flags), so that a cache hit costs neither building the graph nor
-generating its code. Writes are atomic (compile to a temporary name, then rename), so
+configuration values, the source of the modules that build the graph and casadi's
+version) and by the compiler flags, so that a cache hit costs neither building the graph
+nor generating its code. Writes are atomic (compile to a temporary name, then rename), so
 concurrent processes can share the cache.
 """
 

@@ -340,3 +340,32 @@ def test_fuzz_cli(tmp_path):
     done = cli("fuzz", "--examples", "20", "--seed", "3", cwd=tmp_path)
     assert done.returncode == 0, done.stderr
     assert "0 property failures" in done.stdout
+
+
+def _blas_threads() -> str | None:
+    import os
+
+    return os.environ.get("OPENBLAS_NUM_THREADS")
+
+
+def test_pool_workers_start_with_one_blas_thread(monkeypatch) -> None:
+    """The pool's workers get WORKER_THREADS where the caller set nothing; a caller's own
+    value is kept, and the parent's environment is as it was afterwards."""
+    import multiprocessing
+    import os
+    from concurrent.futures import ProcessPoolExecutor
+
+    from safefly.campaign.execute import WORKER_THREADS, _worker_environment
+
+    for key in WORKER_THREADS:
+        monkeypatch.delenv(key, raising=False)
+    monkeypatch.setenv("MKL_NUM_THREADS", "3")
+    ctx = multiprocessing.get_context("spawn")
+    with ProcessPoolExecutor(1, mp_context=ctx) as pool:
+        with _worker_environment():
+            future = pool.submit(_blas_threads)
+            assert os.environ["OPENBLAS_NUM_THREADS"] == "1"
+            assert os.environ["MKL_NUM_THREADS"] == "3"
+        assert future.result() == "1"
+    assert "OPENBLAS_NUM_THREADS" not in os.environ
+    assert os.environ["MKL_NUM_THREADS"] == "3"

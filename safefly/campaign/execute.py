@@ -1,19 +1,23 @@
 """Fly campaign flights: in this process, on a local process pool, or on Dask distributed.
 
 Work is cut into chunks of a few flights; a chunk generates its flights from
-``(spec, index)`` and flies them with one low-level stack (building the compiled casadi
-stack costs about as much as a 20 s flight). A flight's result depends only on
-``(spec, index)``, so every executor and every chunking gives the same table (apart
+``(spec, index)`` and flies them with one low-level stack. A flight's result depends only
+on ``(spec, index)``, so every executor and every chunking gives the same table (apart
 from the wall-clock columns of :data:`safefly.campaign.results.TIMING_COLUMNS`).
 
 Worker processes import safefly like the parent: set ``PYTHONPATH`` before starting them
-when safefly is not installed where they look.
+when safefly is not installed where they look. Each worker is one core's work: the pool
+starts its workers with one thread for numpy's BLAS and OpenMP (:data:`WORKER_THREADS`,
+what Dask's nanny also sets for its workers), unless the caller's environment sets
+those variables itself.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
+import os
 import signal
 import time
 from collections.abc import Callable, Iterator, Sequence
@@ -149,6 +153,24 @@ def chunks(indices: Sequence[int], size: int) -> list[list[int]]:
     return [items[i : i + size] for i in range(0, len(items), size)]
 
 
+#: Thread-pool sizes of a pool worker's numerical libraries. Every call in a flight works
+#: on a few dozen numbers, and with a BLAS thread per core in every worker the threads of
+#: two workers on two cores wait on each other.
+WORKER_THREADS = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+
+
+@contextlib.contextmanager
+def _worker_environment() -> Iterator[None]:
+    """:data:`WORKER_THREADS` in ``os.environ`` (where unset) while workers are started."""
+    added = [k for k in WORKER_THREADS if k not in os.environ]
+    os.environ.update({k: WORKER_THREADS[k] for k in added})
+    try:
+        yield
+    finally:
+        for k in added:
+            os.environ.pop(k, None)
+
+
 def _ignore_sigint() -> None:
     """Pool initializer: Ctrl-C is handled by the parent, which then stops the pool."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -167,6 +189,9 @@ def _pool(spec: CampaignSpec, work: list[list[int]], jobs: int) -> Iterator[list
     pending: set[Future] = set()
     queue = list(reversed(work))
     try:
+        with _worker_environment():  # the first submissions start every worker
+            while queue and len(pending) < 2 * jobs:
+                pending.add(pool.submit(run_chunk, spec, queue.pop()))
         while queue or pending:
             while queue and len(pending) < 2 * jobs:  # keep the queue short: Ctrl-C is quick
                 pending.add(pool.submit(run_chunk, spec, queue.pop()))

@@ -43,9 +43,11 @@ class OsqpSolver(QPBackend):
     certify : bool
         Polish every answer with :func:`safefly.solvers.polish.polish` (default True):
         the rows OSQP finds active are solved as equalities exactly and the result is
-        kept if the KKT conditions certify it. A certified answer is exact even where
-        ADMM stopped at ``max_iter`` (degenerate vertices stall its dual), and then
-        counts as solved; an uncertified one keeps OSQP's own answer and status.
+        kept if the KKT conditions certify it; where they do not, a dual active-set
+        method solves the QP exactly from those rows. A certified answer is exact even
+        where ADMM stopped at ``max_iter`` (degenerate vertices stall its dual), and
+        then counts as solved; without one (infeasible rows) OSQP's own answer and
+        status stay.
     **settings
         Any further OSQP setting, passed to ``setup`` as is (OSQP's own polishing is
         off unless ``polishing=True`` is given here).

@@ -10,8 +10,12 @@ Those are the KKT conditions, sufficient for a convex QP, so a certified answer 
 *the* optimum to rounding, whatever ADMM's convergence was. Degenerate vertices (more
 active rows than variables, e.g. a braking facet pair ``(a, b, ±c)`` meeting at
 ``v_z = 0``), where ADMM's dual stalls, are handled: the equality system is solved in
-NNLS picks an independent subset of the active rows and a multiplier among the
-non-unique ones.
+the least-squares sense and NNLS picks multipliers among the non-unique ones.
+
+Where the guess does not lead to a certificate (ADMM's multipliers zero, or spread over
+nearly dependent rows, or its iterate far off), :func:`dual_active_set` solves the QP
+exactly (the dual active-set method of Goldfarb and Idnani), started from the part of
+the guess whose multipliers have the right signs; its answer is certified the same way.
 """
 
 from __future__ import annotations
@@ -30,8 +34,9 @@ DUAL_TOL = 1e-7
 PRIMAL_TOL = 1e-8
 #: ... and the stationarity residual is at most this × max(1, ‖Px + q‖∞).
 DUAL_RES_TOL = 1e-8
-#: Active-set refinements of the first guess at most.
-STEPS = 12
+#: :func:`dual_active_set` treats a constraint as dependent on the active ones when the
+#: curvature ``dz'Pdz`` of its step is below this × its curvature with none active.
+DEPENDENT_TOL = 1e-14
 
 
 def polish(
@@ -43,7 +48,7 @@ def polish(
     x: np.ndarray,
     y: np.ndarray,
 ) -> np.ndarray | None:
-    """The certified optimum near ``x`` (n,), or None if none is found.
+    """The certified optimum of the QP (n,), found from ``x``, ``y``; None if none is.
 
     Parameters
     ----------
@@ -60,33 +65,51 @@ def polish(
 
     Notes
     -----
-    The first guess is the bounds within :data:`ACTIVE_TOL` of ``x`` whose multiplier in
-    ``y`` exceeds :data:`DUAL_TOL` (a thin band: the bound its sign says), largest first,
-    each kept only if the guessed rows can all hold at once. Each of at most
-    :data:`STEPS` rounds solves the equality QP on the guess; a point that violates a
-    row adds the most violated one (first in the consistency pass, the others in row
-    order, or in a second attempt by ``|y|``); a point that meets every row but fails the
-    multiplier test keeps only the rows non-negative least squares gives a multiplier
-    (a primal-dual active-set step). The first point that certifies is returned.
+    The guess is the bounds within :data:`ACTIVE_TOL` of ``x`` whose multiplier in ``y``
+    exceeds :data:`DUAL_TOL` (a thin band: the bound its sign says), largest first, each
+    kept only if the guessed rows can all hold at once. The equality QP on the guess is
+    solved and returned if it certifies itself (most answers: ADMM's active rows are the
+    optimum's). Otherwise :func:`dual_active_set` solves the QP exactly, started from the
+    guess (its independent rows, those of wrong-signed multipliers dropped), and its
+    answer is certified by the same test. None therefore means infeasible rows (or ``P``
+    not positive definite), not a bad guess.
     """
     if not (np.isfinite(x).all() and np.isfinite(y).all()):
         return None
-    for by_dual in (False, True):
-        try:
-            sol = _refine((P, q, A, l, u), x, y, by_dual)
-        except np.linalg.LinAlgError:  # P not positive definite on the guessed face
-            return None
-        if sol is not None:
-            return sol
-    return None
+    qp = (P, q, A, l, u)
+    try:
+        eq, up, lo, weight = _guess(qp, x, y)
+        sol = _certified_guess(qp, eq, up, lo)
+        return sol if sol is not None else _exact(qp, eq, up, lo, weight)
+    except np.linalg.LinAlgError:  # P not positive definite (on the guessed face)
+        return None
 
 
-def _refine(
-    qp: tuple[np.ndarray, ...], x: np.ndarray, y: np.ndarray, by_dual: bool
+def _certified_guess(
+    qp: tuple[np.ndarray, ...], eq: np.ndarray, up: np.ndarray, lo: np.ndarray
 ) -> np.ndarray | None:
-    """The active-set rounds of :func:`polish` on ``qp = (P, q, A, l, u)``; after adding
-    a violated row, the others are re-admitted by ``|y|`` (``by_dual``) or in row order."""
+    """The equality QP on the guessed rows (``eq``, ``up``, ``lo`` masks, (m,)) of
+    ``qp = (P, q, A, l, u)`` if it meets every row and certifies; else None."""
     P, q, A, l, u = qp  # noqa: E741
+    S = eq | up | lo
+    sol = _equality_qp(P, q, A[S], np.where(lo, l, u)[S])
+    if sol is None or not _meets(A, l, u, sol):
+        return None
+    return sol if _stationary(P, q, A, sol, up, lo, eq) else None
+
+
+def _meets(A: np.ndarray, l: np.ndarray, u: np.ndarray, x: np.ndarray) -> bool:  # noqa: E741
+    """Whether ``x`` meets every row to :data:`PRIMAL_TOL`."""
+    Ax = A @ x
+    return bool(np.all(Ax - u <= PRIMAL_TOL) and np.all(l - Ax <= PRIMAL_TOL))
+
+
+def _guess(
+    qp: tuple[np.ndarray, ...], x: np.ndarray, y: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``(eq, up, lo, weight)``: the equality rows, the guess of the active upper
+    and lower bounds (see :func:`polish`) and the guess's weights ``|y|`` (m,)."""
+    _, _, A, l, u = qp  # noqa: E741
     Ax = A @ x
     has_u, has_l = u < INF_BOUND, l > -INF_BOUND
     eq = has_u & has_l & (u == l)
@@ -95,35 +118,175 @@ def _refine(
     lo = has_l & ~eq & (Ax <= l + ACTIVE_TOL) & carried & (y < 0)
     weight = np.abs(y)
     up, lo = _consistent(A, np.where(lo, l, u), eq, up, lo, weight)
-    for _ in range(STEPS):
-        S = eq | up | lo
-        sol = _equality_qp(P, q, A[S], np.where(lo, l, u)[S])
-        if sol is None:
-            return None
-        Ax = A @ sol
-        over = np.where(has_u & ~eq, Ax - u, 0.0)
-        under = np.where(has_l & ~eq, l - Ax, 0.0)
-        k = int(np.argmax(np.maximum(over, under)))
-        if max(over[k], under[k]) > PRIMAL_TOL:  # hold the most violated row at its bound
-            up[k], lo[k] = bool(over[k] > under[k]), bool(under[k] >= over[k])
-            first = weight.copy() if by_dual else np.where(up | lo, 1.0, 0.0)
-            first[k] = np.inf
-            up, lo = _consistent(A, np.where(lo, l, u), eq, up, lo, first)
-            continue
-        g = P @ sol + q
-        iu, il = np.flatnonzero(up), np.flatnonzero(lo)
-        M = np.hstack([A[iu].T, -A[il].T, A[eq].T, -A[eq].T])
-        if not M.shape[1]:
-            return sol if float(np.abs(g).max()) <= DUAL_RES_TOL else None
-        w, rnorm = nnls(M, -g)
-        if rnorm <= DUAL_RES_TOL * max(1.0, float(np.abs(g).max())):
-            return sol
-        keep_u, keep_l = w[: len(iu)] > 0, w[len(iu) : len(iu) + len(il)] > 0
-        if keep_u.all() and keep_l.all():
-            return None  # no row to drop: this guess cannot be certified
-        up[iu[~keep_u]] = False
-        lo[il[~keep_l]] = False
+    return eq, up, lo, weight
+
+
+def _stationary(
+    P: np.ndarray,
+    q: np.ndarray,
+    A: np.ndarray,
+    x: np.ndarray,
+    up: np.ndarray,
+    lo: np.ndarray,
+    eq: np.ndarray,
+) -> bool:
+    """Whether multipliers of the right signs on the rows ``up`` (``≥ 0``), ``lo``
+    (``≤ 0``) and ``eq`` (free) make ``x`` stationary to :data:`DUAL_RES_TOL` (NNLS)."""
+    g = P @ x + q
+    M = np.hstack([A[up].T, -A[lo].T, A[eq].T, -A[eq].T])
+    if not M.shape[1]:
+        return float(np.abs(g).max()) <= DUAL_RES_TOL
+    rnorm = nnls(M, -g)[1]
+    return bool(rnorm <= DUAL_RES_TOL * max(1.0, float(np.abs(g).max())))
+
+
+def _exact(
+    qp: tuple[np.ndarray, ...],
+    eq: np.ndarray,
+    up: np.ndarray,
+    lo: np.ndarray,
+    weight: np.ndarray,
+) -> np.ndarray | None:
+    """The QP ``qp = (P, q, A, l, u)`` solved by :func:`dual_active_set` from the guess
+    (``up``, ``lo`` masks (m,), by ``weight``), and certified; None if infeasible or
+    not certified."""
+    P, q, A, l, u = qp  # noqa: E741
+    m = len(u)
+    # one-sided rows: A x <= u (index i), -A x <= -l (index m + i); no bound: +inf
+    N = np.vstack([A, -A])
+    b = np.concatenate([np.where(u < INF_BOUND, u, np.inf), np.where(l > -INF_BOUND, -l, np.inf)])
+    start = sorted(
+        [*np.flatnonzero(up).tolist(), *(m + np.flatnonzero(lo)).tolist()],
+        key=lambda k: -weight[k % m],
+    )
+    found = dual_active_set(P, q, N, b, start)
+    if found is None:
+        return None
+    sol, active = found
+    held = np.zeros(2 * m, dtype=bool)
+    held[active] = True
+    ok = _stationary(P, q, A, sol, held[:m] & ~eq, held[m:] & ~eq, eq)
+    return sol if ok and _meets(A, l, u, sol) else None
+
+
+def dual_active_set(
+    P: np.ndarray,
+    q: np.ndarray,
+    N: np.ndarray,
+    b: np.ndarray,
+    start: list[int] | tuple[int, ...] = (),
+    max_iter: int | None = None,
+) -> tuple[np.ndarray, list[int]] | None:
+    """``argmin ½x'Px + q'x  s.t.  N x ≤ b`` exactly, by the dual active-set method.
+
+    Goldfarb and Idnani's method: from a point that minimises the cost on a set of
+    active constraints with non-negative multipliers (dual feasible), the most violated
+    constraint is added, its multiplier raised while the point moves along the active
+    face; an active multiplier that would turn negative drops its constraint first (a
+    partial step), a constraint dependent on the active ones moves the multipliers only.
+    Each full step raises the cost, so no active set returns: the method ends, at the
+    optimum or with a violated constraint whose multiplier can rise without bound (the
+    constraints are infeasible).
+
+    Parameters
+    ----------
+    P, q : ndarray, shapes (n, n), (n,)
+        The cost, as in :func:`polish` (``P`` positive definite).
+    N : ndarray, shape (k, n)
+        One-sided constraint normals.
+    b : ndarray, shape (k,)
+        Bounds (``+inf``: no constraint).
+    start : sequence of int
+        Constraints to start from, in order of preference: the independent ones are held
+        as equalities, then those with negative multipliers dropped (most negative first)
+        until the start is dual feasible.
+    max_iter : int, optional
+        Additions and drops at most (default ``50 + 4 k``).
+
+    Returns
+    -------
+    (x, active) or None
+        The optimum (n,) (every constraint met to :data:`PRIMAL_TOL`) and the indices of
+        the constraints active there, or None if the constraints are infeasible or the
+        iteration limit is reached.
+
+    Raises
+    ------
+    numpy.linalg.LinAlgError
+        ``P`` is not positive definite.
+    """
+    np.linalg.cholesky(P)  # raises unless positive definite
+    limit = 50 + 4 * len(b) if max_iter is None else int(max_iter)
+    active: list[int] = []
+    for k in start:  # the independent part of the start, in its order
+        if len(active) < len(q) and np.isfinite(b[k]) and _independent(N[active], N[k]):
+            active.append(k)
+    x, lam = _kkt(P, q, N[active], b[active])
+    while active and lam.min() < 0:  # dual feasibility repair
+        del active[int(np.argmin(lam))]
+        x, lam = _kkt(P, q, N[active], b[active])
+    for _ in range(limit):
+        s = N @ x - b
+        s[active] = -np.inf
+        p = int(np.argmax(s))
+        if not s[p] > PRIMAL_TOL:
+            return x, active
+        n_p = N[p]
+        free = float(n_p @ np.linalg.solve(P, n_p))  # curvature with nothing active
+        while True:
+            dx, dlam = _kkt_step(P, N[active], n_p)
+            curv = -float(n_p @ dx)  # = dx'P dx
+            dependent = curv <= DEPENDENT_TOL * free
+            falling = np.flatnonzero(dlam < -1e-13)
+            t_dual, k = np.inf, -1
+            if falling.size:
+                ratios = lam[falling] / -dlam[falling]
+                j = int(np.argmin(ratios))
+                t_dual, k = float(ratios[j]), int(falling[j])
+            t_full = np.inf if dependent else float(n_p @ x - b[p]) / curv
+            if not np.isfinite(min(t_dual, t_full)):
+                return None  # infeasible: the multiplier of p rises without bound
+            t = min(t_dual, t_full)
+            if not dependent:
+                x = x + t * dx
+            lam = lam + t * dlam
+            limit -= 1
+            if t_full <= t_dual:  # p holds: add it, and re-solve on the new face
+                active.append(p)
+                x, lam = _kkt(P, q, N[active], b[active])
+                break
+            del active[k]  # a multiplier reached zero: drop its constraint
+            lam = np.delete(lam, k)
+            if limit <= 0:
+                return None
     return None
+
+
+def _independent(N_A: np.ndarray, n_k: np.ndarray) -> bool:
+    """Whether ``n_k`` is outside the span of the rows of ``N_A`` (relative 1e-9)."""
+    if not N_A.shape[0]:
+        return bool(np.abs(n_k).max() > 0)
+    c = np.linalg.lstsq(N_A.T, n_k, rcond=None)[0]
+    return bool(np.linalg.norm(n_k - N_A.T @ c) > 1e-9 * np.linalg.norm(n_k))
+
+
+def _kkt(
+    P: np.ndarray, q: np.ndarray, N_A: np.ndarray, b_A: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Minimiser (n,) of the cost with ``N_A x = b_A`` and its multipliers (k,)."""
+    n, k = len(q), N_A.shape[0]
+    K = np.block([[P, N_A.T], [N_A, np.zeros((k, k))]])
+    z = np.linalg.solve(K, np.concatenate([-q, b_A]))
+    return z[:n], z[n:]
+
+
+def _kkt_step(P: np.ndarray, N_A: np.ndarray, n_p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Change of the point (n,) and of the active multipliers (k,) per unit of the
+    multiplier of ``n_p`` (stationarity and the active constraints kept)."""
+    n, k = len(n_p), N_A.shape[0]
+    K = np.block([[P, N_A.T], [N_A, np.zeros((k, k))]])
+    z = np.linalg.solve(K, np.concatenate([-n_p, np.zeros(k)]))
+    return z[:n], z[n:]
 
 
 def _consistent(

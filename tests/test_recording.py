@@ -163,7 +163,7 @@ def test_replay_reproduces_the_flight_answers(recorded, refs):
         res = replay(b, probs, recorded.structures, refs, repeats=1)
         row = summarise(res, probs, refs)
         # OSQP, posed for an iterative backend and certified by polishing, fails no
-        # feasible QP here (the full benchmark: 3 of 22 733, docs/solvers.md)
+        # feasible QP here (nor in the full benchmark, docs/solvers.md)
         assert row["failures"] == 0, row
         assert row["bad_answers"] == 0 and row["false_ok_on_infeasible"] == 0, row
         assert np.nanmax(res.error[res.ok & feasible]) < 1e-4, b.name

@@ -58,13 +58,17 @@ def test_formerly_failing_qp_is_solved_to_the_reference(case):
     np.testing.assert_allclose(sol.x, ref, atol=1e-6)
 
 
-@pytest.mark.parametrize("case", INFEASIBLE, ids=[c["why"] for c in INFEASIBLE])
+@pytest.mark.parametrize("case", INFEASIBLE, ids=[c["why"].split(" (")[0] for c in INFEASIBLE])
 def test_infeasible_recorded_qp_is_still_reported_failed(case):
     qp = qp_of(case)
     x, y = np.array(case["x"]), np.array(case["y"])
     assert not solved_by(DaqpSolver(), qp).ok
     assert polish(*qp, x, y) is None
     assert not solved_by(OsqpSolver(), qp).ok
+    # the exact method from nothing claims no point (on the nearly dependent rows,
+    # rounding loses the face before the multipliers prove them infeasible: given up)
+    P, q, A, l, u = qp  # noqa: E741
+    assert dual_active_set(P, q, *one_sided(A, l, u)) is None
     # the corner whose only feasible velocity is 0, closed by 1 mm/s (beyond OSQP's eps)
     P, q, A, l, u = qp_of(FEASIBLE[-1])  # noqa: E741
     shut = u.copy()

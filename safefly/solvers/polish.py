@@ -72,7 +72,8 @@ def polish(
     optimum's). Otherwise :func:`dual_active_set` solves the QP exactly, started from the
     guess (its independent rows, those of wrong-signed multipliers dropped), and its
     answer is certified by the same test. None therefore means infeasible rows (or ``P``
-    not positive definite), not a bad guess.
+    not positive definite, or rows so nearly dependent that rounding loses the
+    method's face, see :func:`dual_active_set`), not a bad guess.
     """
     if not (np.isfinite(x).all() and np.isfinite(y).all()):
         return None
@@ -203,6 +204,14 @@ def dual_active_set(
     max_iter : int, optional
         Additions and drops at most (default ``50 + 4 k``).
 
+    Notes
+    -----
+    Rows that are nearly dependent and inconsistent (a band on ``−v_x``, a slack row
+    ``v_x − s_x`` and the slack's band ``s_x``, which together bound ``2·10⁻⁵ v_y``)
+    drive the multipliers towards infinity as infeasible rows do, and the equality
+    systems become singular to rounding; a point that no longer meets its active
+    constraints is then given up (None), never returned.
+
     Returns
     -------
     (x, active) or None
@@ -227,6 +236,8 @@ def dual_active_set(
         x, lam = _kkt(P, q, N[active], b[active])
     for _ in range(limit):
         s = N @ x - b
+        if active and s[active].max() > PRIMAL_TOL:
+            return None  # the face is lost to rounding (nearly dependent rows, see Notes)
         s[active] = -np.inf
         p = int(np.argmax(s))
         if not s[p] > PRIMAL_TOL:

@@ -113,3 +113,9 @@ def test_dual_active_set_reports_infeasible_rows_and_rejects_indefinite_cost():
     assert dual_active_set(2 * np.eye(2), np.zeros(2), N, b) is None
     with pytest.raises(np.linalg.LinAlgError):
         dual_active_set(np.diag([1.0, 0.0]), np.zeros(2), N, b)
+    # min |x - (2, 2)|² with x <= 1: two additions, so one step is not enough
+    N1, b1 = np.eye(2), np.ones(2)
+    assert dual_active_set(2 * np.eye(2), -4 * np.ones(2), N1, b1, max_iter=1) is None
+    x, active = dual_active_set(2 * np.eye(2), -4 * np.ones(2), N1, b1, max_iter=2)
+    np.testing.assert_allclose(x, 1.0)
+    assert sorted(active) == [0, 1]

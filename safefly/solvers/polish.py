@@ -204,6 +204,18 @@ def dual_active_set(
     max_iter : int, optional
         Additions and drops at most (default ``50 + 4 k``).
 
+    Returns
+    -------
+    (x, active) or None
+        The optimum (n,) (every constraint met to :data:`PRIMAL_TOL`) and the indices of
+        the constraints active there, or None if the constraints are infeasible, the
+        iteration limit is reached or rounding loses the active face (see Notes).
+
+    Raises
+    ------
+    numpy.linalg.LinAlgError
+        ``P`` is not positive definite.
+
     Notes
     -----
     Rows that are nearly dependent and inconsistent (a band on ``−v_x``, a slack row
@@ -211,18 +223,6 @@ def dual_active_set(
     drive the multipliers towards infinity as infeasible rows do, and the equality
     systems become singular to rounding; a point that no longer meets its active
     constraints is then given up (None), never returned.
-
-    Returns
-    -------
-    (x, active) or None
-        The optimum (n,) (every constraint met to :data:`PRIMAL_TOL`) and the indices of
-        the constraints active there, or None if the constraints are infeasible or the
-        iteration limit is reached.
-
-    Raises
-    ------
-    numpy.linalg.LinAlgError
-        ``P`` is not positive definite.
     """
     np.linalg.cholesky(P)  # raises unless positive definite
     limit = 50 + 4 * len(b) if max_iter is None else int(max_iter)
@@ -234,7 +234,7 @@ def dual_active_set(
     while active and lam.min() < 0:  # dual feasibility repair
         del active[int(np.argmin(lam))]
         x, lam = _kkt(P, q, N[active], b[active])
-    for _ in range(limit):
+    while True:
         s = N @ x - b
         if active and s[active].max() > PRIMAL_TOL:
             return None  # the face is lost to rounding (nearly dependent rows, see Notes)
@@ -245,6 +245,9 @@ def dual_active_set(
         n_p = N[p]
         free = float(n_p @ np.linalg.solve(P, n_p))  # curvature with nothing active
         while True:
+            if limit <= 0:
+                return None
+            limit -= 1
             dx, dlam = _kkt_step(P, N[active], n_p)
             curv = -float(n_p @ dx)  # = dx'P dx
             dependent = curv <= DEPENDENT_TOL * free
@@ -261,16 +264,12 @@ def dual_active_set(
             if not dependent:
                 x = x + t * dx
             lam = lam + t * dlam
-            limit -= 1
             if t_full <= t_dual:  # p holds: add it, and re-solve on the new face
                 active.append(p)
                 x, lam = _kkt(P, q, N[active], b[active])
                 break
             del active[k]  # a multiplier reached zero: drop its constraint
             lam = np.delete(lam, k)
-            if limit <= 0:
-                return None
-    return None
 
 
 def _independent(N_A: np.ndarray, n_k: np.ndarray) -> bool:

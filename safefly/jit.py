@@ -17,6 +17,13 @@ compiled with. So on import :func:`clear_stale_caches` deletes the package's cac
 whenever any module that uses this decorator changed since they were written (a digest of
 those modules' sources in ``__pycache__/numba-sources.sha256``); the next process
 compiles them again.
+
+numba compiles a function once per argument *type*, and an array's layout (C, Fortran or
+strided) and writeability are part of it: the Python callers pass arrays that reach a
+kernel from outside (a scan's ranges and rotation, bearings, points) through
+:func:`kernel_array`, so that each kernel has one specialisation, compiled (or loaded)
+before it is needed in flight rather than on the first tick that happens to bring a
+transposed matrix.
 """
 
 from __future__ import annotations
@@ -28,9 +35,18 @@ from collections.abc import Callable
 from pathlib import Path
 
 import numba
+import numpy as np
 
 #: Text that marks a module whose functions this decorator compiles.
 _USES_JIT = b"from safefly.jit import"
+
+
+def kernel_array(a: object, dtype: type = np.float64) -> np.ndarray:
+    """``a`` as the kernels take it: a C-contiguous, writeable array of ``dtype`` (``a``
+    itself when it is one, else a copy)."""
+    if type(a) is np.ndarray and a.dtype == dtype and a.flags.c_contiguous and a.flags.writeable:
+        return a
+    return np.array(a, dtype=dtype, order="C")
 
 
 def _compiler(**options: object) -> Callable[[Callable], Callable]:

@@ -45,7 +45,7 @@ import math
 import numpy as np
 
 from safefly.constraints.cone import sensor_frame
-from safefly.jit import jit
+from safefly.jit import jit, kernel_array
 from safefly.radar.scan import SensorSpec
 
 #: Directions tested for coverage (a Fibonacci sphere; spacing about 2.5°).
@@ -200,7 +200,9 @@ class Coverage:
             How deep the command lies in the deepest pyramid at any attitude (the sine of
             the angle to its nearest face; negative: outside every pyramid).
         """
-        return _home(d, attitudes, self.normals, previous, HOME_HYSTERESIS)
+        return _home(
+            kernel_array(d), kernel_array(attitudes), self.normals, previous, HOME_HYSTERESIS
+        )
 
 
 @jit

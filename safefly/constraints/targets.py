@@ -7,7 +7,7 @@ import numpy as np
 from safefly.braking_law import root
 from safefly.constraints.cone import MAX_HALF_ANGLE
 from safefly.constraints.rows import RowBlock
-from safefly.jit import jit
+from safefly.jit import jit, kernel_array
 from safefly.radar.scan import RadarScan
 
 
@@ -43,9 +43,9 @@ def point_rows(
         ``h = 1``: the corner rows are divided by ``|w|``) [m/s].
     """
     return _point_rows(
-        np.asarray(d, dtype=float),
-        np.asarray(t, dtype=float),
-        np.asarray(angle, dtype=float),
+        kernel_array(d),
+        kernel_array(t),
+        kernel_array(angle),
         float(radius),
         float(d_safe + radius),
         2.0 * a_brake,

@@ -48,7 +48,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from safefly.errors import ConfigError
-from safefly.jit import jit
+from safefly.jit import jit, kernel_array
 from safefly.validation import check_numbers
 
 
@@ -244,12 +244,12 @@ class PointMemory:
         reach = float(max_range.max()) + cfg.reach_margin
         nearest, blind, gone, d2 = _judge_points(
             self._qt,
-            p,
-            R,
+            kernel_array(p),
+            kernel_array(R),
             self._faces,
-            r,
-            usable,
-            max_range,
+            kernel_array(r),
+            kernel_array(usable, np.bool_),
+            kernel_array(max_range),
             self._owner,
             self._clear,
             self._t,

@@ -243,7 +243,7 @@ class PointMemory:
         # enough to matter (new points come from readings); the rest are left alone
         reach = float(max_range.max()) + cfg.reach_margin
         nearest, blind, gone, d2 = _judge_points(
-            self._qt,
+            kernel_array(self._qt),
             kernel_array(p),
             kernel_array(R),
             self._faces,
@@ -271,7 +271,7 @@ class PointMemory:
 
     def _select(self, keep: np.ndarray) -> None:
         """Keep only the points ``keep`` (indices, increasing: insertion order stays)."""
-        self._qt, self._t = self._qt[:, keep], self._t[keep]
+        self._qt, self._t = np.ascontiguousarray(self._qt[:, keep]), self._t[keep]
         self._ang, self._clear = self._ang[keep], self._clear[keep]
         self._owner, self._keys = self._owner[keep], self._keys[keep]
         self._sorted = None
@@ -295,7 +295,7 @@ class PointMemory:
             self._sorted = np.insert(known, pos[fresh[first]], ukeys)
         else:
             self._sorted = None
-        self._qt = np.concatenate([self._qt, q[new].T], axis=1)[:, -m:]
+        self._qt = np.ascontiguousarray(np.concatenate([self._qt, q[new].T], axis=1)[:, -m:])
         self._keys = np.concatenate([self._keys, keys[new]])[-m:]
         self._ang = np.concatenate([self._ang, ang[new]])[-m:]
         self._t = np.concatenate([self._t, np.full(k, t)])[-m:]

@@ -44,7 +44,7 @@ commands = [ {{ t = 0.0, v = [0.0, 3.0, 0.0] }} ]
 
 @pytest.fixture(scope="module", autouse=True)
 def compiled_caches() -> None:
-    """Fly the scenario briefly in this process first, so that the two processes load the
+    """Fly the scenario in this process first, so that the two processes load the
     compiled kernels and the low-level stack from their caches instead of compiling them
     mid-flight (on a fresh checkout that takes long enough for the bridge's pose timeout
     to fire, or its shutdown to be killed)."""
@@ -53,7 +53,8 @@ def compiled_caches() -> None:
     from safefly.scenarios import simulate
     from safefly.scenarios.loader import parse_scenario
 
-    simulate(parse_scenario(tomllib.loads(SCENARIO.format(y0=14.0)), "warm-up"), duration=0.5)
+    # the whole push at the wall: every kernel the flight below needs runs once here
+    simulate(parse_scenario(tomllib.loads(SCENARIO.format(y0=14.0)), "warm-up"), duration=6.0)
 
 
 def free_udp_port() -> int:

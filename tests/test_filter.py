@@ -304,3 +304,25 @@ def test_safety_controller_velocity_goal_and_wall_follow(scan_of):
     other = {"d_safe": 1.5, "reactive": {"algorithm": 2}, "hybrid": {}}
     ctl = SafetyController(SimpleNamespace(filter=other, radar=None, quad=None))
     assert ctl.config.d_safe == 1.5
+
+
+def test_warm_up_runs_every_kernel_of_the_tick_in_a_fresh_process() -> None:
+    """A fresh process that calls warm_up has a compiled specialisation of each kernel
+    the tick uses (numba lists one only once the function ran in this process)."""
+    import subprocess
+    import sys
+
+    code = (
+        "from safefly.filter.core import SafetyFilter\n"
+        "from safefly.braking_law import root\n"
+        "from safefly.constraints.coverage import _home\n"
+        "from safefly.constraints.targets import _point_rows\n"
+        "from safefly.radar.persistence import _judge_points\n"
+        "f = SafetyFilter()\n"
+        "kernels = (root, _home, _point_rows, _judge_points)\n"
+        "assert not any(k.signatures for k in kernels)\n"
+        "f.warm_up()\n"
+        "print([len(k.signatures) for k in kernels])\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["[1,", "1,", "1,", "1]"], out.stdout

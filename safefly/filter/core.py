@@ -20,7 +20,7 @@ from safefly.filter.fallback import MinViolation
 from safefly.filter.result import FilterResult, FilterStatus, HardRows
 from safefly.hqp.cascade import Cascade, LevelInfo
 from safefly.radar.persistence import PointMemory, PointMemoryConfig
-from safefly.radar.scan import RadarScan
+from safefly.radar.scan import RADAR_MODES, RadarScan, SensorSpec, default_sensors
 from safefly.solvers.base import QPSolver
 from safefly.solvers.registry import make_solver
 from safefly.state import VehicleState
@@ -261,6 +261,43 @@ class SafetyFilter:
                 self._layout.points.reset()
             self._layout.prev_stamps = None
             self._layout.att_n = self._layout.att_k = 0
+
+    def warm_up(self, sensors: tuple[SensorSpec, ...] | None = None) -> None:
+        """Run every compiled kernel of the tick once, then :meth:`reset`.
+
+        numba compiles a kernel (or loads it from its cache) on its first call, which on a
+        fresh installation takes seconds: a process that flies calls this before its first
+        real tick. Two ticks per radar mode on ``sensors`` (default: six sectors with
+        up/down) with every sensor reading 2 m and the drone rising 0.5 m between them, so
+        the detection memory judges its points and some leave every view.
+        """
+        sensors = default_sensors(up_down=True) if sensors is None else tuple(sensors)
+        n = len(sensors)
+        down = np.array([0.0, 0.0, -1.0])
+        for mode in RADAR_MODES:
+            targets = tuple(np.array([[2.0, *s.boresight]]) for s in sensors)
+            for k in range(2):
+                scan = RadarScan(
+                    t=0.05 * k,
+                    mode=mode,
+                    sensors=sensors,
+                    rotation=np.eye(3),
+                    detected=np.ones(n, dtype=bool),
+                    ranges=np.full(n, np.nan if mode == "boolean" else 2.0),
+                    stamps=np.full(n, 0.05 * k),
+                    healthy=np.ones(n, dtype=bool),
+                    targets=targets if mode == "targets" else (),
+                )
+                state = VehicleState(
+                    t=0.05 * k,
+                    position=np.array([0.0, 0.0, 0.5 * k]),
+                    velocity=-down,
+                    euler=np.zeros(3),
+                    omega=np.zeros(3),
+                )
+                self.filter(np.array([1.0, 0.0, 0.5]), scan, state)
+            self.reset()
+        self._layout = None
 
     def _layout_for(self, scan: RadarScan) -> _Layout:
         lay = self._layout

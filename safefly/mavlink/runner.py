@@ -59,12 +59,13 @@ def run_bridge(
 ) -> BridgeSummary:
     """Run the bridge on ``url`` for ``duration`` [s] (None: until interrupted).
 
-    Each tick (``config.rate``) it sends one ``SET_POSITION_TARGET_LOCAL_NED`` to the
-    vehicle once its heartbeat is known, a ``STATUSTEXT`` whenever the status changes
-    between filtering and a stop, and its own ``HEARTBEAT`` every second. With
-    ``status_log`` every tick is appended as one JSON line (:meth:`BridgeCommand.as_dict`,
-    ``t`` in seconds since the start). Ctrl-C, or setting ``stop`` (for a bridge run in a
-    thread of another program), ends the run normally.
+    The filter's compiled kernels are run once before the link opens
+    (:meth:`~safefly.filter.core.SafetyFilter.warm_up`). Each tick (``config.rate``) it
+    sends one ``SET_POSITION_TARGET_LOCAL_NED`` to the vehicle once its heartbeat is known,
+    a ``STATUSTEXT`` whenever the status changes between filtering and a stop, and its own
+    ``HEARTBEAT`` every second. With ``status_log`` every tick is appended as one JSON line
+    (:meth:`BridgeCommand.as_dict`, ``t`` in seconds since the start). Ctrl-C, or setting
+    ``stop`` (for a bridge run in a thread of another program), ends the run normally.
 
     With ``pilot_url`` the sticks come from a second link (a ground station's or joystick
     program's ``MANUAL_CONTROL``) and ``MANUAL_CONTROL`` on the vehicle link is ignored;
@@ -78,6 +79,7 @@ def run_bridge(
     if duration is not None and not (math.isfinite(duration) and duration > 0):
         raise ConfigError(f"--duration: expected a positive number of seconds, got {duration}")
     bridge = Bridge(config)
+    bridge.filter.warm_up()  # compile or load the kernels now, not on the first scan
     cfg = bridge.config
     link = Link(url, system, COMPANION_COMPONENT)
     pilot = Link(pilot_url, system, COMPANION_COMPONENT) if pilot_url is not None else None

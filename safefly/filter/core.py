@@ -273,7 +273,6 @@ class SafetyFilter:
         """
         sensors = default_sensors(up_down=True) if sensors is None else tuple(sensors)
         n = len(sensors)
-        down = np.array([0.0, 0.0, -1.0])
         for mode in RADAR_MODES:
             targets = tuple(np.array([[2.0, *s.boresight]]) for s in sensors)
             for k in range(2):
@@ -291,7 +290,7 @@ class SafetyFilter:
                 state = VehicleState(
                     t=0.05 * k,
                     position=np.array([0.0, 0.0, 0.5 * k]),
-                    velocity=-down,
+                    velocity=np.array([0.0, 0.0, 1.0]),
                     euler=np.zeros(3),
                     omega=np.zeros(3),
                 )

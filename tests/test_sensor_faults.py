@@ -202,7 +202,7 @@ def _memory(skip_explained: bool = False) -> Any:
 
 
 def _points(mem: Any) -> int:
-    return int(mem._keys.shape[0])
+    return len(mem)
 
 
 @pytest.mark.parametrize("skip_explained", [False, True])
@@ -239,6 +239,7 @@ def test_memory_voxel_lookup_matches_a_list_of_keys() -> None:
 
     mem, _ = _memory()
     mem.config = PointMemoryConfig(max_points=200)
+    mem.reset()
     rng = np.random.default_rng(3)
     ref: list[int] = []
     for k in range(80):
@@ -250,12 +251,12 @@ def test_memory_voxel_lookup_matches_a_list_of_keys() -> None:
             if key not in ref:
                 ref.append(key)
         ref = ref[-200:]
-        assert mem._keys.tolist() == ref
+        assert mem.keys.tolist() == ref
         if k % 3 == 2:  # drop some points, as cleared or expired ones are
             keep = np.flatnonzero(rng.random(len(ref)) < 0.8)
             mem._select(keep)
             ref = [ref[i] for i in keep]
-        assert mem._sorted is None or np.array_equal(mem._sorted[:-1], np.sort(mem._keys))
+        assert np.array_equal(mem._sorted[: len(mem)], np.sort(mem.keys))
 
 
 def test_memory_judges_every_point_as_a_direct_reading_of_the_rules_does() -> None:
@@ -278,10 +279,10 @@ def test_memory_judges_every_point_as_a_direct_reading_of_the_rules_does() -> No
         m = 300
         q = p + rng.normal(size=(m, 3)) * rng.uniform(0.5, 4.0, (m, 1))
         mem._add(q, np.full(m, 0.1), rng.integers(-1, n, m), 0.0)
-        m = mem._qt.shape[1]
-        mem._clear[:] = rng.integers(0, 3, m) * (trial % 2)
-        owner, clear0 = mem._owner.copy(), mem._clear.copy()
-        body = (mem._qt.T - p) @ R  # (m, 3) body frame
+        m = len(mem)
+        mem._clear[:m] = rng.integers(0, 3, m) * (trial % 2)
+        owner, clear0 = mem._owner[:m].copy(), mem._clear[:m].copy()
+        body = (mem.points - p) @ R  # (m, 3) body frame
         dist = np.linalg.norm(body, axis=1)
         inside = (np.einsum("sfc,jc->jsf", normals, body) <= 0.0).all(axis=2)  # (m, n)
         # readings near some points in view, so that matches happen

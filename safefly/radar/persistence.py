@@ -101,7 +101,6 @@ class PointMemoryConfig:
 
 #: Weights that pack a voxel's (i, j, k), each within ±2²⁰, into one int64 key.
 _KEY_DIGITS = np.array([1 << 42, 1 << 21, 1], dtype=np.int64)
-_NO_KEY = np.iinfo(np.int64).min
 #: No blind points (read-only).
 _NO_POINTS = (np.zeros(0), np.zeros((0, 3)), np.zeros(0))
 for _a in _NO_POINTS:
@@ -110,6 +109,10 @@ for _a in _NO_POINTS:
 
 class PointMemory:
     """World-frame points of recent detections (see the module doc).
+
+    The points live in buffers of ``config.max_points`` rows, the first ``len(self)`` in
+    use, oldest first, with their voxel keys also kept sorted for the look-up of new
+    points.
 
     Parameters
     ----------
@@ -138,16 +141,37 @@ class PointMemory:
         self.reset()
 
     def reset(self) -> None:
-        """Forget every point."""
-        self._qt = np.zeros((3, 0))  # the points, one per column, world frame [m]
-        self._keys = np.zeros(0, dtype=np.int64)  # voxel key of each point
-        self._t = np.zeros(0)
-        self._ang = np.zeros(0)  # radius ρ of each point's ball [m]
-        self._clear = np.zeros(0, dtype=np.int64)
-        self._owner = np.zeros(0, dtype=np.int64)  # sensor of a range sample, -1 a target
-        self._sorted: np.ndarray | None = None  # ``_keys`` sorted (None: to be made)
+        """Forget every point (and size the buffers for ``config.max_points``)."""
+        m = self.config.max_points
+        self._n = 0  # points in use
+        self._q = np.zeros((m, 3))  # the points, world frame [m]
+        self._keys = np.zeros(m, dtype=np.int64)  # voxel key of each point
+        self._sorted = np.zeros(m, dtype=np.int64)  # the first ``_n`` keys, sorted
+        self._t = np.zeros(m)  # last seen [s]
+        self._ang = np.zeros(m)  # radius ρ of each point's ball [m]
+        self._clear = np.zeros(m, dtype=np.int64)  # contradictions in a row
+        self._owner = np.zeros(m, dtype=np.int64)  # sensor of a range sample, -1 a target
         self._blind = _NO_POINTS  # out of view, last scan
         self._last_t = -math.inf
+
+    def __len__(self) -> int:
+        """Number of remembered points."""
+        return self._n
+
+    @property
+    def points(self) -> np.ndarray:
+        """The remembered points, oldest first, world frame [m], shape (N, 3) (read-only
+        view)."""
+        view = self._q[: self._n]
+        view.flags.writeable = False
+        return view
+
+    @property
+    def keys(self) -> np.ndarray:
+        """Voxel key of each point of :attr:`points`, shape (N,) (read-only view)."""
+        view = self._keys[: self._n]
+        view.flags.writeable = False
+        return view
 
     def update(
         self,
@@ -192,16 +216,16 @@ class PointMemory:
         if t < self._last_t:
             self.reset()
         self._last_t = t
-        p = np.asarray(position, dtype=float)
-        R = np.asarray(rotation, dtype=float)
-        r = np.asarray(ranges, dtype=float)
-        n = len(r)
+        p = kernel_array(position)
+        R = kernel_array(rotation)
+        r = kernel_array(ranges)
+        usable = kernel_array(usable, np.bool_)
         out = r.copy()
-        held = np.zeros(n, dtype=bool)
+        held = np.zeros(len(r), dtype=bool)
+        explained = np.zeros(len(r), dtype=bool)
         self._blind = _NO_POINTS
-        explained = np.zeros(n, dtype=bool)
-        if self._qt.shape[1]:
-            self._judge(t, p, R, r, usable, max_range, out, held, explained)
+        if self._n:
+            self._judge(t, p, R, r, usable, kernel_array(max_range), out, held, explained)
         read = usable & np.isfinite(r) & (r < max_range)
         if self.config.skip_explained and not targets:
             read &= ~explained  # a range reading that its own points explain adds no samples
@@ -242,17 +266,23 @@ class PointMemory:
         # only points within reach can be in a view that reads them or blind and near
         # enough to matter (new points come from readings); the rest are left alone
         reach = float(max_range.max()) + cfg.reach_margin
-        nearest, blind, gone, d2 = _judge_points(
-            kernel_array(self._qt),
-            kernel_array(p),
-            kernel_array(R),
+        n = self._n
+        d, u, ang, self._n = _judge_points(
+            self._q[:n],
+            p,
+            R,
             self._faces,
-            kernel_array(r),
-            kernel_array(usable, np.bool_),
-            kernel_array(max_range),
-            self._owner,
-            self._clear,
-            self._t,
+            r,
+            usable,
+            max_range,
+            self._owner[:n],
+            self._clear[:n],
+            self._t[:n],
+            self._ang[:n],
+            self._keys[:n],
+            self._sorted[:n],
+            out,
+            held,
             explained,
             t,
             reach * reach,
@@ -260,47 +290,43 @@ class PointMemory:
             cfg.clear_scans,
             cfg.ttl,
         )
-        held[:] = usable & ~(r <= nearest + cfg.tolerance)  # a miss (inf) or far beyond
-        out[held] = nearest[held]
-        b = np.flatnonzero(blind)
-        if len(b):
-            d_k = np.sqrt(d2[b])
-            self._blind = (d_k, (self._qt[:, b].T - p) / d_k[:, None], self._ang[b])
-        if gone.any():
-            self._select(np.flatnonzero(~gone))
+        if len(d):
+            self._blind = (d, u, ang)
 
     def _select(self, keep: np.ndarray) -> None:
         """Keep only the points ``keep`` (indices, increasing: insertion order stays)."""
-        self._qt, self._t = np.ascontiguousarray(self._qt[:, keep]), self._t[keep]
-        self._ang, self._clear = self._ang[keep], self._clear[keep]
-        self._owner, self._keys = self._owner[keep], self._keys[keep]
-        self._sorted = None
+        gone = np.ones(self._n, dtype=bool)
+        gone[keep] = False
+        self._n = _compact(
+            gone,
+            self._q[: self._n],
+            self._owner[: self._n],
+            self._clear[: self._n],
+            self._t[: self._n],
+            self._ang[: self._n],
+            self._keys[: self._n],
+            self._sorted[: self._n],
+        )
 
     def _add(self, q: np.ndarray, ang: np.ndarray, owner: np.ndarray, t: float) -> None:
         """Add points; one falling in the voxel of a remembered point is that point."""
-        cfg = self.config
         # voxel indices as digits of base 2²¹ (one key per voxel inside ±500 km)
-        keys = np.floor(q * (1.0 / cfg.voxel)).astype(np.int64) @ _KEY_DIGITS
-        known = self._sorted  # the keys sorted, then a sentinel no key equals
-        if known is None:
-            known = self._sorted = np.append(np.sort(self._keys), _NO_KEY)
-        pos = np.searchsorted(known[:-1], keys)
-        fresh = np.flatnonzero(known[pos] != keys)
-        if not len(fresh):
-            return
-        ukeys, first = np.unique(keys[fresh], return_index=True)
-        new = fresh[np.sort(first)]
-        k, m = len(new), cfg.max_points
-        if len(self._keys) + k <= m:  # the sorted keys stay valid with the new ones in
-            self._sorted = np.insert(known, pos[fresh[first]], ukeys)
-        else:
-            self._sorted = None
-        self._qt = np.ascontiguousarray(np.concatenate([self._qt, q[new].T], axis=1)[:, -m:])
-        self._keys = np.concatenate([self._keys, keys[new]])[-m:]
-        self._ang = np.concatenate([self._ang, ang[new]])[-m:]
-        self._t = np.concatenate([self._t, np.full(k, t)])[-m:]
-        self._clear = np.concatenate([self._clear, np.zeros(k, dtype=np.int64)])[-m:]
-        self._owner = np.concatenate([self._owner, owner[new]])[-m:]
+        keys = np.floor(q * (1.0 / self.config.voxel)).astype(np.int64) @ _KEY_DIGITS
+        self._n = _add_points(
+            kernel_array(q),
+            keys,
+            kernel_array(ang),
+            kernel_array(owner, np.int64),
+            t,
+            self._n,
+            self._q,
+            self._owner,
+            self._clear,
+            self._t,
+            self._ang,
+            self._keys,
+            self._sorted,
+        )
 
     def blind_points(self, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The ``k`` nearest points in no sensor's view at the last :meth:`update`.
@@ -324,7 +350,7 @@ class PointMemory:
 
 @jit
 def _judge_points(
-    qt: np.ndarray,
+    q: np.ndarray,
     p: np.ndarray,
     R: np.ndarray,
     faces: np.ndarray,
@@ -334,14 +360,19 @@ def _judge_points(
     owner: np.ndarray,
     clear: np.ndarray,
     stamp: np.ndarray,
+    ang: np.ndarray,
+    keys: np.ndarray,
+    sorted_keys: np.ndarray,
+    out: np.ndarray,
+    held: np.ndarray,
     explained: np.ndarray,
     t: float,
     reach2: float,
     tol: float,
     clear_scans: int,
     ttl: float,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """:meth:`PointMemory._judge` over the points ``qt`` (3, N), compiled.
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    """:meth:`PointMemory._judge` over the points ``q`` (N, 3), compiled.
 
     Per point within ``sqrt(reach2)``: the sensors whose pyramid holds it (all four face
     tests ``faces[f·n + s]·x <= 0`` in the body frame), none: blind. Per (sensor, point)
@@ -349,21 +380,24 @@ def _judge_points(
     ``-1`` or the sensor) gives the sensor's nearest remembered distance; a reading more
     than ``tol`` beyond counts one contradiction of the point per scan, one within
     ``tol`` sees it again (count reset, ``stamp = t``; ``explained`` for an own point).
-    Updates ``clear``, ``stamp`` and ``explained`` in place.
+    A usable sensor whose reading is not within ``tol`` of its nearest point or nearer
+    is held there (``held``, ``out``). Points with ``clear_scans`` contradictions or not
+    seen for more than ``ttl`` are dropped (:func:`_compact` of the point arrays, which
+    are the buffers' first N rows). Updates the arrays in place.
 
     Returns
     -------
-    nearest : ndarray, shape (n,)
-        Per sensor the nearest own point in view [m] (``inf``: none).
-    blind : ndarray of bool, shape (N,)
-        Within reach, in no view, not dropped.
-    gone : ndarray of bool, shape (N,)
-        ``clear_scans`` contradictions, or not seen for more than ``ttl``.
-    d2 : ndarray, shape (N,)
-        Squared distances of the points within reach [m²] (others unset).
+    dist : ndarray, shape (k,)
+        Distances of the kept points within reach in no view [m].
+    dirs : ndarray, shape (k, 3)
+        Unit directions to them, world frame.
+    rho : ndarray, shape (k,)
+        Their balls' radii [m].
+    n : int
+        Points kept.
     """
     n = len(r)
-    m = qt.shape[1]
+    m = len(q)
     nearest = np.full(n, np.inf)
     blind = np.zeros(m, dtype=np.bool_)
     gone = np.zeros(m, dtype=np.bool_)
@@ -373,7 +407,7 @@ def _judge_points(
     o1 = R[0, 1] * p[0] + R[1, 1] * p[1] + R[2, 1] * p[2]
     o2 = R[0, 2] * p[0] + R[1, 2] * p[1] + R[2, 2] * p[2]
     for j in range(m):
-        qx, qy, qz = qt[0, j], qt[1, j], qt[2, j]
+        qx, qy, qz = q[j, 0], q[j, 1], q[j, 2]
         bx = R[0, 0] * qx + R[1, 0] * qy + R[2, 0] * qz - o0
         by = R[0, 1] * qx + R[1, 1] * qy + R[2, 1] * qz - o1
         bz = R[0, 2] * qx + R[1, 2] * qy + R[2, 2] * qz - o2
@@ -411,8 +445,139 @@ def _judge_points(
             clear[j] = 0
             stamp[j] = t
         blind[j] = not in_view and dd > 1e-18
+    k = 0
     for j in range(m):
         gone[j] = clear[j] >= clear_scans or t - stamp[j] > ttl
         if gone[j]:
             blind[j] = False
-    return nearest, blind, gone, d2
+        if blind[j]:
+            k += 1
+    for s in range(n):
+        if usable[s] and not r[s] <= nearest[s] + tol:  # a miss (inf) or far beyond
+            held[s] = True
+            out[s] = nearest[s]
+    dist = np.empty(k)
+    dirs = np.empty((k, 3))
+    rho = np.empty(k)
+    i = 0
+    for j in range(m):
+        if blind[j]:
+            d = np.sqrt(d2[j])
+            dist[i] = d
+            for c in range(3):
+                dirs[i, c] = (q[j, c] - p[c]) / d
+            rho[i] = ang[j]
+            i += 1
+    kept = _compact(gone, q, owner, clear, stamp, ang, keys, sorted_keys)
+    return dist, dirs, rho, kept
+
+
+@jit
+def _compact(
+    gone: np.ndarray,
+    q: np.ndarray,
+    owner: np.ndarray,
+    clear: np.ndarray,
+    stamp: np.ndarray,
+    ang: np.ndarray,
+    keys: np.ndarray,
+    sorted_keys: np.ndarray,
+) -> int:
+    """Drop the points ``gone`` from the arrays (the buffers' first N rows), in place,
+    keeping the others' order, and their keys from ``sorted_keys``; returns how many
+    stay."""
+    m = len(gone)
+    k = 0
+    for j in range(m):
+        if gone[j]:
+            continue
+        if k < j:
+            q[k, 0], q[k, 1], q[k, 2] = q[j, 0], q[j, 1], q[j, 2]
+            owner[k], clear[k], stamp[k], ang[k], keys[k] = (
+                owner[j],
+                clear[j],
+                stamp[j],
+                ang[j],
+                keys[j],
+            )
+        k += 1
+    if k < m:
+        sorted_keys[:k] = np.sort(keys[:k])
+    return k
+
+
+@jit
+def _add_points(
+    q: np.ndarray,
+    new_keys: np.ndarray,
+    new_ang: np.ndarray,
+    new_owner: np.ndarray,
+    t: float,
+    n: int,
+    points: np.ndarray,
+    owner: np.ndarray,
+    clear: np.ndarray,
+    stamp: np.ndarray,
+    ang: np.ndarray,
+    keys: np.ndarray,
+    sorted_keys: np.ndarray,
+) -> int:
+    """:meth:`PointMemory._add`, compiled: append the points ``q`` (k, 3) whose voxel key
+    is neither remembered (among the buffers' first ``n``) nor that of an earlier one of
+    ``q``, oldest dropped beyond the buffers' size, and keep ``sorted_keys`` sorted.
+    Returns the number of points in use."""
+    cap = len(keys)
+    k = len(new_keys)
+    fresh = np.empty(k, dtype=np.int64)  # indices into q of the points to add
+    c = 0
+    for i in range(k):
+        key = new_keys[i]
+        pos = np.searchsorted(sorted_keys[:n], key)
+        if pos < n and sorted_keys[pos] == key:
+            continue
+        repeat = False
+        for f in range(c):
+            if new_keys[fresh[f]] == key:
+                repeat = True
+                break
+        if not repeat:
+            fresh[c] = i
+            c += 1
+    if c == 0:
+        return n
+    drop = max(n + c - cap, 0)  # the oldest go first
+    if drop:
+        first = max(c - cap, 0)  # more new points than room: the last ones of them
+        keep = max(n - drop, 0)
+        for j in range(keep):
+            src = j + drop
+            points[j, 0], points[j, 1], points[j, 2] = (
+                points[src, 0],
+                points[src, 1],
+                points[src, 2],
+            )
+            owner[j], clear[j], stamp[j] = owner[src], clear[src], stamp[src]
+            ang[j], keys[j] = ang[src], keys[src]
+        n = keep
+    else:
+        first = 0
+    for f in range(first, c):
+        i = fresh[f]
+        points[n, 0], points[n, 1], points[n, 2] = q[i, 0], q[i, 1], q[i, 2]
+        owner[n], clear[n], stamp[n], ang[n], keys[n] = new_owner[i], 0, t, new_ang[i], new_keys[i]
+        n += 1
+    if drop:
+        sorted_keys[:n] = np.sort(keys[:n])
+    else:  # merge the new keys into the sorted ones, from the back
+        added = np.sort(keys[n - c : n])
+        a, b = n - c - 1, c - 1
+        for w in range(n - 1, -1, -1):
+            if b < 0:
+                break
+            if a >= 0 and sorted_keys[a] > added[b]:
+                sorted_keys[w] = sorted_keys[a]
+                a -= 1
+            else:
+                sorted_keys[w] = added[b]
+                b -= 1
+    return n

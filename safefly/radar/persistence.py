@@ -34,10 +34,11 @@ below ``tolerance``); a surface read in range mode is represented by its patch's
 so the memory may hold a sector whose obstacle has only moved to the edge of its view
 (until ``clear_scans`` readings beyond it).
 
-The work per scan is one compiled pass over the points (numba): face tests of every point
-within reach against every pyramid and the hold / seen / beyond logic of the (sensor,
-point) pairs inside a view; then numpy voxel look-ups of the new points in a sorted copy
-of the keys kept between scans.
+The work per scan is two compiled passes (numba) over buffers of ``max_points`` rows:
+the judge (face tests of every point within reach against every pyramid, the hold / seen
+/ beyond logic of the (sensor, point) pairs inside a view, the blind points, the drop of
+the cleared ones), then the voxel look-up of the new points in the sorted keys kept
+between scans and their insertion.
 """
 
 from __future__ import annotations

@@ -317,12 +317,12 @@ def test_warm_up_runs_every_kernel_of_the_tick_in_a_fresh_process() -> None:
         "from safefly.braking_law import root\n"
         "from safefly.constraints.coverage import _home\n"
         "from safefly.constraints.targets import _point_rows\n"
-        "from safefly.radar.persistence import _judge_points\n"
+        "from safefly.radar.persistence import _add_points, _judge_points\n"
         "f = SafetyFilter()\n"
-        "kernels = (root, _home, _point_rows, _judge_points)\n"
+        "kernels = (root, _home, _point_rows, _judge_points, _add_points)\n"
         "assert not any(k.signatures for k in kernels)\n"
         "f.warm_up()\n"
         "print([len(k.signatures) for k in kernels])\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.split() == ["[1,", "1,", "1,", "1]"], out.stdout
+    assert out.stdout.split() == ["[1,", "1,", "1,", "1,", "1]"], out.stdout

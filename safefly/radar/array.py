@@ -9,7 +9,7 @@ import numpy as np
 from safefly.errors import ConfigError, InputError
 from safefly.jit import jit
 from safefly.radar.config import RadarConfig, RadarFaults, sensor_specs
-from safefly.radar.faults import EMPTY_TARGETS, SensorFrames, corrupt
+from safefly.radar.faults import EMPTY_TARGETS, SensorFrames, corrupt, split_targets
 from safefly.radar.geometry.box import box_kernel
 from safefly.radar.geometry.capsule import segment_kernel
 from safefly.radar.geometry.cones import build_pyramids, sensor_axes
@@ -146,12 +146,12 @@ class RadarArray:
         or larger than the exact range. The work is one compiled call,
         :func:`_scene_hits`.
         """
-        cones = self._pyramids.rotated(rot)
+        cones = self._pyramids.both @ rot.T  # (2, S, 4, 3): Pyramids.rotated's arrays
         dist, points, best = _scene_hits(
             p,
-            cones.normals,
-            cones.edges,
-            cones.gram,
+            cones[0],
+            cones[1],
+            self._pyramids.gram,
             self.config.max_range,
             per_primitive,
             nearest,
@@ -183,16 +183,17 @@ class RadarArray:
             t = float(t)
         except (TypeError, ValueError) as exc:
             raise InputError(f"t must be a number, got {t!r}") from exc
-        if not np.isfinite(t):
+        if not math.isfinite(t):
             raise InputError(f"t must be finite, got {t}")
         p, rot = self._checked_pose(position, rotation)
         mode = self.config.mode
-        targets: list[np.ndarray] | None = None
+        table: tuple[np.ndarray, np.ndarray] | None = None
         if mode == "targets":
-            ranges, targets = self._exact_targets(p, rot, prune=True)
+            ranges, rows, counts = self._target_table(p, rot, prune=True)
+            table = (rows, counts)
         else:
             ranges = self._hits(p, rot, per_primitive=False)[0]
-        ranges, targets = corrupt(ranges, targets, self.faults, self._frames, self._rng)
+        ranges, targets = corrupt(ranges, table, self.faults, self._frames, self._rng)
         n = len(self.sensors)
         self._bursts(ranges, targets)
         detected = np.isfinite(ranges)
@@ -301,28 +302,113 @@ class RadarArray:
         self, p: np.ndarray, rot: np.ndarray, prune: bool
     ) -> tuple[np.ndarray, list[np.ndarray]]:
         """:meth:`true_targets` for a checked pose."""
+        ranges, table, counts = self._target_table(p, rot, prune)
+        return ranges, split_targets(table, counts)
+
+    def _target_table(
+        self, p: np.ndarray, rot: np.ndarray, prune: bool
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Nearest range per sensor (S,) and the targets of :meth:`true_targets` as one
+        table (n, 4) ``[range, u_body]``, sensor by sensor, with their counts (S,)."""
         k = min(self.config.max_targets, self._n_rows) if prune else 0
         dist, points = self._hits(p, rot, per_primitive=True, nearest=k)
         assert points is not None
-        return dist.min(axis=0), self._targets(dist, points, rot)
-
-    def _targets(self, dist: np.ndarray, points: np.ndarray, rot: np.ndarray) -> list[np.ndarray]:
-        """Per sensor up to ``max_targets`` detections ``[range, u_body]``, nearest first."""
         k_max = min(self.config.max_targets, len(dist))
-        n_s = dist.shape[1]
-        order = np.argsort(dist, axis=0, kind="stable")[:k_max]  # (k, S)
-        cols = np.arange(n_s)
-        table = np.empty((n_s, k_max, 4))
-        table[:, :, 0] = dist[order, cols].T
-        pts = points[order, cols] @ rot  # (k, S, 3), world -> body (row vectors)
-        norm = np.sqrt((pts * pts).sum(axis=2))[..., None]
-        tiny = norm <= 1e-12
-        table[:, :, 1:] = np.where(
-            tiny, self._frames.boresight[None], pts / np.where(tiny, 1.0, norm)
-        ).transpose(1, 0, 2)
-        # inf sorts last, so the finite detections of each sensor are a prefix.
-        counts = np.isfinite(table[:, :, 0]).sum(axis=1).tolist()
-        return [table[i, :c].copy() for i, c in enumerate(counts)]
+        ranges, near, near_points = _nearest_rows(dist, points, k_max)
+        body = near_points @ rot  # (k, S, 3), world -> body (row vectors)
+        table, counts = _target_rows(near, body, self._frames.boresight)
+        return ranges, table, counts
+
+
+@jit
+def _nearest_rows(
+    dist: np.ndarray, points: np.ndarray, k: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Each sensor's minimum and its ``k`` nearest rows of a per-primitive table.
+
+    Parameters
+    ----------
+    dist : ndarray, shape (n, S)
+        Per-primitive ranges [m] (no nan).
+    points : ndarray, shape (n, S, 3)
+        Their points [m].
+    k : int
+        Rows to keep, ``1 <= k <= n``.
+
+    Returns
+    -------
+    ranges : ndarray, shape (S,)
+        ``dist.min(axis=0)`` [m].
+    near : ndarray, shape (k, S)
+        ``dist[order, cols]`` for ``order = argsort(dist, axis=0, kind="stable")[:k]`` [m].
+    near_points : ndarray, shape (k, S, 3)
+        ``points[order, cols]`` [m].
+    """
+    n, s = dist.shape
+    ranges = np.empty(s)
+    near = np.empty((k, s))
+    near_points = np.empty((k, s, 3))
+    for c in range(s):
+        m = dist[0, c]
+        for r in range(1, n):
+            m = m if m < dist[r, c] else dist[r, c]  # numpy's minimum: ties take the later
+        ranges[c] = m
+        last_d, last_r = -np.inf, -1  # the (value, row) taken before
+        for j in range(k):
+            best_r = -1
+            for r in range(n):
+                d = dist[r, c]
+                if (d > last_d or (d == last_d and r > last_r)) and (
+                    best_r < 0 or d < dist[best_r, c]
+                ):
+                    best_r = r
+            last_d, last_r = dist[best_r, c], best_r
+            near[j, c] = last_d
+            near_points[j, c] = points[best_r, c]
+    return ranges, near, near_points
+
+
+@jit
+def _target_rows(
+    near: np.ndarray, body: np.ndarray, boresight: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """The finite detections ``[range, unit direction]`` as one table, sensor by sensor.
+
+    Parameters
+    ----------
+    near : ndarray, shape (k, S)
+        Each sensor's nearest ranges, ascending (``inf``: none) [m].
+    body : ndarray, shape (k, S, 3)
+        Their points, body frame [m].
+    boresight : ndarray, shape (S, 3)
+        The direction of a point at the apex (norm ``<= 1e-12`` m).
+
+    Returns
+    -------
+    table : ndarray, shape (n, 4)
+        Sensor 0's detections nearest first, then sensor 1's, ...
+    counts : ndarray of int, shape (S,)
+        Detections per sensor.
+    """
+    k, s = near.shape
+    counts = np.zeros(s, dtype=np.int64)
+    for c in range(s):
+        for j in range(k):
+            if math.isfinite(near[j, c]):
+                counts[c] += 1
+    table = np.empty((counts.sum(), 4))
+    row = 0
+    for c in range(s):
+        for j in range(counts[c]):
+            x, y, z = body[j, c, 0], body[j, c, 1], body[j, c, 2]
+            norm = math.sqrt(x * x + y * y + z * z)
+            table[row, 0] = near[j, c]
+            if norm <= 1e-12:
+                table[row, 1:] = boresight[c]
+            else:
+                table[row, 1], table[row, 2], table[row, 3] = x / norm, y / norm, z / norm
+            row += 1
+    return table, counts
 
 
 @jit

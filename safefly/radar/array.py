@@ -567,8 +567,18 @@ def _limit(
     limit = np.full(s, np.inf)
     if nearest == 0 or filled + m <= nearest or first < nearest:
         return limit, False
+    low = np.empty(nearest)  # a sensor's smallest ranges so far, ascending
     for k in range(s):
-        limit[k] = np.sort(dist[:first, k])[nearest - 1]
+        low[:] = np.inf
+        for r in range(first):
+            v = dist[r, k]
+            if v < low[nearest - 1]:
+                j = nearest - 1
+                while j > 0 and low[j - 1] > v:
+                    low[j] = low[j - 1]
+                    j -= 1
+                low[j] = v
+        limit[k] = low[nearest - 1]
     return limit, False
 
 

@@ -314,17 +314,15 @@ class RadarArray:
         dist, points = self._hits(p, rot, per_primitive=True, nearest=k)
         assert points is not None
         k_max = min(self.config.max_targets, len(dist))
-        ranges, near, near_points = _nearest_rows(dist, points, k_max)
+        near, near_points = _nearest_rows(dist, points, k_max)
         body = near_points @ rot  # (k, S, 3), world -> body (row vectors)
         table, counts = _target_rows(near, body, self._frames.boresight)
-        return ranges, table, counts
+        return dist.min(axis=0), table, counts
 
 
 @jit
-def _nearest_rows(
-    dist: np.ndarray, points: np.ndarray, k: int
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Each sensor's minimum and its ``k`` nearest rows of a per-primitive table.
+def _nearest_rows(dist: np.ndarray, points: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """Each sensor's ``k`` nearest rows of a per-primitive table, as a stable sort orders them.
 
     Parameters
     ----------
@@ -337,22 +335,15 @@ def _nearest_rows(
 
     Returns
     -------
-    ranges : ndarray, shape (S,)
-        ``dist.min(axis=0)`` [m].
     near : ndarray, shape (k, S)
         ``dist[order, cols]`` for ``order = argsort(dist, axis=0, kind="stable")[:k]`` [m].
     near_points : ndarray, shape (k, S, 3)
         ``points[order, cols]`` [m].
     """
     n, s = dist.shape
-    ranges = np.empty(s)
     near = np.empty((k, s))
     near_points = np.empty((k, s, 3))
     for c in range(s):
-        m = dist[0, c]
-        for r in range(1, n):
-            m = m if m < dist[r, c] else dist[r, c]  # numpy's minimum: ties take the later
-        ranges[c] = m
         last_d, last_r = -np.inf, -1  # the (value, row) taken before
         for j in range(k):
             best_r = -1
@@ -365,7 +356,7 @@ def _nearest_rows(
             last_d, last_r = dist[best_r, c], best_r
             near[j, c] = last_d
             near_points[j, c] = points[best_r, c]
-    return ranges, near, near_points
+    return near, near_points
 
 
 @jit

@@ -21,6 +21,7 @@ from safefly.constraints.cone import MAX_HALF_ANGLE, PyramidGrid, sensor_frame
 from safefly.constraints.readings import SensorReadings
 from safefly.constraints.rows import RowBlock
 from safefly.errors import ConfigError
+from safefly.jit import jit, kernel_array
 from safefly.radar.scan import SensorSpec
 
 #: Default widening quantum [rad].
@@ -192,14 +193,15 @@ class BrakingCone:
         ndarray, shape (n, ·)
             The table rows used this tick; pass them to :meth:`max_approach`.
         """
-        rows = self._table[self.levels(readings.widen_range)]
         n, k = self.n, self.k
+        widen, stop = kernel_array(readings.widen_range), kernel_array(readings.stop)
+        if _writable_c(ub_out, (self.m,)):
+            rows = _table_rows(self._table, self._edges, self._offset, widen, stop, ub_out, k)
+        else:
+            ub = np.empty(self.m)
+            rows = _table_rows(self._table, self._edges, self._offset, widen, stop, ub, k)
+            ub_out[:] = ub
         np.matmul(rows[:, : self._c_fac].reshape(n, k, 3), rotation.T, out=A_out.reshape(n, k, 3))
-        np.multiply(
-            readings.stop[:, None],
-            rows[:, self._c_fac : self._c_full],
-            out=ub_out.reshape(n, k),
-        )
         return rows
 
     def max_approach(self, rows: np.ndarray, v_body: np.ndarray) -> np.ndarray:
@@ -260,3 +262,47 @@ class BrakingCone:
         ub = np.empty(self.m)
         self.fill(readings, np.asarray(rotation, dtype=float), A, ub)
         return RowBlock(self.kind, A, self._lb, ub, self.sensor_index)
+
+
+def _writable_c(a: np.ndarray, shape: tuple[int, ...]) -> bool:
+    """``a`` is a C-contiguous, writeable float64 array of ``shape`` (a kernel can write
+    into it)."""
+    return (
+        type(a) is np.ndarray
+        and a.dtype == np.float64
+        and a.shape == shape
+        and a.flags.c_contiguous
+        and a.flags.writeable
+    )
+
+
+@jit
+def _table_rows(
+    table: np.ndarray,
+    edges: np.ndarray,
+    offset: np.ndarray,
+    widen_range: np.ndarray,
+    stop: np.ndarray,
+    ub: np.ndarray,
+    k: int,
+) -> np.ndarray:
+    """:meth:`BrakingCone.fill` without the rotation, compiled: per sensor ``s`` its table
+    row (:meth:`BrakingCone.levels`: the level of ``widen_range[s]`` found as
+    ``np.searchsorted(edges, ·, side="right")`` does, NaN past the last edge), copied out,
+    and ``ub[s·k + j] = stop[s] · factor_j``."""
+    n = len(widen_range)
+    rows = np.empty((n, table.shape[1]))
+    for s in range(n):
+        x = widen_range[s]
+        lo, hi = 0, len(edges)
+        while lo < hi:  # first edge above x (NaN: none is)
+            mid = (lo + hi) // 2
+            if x < edges[mid]:
+                hi = mid
+            else:
+                lo = mid + 1
+        row = lo + offset[s]
+        rows[s, :] = table[row, :]
+        for j in range(k):
+            ub[s * k + j] = stop[s] * table[row, 3 * k + j]
+    return rows

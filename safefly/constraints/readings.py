@@ -17,12 +17,14 @@ Two kinds of bad data are told apart:
 from __future__ import annotations
 
 import math
+import operator
 from dataclasses import dataclass
 
 import numpy as np
 
 from safefly.braking_law import BrakingLaw
 from safefly.errors import InputError
+from safefly.jit import jit, kernel_array
 from safefly.radar.scan import RADAR_MODES, RadarScan, check_rotation
 
 #: A stamp up to this far after ``scan.t`` is not "in the future" (clock rounding) [s].
@@ -155,15 +157,20 @@ def check_scan(
             f"targets mode: scan.targets has {len(scan.targets)} entries, expected {n}"
         )
     ages = t - stamps
-    reasons = ["" if h else "dead" for h in healthy.tolist()]
-    bad = not math.isfinite(sum(ages.tolist())) or min(ages.tolist()) < -FUTURE_TOL
-    bad = bad or max(ages.tolist()) > stale_timeout or not all(healthy.tolist())
+    ages_l, stamps_l, healthy_l = ages.tolist(), stamps.tolist(), healthy.tolist()
+    reasons = ["" if h else "dead" for h in healthy_l]
+    # A quick look over all sensors; only when it finds something is each one judged.
+    bad = not math.isfinite(sum(ages_l)) or min(ages_l) < -FUTURE_TOL
+    bad = bad or max(ages_l) > stale_timeout or not all(healthy_l)
+    ranges_l = ranges.tolist()
     if mode != "boolean":
-        bad = bad or not bool((ranges >= 0.0).all())  # NaN or negative somewhere
+        bad = bad or not all(map((0.0).__le__, ranges_l))  # NaN or negative somewhere
+    prev_l = None
     if prev_stamps is not None and len(prev_stamps) == n:
-        bad = bad or bool((stamps < prev_stamps).any())
+        prev_l = prev_stamps.tolist() if isinstance(prev_stamps, np.ndarray) else list(prev_stamps)
+        bad = bad or any(map(operator.lt, stamps_l, prev_l))
     if bad:
-        rows = zip(ages.tolist(), stamps.tolist(), ranges.tolist(), strict=True)
+        rows = zip(ages_l, stamps_l, ranges_l, strict=True)
         for i, (a, st, r) in enumerate(rows):
             if reasons[i]:
                 continue
@@ -171,7 +178,7 @@ def check_scan(
                 reasons[i] = "nan stamp"
             elif a < -FUTURE_TOL:
                 reasons[i] = "future stamp"
-            elif prev_stamps is not None and len(prev_stamps) == n and st < prev_stamps[i]:
+            elif prev_l is not None and st < prev_l[i]:
                 reasons[i] = "stamp went back"
             elif a > stale_timeout:
                 reasons[i] = "stale"
@@ -185,21 +192,42 @@ def check_scan(
     return ScanCheck(rotation, ranges, ages, fault, tuple(reasons))
 
 
+#: :func:`_plausible_targets` takes values below this in magnitude, so that no sum of a
+#: scan's targets overflows.
+_TARGET_BOUND = 1e290
+
+
 def _all_targets_good(targets: tuple) -> bool:
-    """True when every sensor's targets are a float (k, 4) array that
-    :func:`_bad_targets` passes (one check over all of them; False: look per sensor)."""
-    arrays = [tg for tg in targets if not isinstance(tg, np.ndarray) or tg.size]
+    """True when every sensor's targets are a float64 (k, 4) ndarray that
+    :func:`_bad_targets` passes (one compiled pass over all of them; False: look per
+    sensor)."""
+    arrays = []
+    for tg in targets:
+        if type(tg) is not np.ndarray:
+            return False
+        if tg.size:
+            if tg.ndim != 2 or tg.shape[1] != 4 or tg.dtype != np.float64:
+                return False
+            arrays.append(tg)
     if not arrays:
         return True
-    for tg in arrays:
-        if not isinstance(tg, np.ndarray) or tg.ndim != 2 or tg.shape[1] != 4:
+    arr = np.concatenate(arrays) if len(arrays) > 1 else kernel_array(arrays[0])
+    return _plausible_targets(arr, _TARGET_BOUND)
+
+
+@jit
+def _plausible_targets(arr: np.ndarray, bound: float) -> bool:
+    """True when every row ``[range, ux, uy, uz]`` of ``arr`` (k, 4) has ``0 ≤ range`` and
+    every value below ``bound`` in magnitude (so no sum of them overflows), and a direction
+    of squared length ≥ 2e-18: twice :func:`_bad_targets`' limit, so that its summation
+    order cannot turn the verdict."""
+    for k in range(arr.shape[0]):
+        r, x, y, z = arr[k, 0], arr[k, 1], arr[k, 2], arr[k, 3]
+        if not (0.0 <= r < bound and abs(x) < bound and abs(y) < bound and abs(z) < bound):
+            return False  # NaN fails too
+        if not x * x + y * y + z * z >= 2e-18:
             return False
-    arr = np.concatenate(arrays) if len(arrays) > 1 else arrays[0]
-    if arr.dtype.kind != "f" or not math.isfinite(float(arr.sum())):
-        return False
-    if float(arr[:, 0].min()) < 0.0:
-        return False
-    return not bool((np.einsum("kc,kc->k", arr[:, 1:], arr[:, 1:]) < 1e-18).any())
+    return True
 
 
 def _bad_targets(tg: object, name: str) -> bool:
@@ -289,23 +317,25 @@ def read_scan(
             for r, f in zip(rng.tolist(), fault_l, strict=True)
         ]
         stop_l = law.speeds_at(eff_l)
-    folded = np.zeros(n, dtype=bool)
     if mode == "targets":
         counts = [0 if f else len(tg) for tg, f in zip(scan.targets, fault_l, strict=True)]
-        use_targets = np.array(counts, dtype=bool)
-        keep = np.zeros(n, dtype=bool) if sector is None else np.asarray(sector, dtype=bool)
+        keep_l = [False] * n if sector is None else np.asarray(sector, dtype=bool).tolist()
+        folded_l = [False] * n
         if max_targets is not None:
             for i, c in enumerate(counts):
                 if c > max_targets:  # the nearest beyond the slots bounds all of them
                     far = np.sort(np.asarray(scan.targets[i], dtype=float)[:, 0])[max_targets]
-                    if not keep[i] or far < eff_l[i]:
+                    if not keep_l[i] or far < eff_l[i]:
                         eff_l[i] = float(far)
                         stop_l[i] = law.speed_at(float(far))
-                    folded[i] = True
-        for i in np.flatnonzero(use_targets & ~keep & ~folded):
-            stop_l[i] = math.inf
+                    folded_l[i] = True
+        for i, c in enumerate(counts):
+            if c and not keep_l[i] and not folded_l[i]:
+                stop_l[i] = math.inf
+        use_targets = np.array(counts, dtype=bool)
+        folded = np.array(folded_l, dtype=bool)
     else:
-        use_targets = np.zeros(n, dtype=bool)
+        use_targets, folded = np.zeros(n, dtype=bool), np.zeros(n, dtype=bool)
     fault = np.array(fault_l, dtype=bool)
     eff = np.array(eff_l)
     stop = np.array(stop_l)

@@ -7,7 +7,7 @@ import numpy as np
 from safefly.braking_law import root
 from safefly.constraints.cone import MAX_HALF_ANGLE
 from safefly.constraints.rows import RowBlock
-from safefly.jit import jit, kernel_array
+from safefly.jit import jit, jit_inline, kernel_array
 from safefly.radar.scan import RadarScan
 
 
@@ -65,39 +65,147 @@ def _point_rows(
     at: float,
     max_half: float,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`point_rows` compiled: per point the frame ``(e1, e2)`` ⟂ ``t`` (``e1`` from
-    the vertical, or from ``x`` for a near-vertical ``t``), the four corners
-    ``t + tan(α)·(±e1 ± e2)`` normalised, and ``v_stop(d)/sqrt(1 + 2·tan²α)``."""
+    """:func:`point_rows` compiled (:func:`_cone_rows` per point)."""
     k = len(d)
     A = np.empty((4 * k, 3))
     ub = np.empty(4 * k)
     for i in range(k):
-        tx, ty, tz = t[i, 0], t[i, 1], t[i, 2]
-        if abs(tz) < 0.9:  # e1 = z × t
-            ax, ay, az = -ty, tx, 0.0
-        else:  # e1 = x × t
-            ax, ay, az = 0.0, -tz, ty
-        n = np.sqrt(ax * ax + ay * ay + az * az)
-        ax, ay, az = ax / n, ay / n, az / n
-        bx, by, bz = ty * az - tz * ay, tz * ax - tx * az, tx * ay - ty * ax  # e2 = t × e1
-        ratio = radius / max(d[i], 1e-12)
-        alpha = angle[i] + np.arcsin(min(max(ratio, 0.0), 1.0))
-        ta = np.tan(min(alpha, max_half))
-        room = d[i] - standoff
-        stop = max(root(two_a * max(room, 0.0), at), 0.0)
-        bound = stop * (1.0 / np.sqrt(1.0 + 2.0 * ta * ta))
-        for c in range(4):
-            s1 = 1.0 if c < 2 else -1.0
-            s2 = 1.0 if c % 2 == 0 else -1.0
-            cx = tx + ta * (s1 * ax + s2 * bx)
-            cy = ty + ta * (s1 * ay + s2 * by)
-            cz = tz + ta * (s1 * az + s2 * bz)
-            cn = np.sqrt(cx * cx + cy * cy + cz * cz)
-            A[4 * i + c, 0] = cx / cn
-            A[4 * i + c, 1] = cy / cn
-            A[4 * i + c, 2] = cz / cn
-            ub[4 * i + c] = bound
+        _cone_rows(
+            A, ub, 4 * i, t[i, 0], t[i, 1], t[i, 2], d[i], angle[i], radius, standoff, two_a, at,
+            max_half,
+        )  # fmt: skip
     return A, ub
+
+
+@jit_inline
+def _cone_rows(
+    A: np.ndarray,
+    ub: np.ndarray,
+    row: int,
+    tx: float,
+    ty: float,
+    tz: float,
+    d: float,
+    angle: float,
+    radius: float,
+    standoff: float,
+    two_a: float,
+    at: float,
+    max_half: float,
+) -> None:
+    """The four rows of one point into ``A[row : row + 4]``, ``ub[row : row + 4]``: the
+    frame ``(e1, e2)`` ⟂ ``t`` (``e1`` from the vertical, or from ``x`` for a near-vertical
+    ``t``), the corners ``t + tan(α)·(±e1 ± e2)`` normalised, and
+    ``v_stop(d)/sqrt(1 + 2·tan²α)``."""
+    if abs(tz) < 0.9:  # e1 = z × t
+        ax, ay, az = -ty, tx, 0.0
+    else:  # e1 = x × t
+        ax, ay, az = 0.0, -tz, ty
+    n = np.sqrt(ax * ax + ay * ay + az * az)
+    ax, ay, az = ax / n, ay / n, az / n
+    bx, by, bz = ty * az - tz * ay, tz * ax - tx * az, tx * ay - ty * ax  # e2 = t × e1
+    ratio = radius / max(d, 1e-12)
+    alpha = angle + np.arcsin(min(max(ratio, 0.0), 1.0))
+    ta = np.tan(min(alpha, max_half))
+    room = d - standoff
+    stop = max(root(two_a * max(room, 0.0), at), 0.0)
+    bound = stop * (1.0 / np.sqrt(1.0 + 2.0 * ta * ta))
+    for c in range(4):
+        s1 = 1.0 if c < 2 else -1.0
+        s2 = 1.0 if c % 2 == 0 else -1.0
+        cx = tx + ta * (s1 * ax + s2 * bx)
+        cy = ty + ta * (s1 * ay + s2 * by)
+        cz = tz + ta * (s1 * az + s2 * bz)
+        cn = np.sqrt(cx * cx + cy * cy + cz * cz)
+        A[row + c, 0] = cx / cn
+        A[row + c, 1] = cy / cn
+        A[row + c, 2] = cz / cn
+        ub[row + c] = bound
+
+
+@jit
+def _nearest_targets(
+    targets: np.ndarray, counts: np.ndarray, slots: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, bool]:
+    """Each sensor's ``slots`` nearest targets, in order of range.
+
+    Parameters
+    ----------
+    targets : ndarray, shape (k, 4)
+        The targets ``[range, ux, uy, uz]`` of all sensors, sensor after sensor.
+    counts : ndarray of int, shape (n,)
+        How many of them are each sensor's.
+    slots : int
+        Row slots per sensor.
+
+    Returns
+    -------
+    d : ndarray, shape (p,)
+        Ranges of the picked targets [m].
+    t : ndarray, shape (p, 3)
+        Their directions normalised (``x / sqrt((x₀² + x₁²) + x₂²)``, numpy's
+        ``linalg.norm`` order).
+    slot : ndarray of int, shape (p,)
+        Slot of each: ``sensor·slots + rank``.
+    distinct : bool
+        False when a sensor's ranges are not all distinct (a tie or NaN): numpy's sort
+        orders ties its own way, so the caller picks those with it.
+    """
+    p = 0
+    for i in range(len(counts)):
+        p += counts[i] if counts[i] <= 1 else min(counts[i], slots)
+    d = np.empty(p)
+    t = np.empty((p, 3))
+    slot = np.empty(p, dtype=np.int64)
+    order = np.empty(targets.shape[0], dtype=np.int64)
+    start = out = 0
+    for i in range(len(counts)):
+        c = counts[i]
+        for a in range(c):  # insertion sort of the sensor's indices by range
+            order[a] = start + a
+            b = a
+            while b > 0 and targets[order[b - 1], 0] > targets[order[b], 0]:
+                order[b - 1], order[b] = order[b], order[b - 1]
+                b -= 1
+        for a in range(1, c):
+            if not targets[order[a - 1], 0] < targets[order[a], 0]:
+                return d, t, slot, False
+        for a in range(c if c <= 1 else min(c, slots)):
+            j = order[a]
+            x, y, z = targets[j, 1], targets[j, 2], targets[j, 3]
+            norm = np.sqrt(x * x + y * y + z * z)
+            d[out] = targets[j, 0]
+            t[out, 0], t[out, 1], t[out, 2] = x / norm, y / norm, z / norm
+            slot[out] = i * slots + a
+            out += 1
+        start += c
+    return d, t, slot, True
+
+
+@jit
+def _target_rows(
+    d: np.ndarray,
+    t: np.ndarray,
+    slot: np.ndarray,
+    A: np.ndarray,
+    ub: np.ndarray,
+    angle: float,
+    radius: float,
+    standoff: float,
+    two_a: float,
+    at: float,
+    max_half: float,
+) -> None:
+    """:meth:`TargetCones.fill` compiled: the rows of point ``i`` (:func:`_cone_rows`) at
+    rows ``4·slot[i]`` of ``A`` and ``ub``, every other row ``[1, 0, 0] ≤ inf``."""
+    for r in range(A.shape[0]):
+        A[r, 0], A[r, 1], A[r, 2] = 1.0, 0.0, 0.0
+        ub[r] = np.inf
+    for i in range(len(d)):
+        _cone_rows(
+            A, ub, 4 * slot[i], t[i, 0], t[i, 1], t[i, 2], d[i], angle, radius, standoff, two_a,
+            at, max_half,
+        )  # fmt: skip
 
 
 class TargetCones:
@@ -155,27 +263,62 @@ class TargetCones:
         ``A_out`` (m, 3) receives the unit row directions (unused slots ``[1, 0, 0]``),
         ``ub_out`` (m,) their bounds [m/s] (unused slots ``+inf``).
         """
-        A_out[:] = (1.0, 0.0, 0.0)
-        ub_out[:] = np.inf
-        picked: list[np.ndarray] = []
-        slots: list[int] = []
+        arrays: list[np.ndarray] = []
+        counts = [0] * self.n
         for i in np.flatnonzero(use).tolist():
             tg = np.asarray(scan.targets[i], dtype=float)
+            if len(tg):
+                arrays.append(tg)
+                counts[i] = len(tg)
+        if not arrays:
+            A_out[:] = (1.0, 0.0, 0.0)
+            ub_out[:] = np.inf
+            return
+        tg = kernel_array(np.concatenate(arrays) if len(arrays) > 1 else arrays[0])
+        d, t, slot, distinct = _nearest_targets(tg, np.array(counts), self.slots)
+        if not distinct:
+            d, t, slot = self._nearest_by_numpy(arrays, counts)
+        t = t @ np.asarray(scan.rotation, dtype=float).T
+        args = (
+            self.angle_noise,
+            self.radius,
+            self.d_safe + self.radius,
+            2.0 * self.a_brake,
+            self.a_brake * self.t_delay,
+            float(MAX_HALF_ANGLE),
+        )
+        A, ub = A_out, ub_out
+        if not (_writable_c(A_out, (self.m, 3)) and _writable_c(ub_out, (self.m,))):
+            A, ub = np.empty((self.m, 3)), np.empty(self.m)  # the kernel writes these
+        _target_rows(d, t, slot, A, ub, *args)
+        if A is not A_out:
+            A_out[:], ub_out[:] = A, ub
+
+    def _nearest_by_numpy(
+        self, arrays: list[np.ndarray], counts: list[int]
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:func:`_nearest_targets` with numpy's sort (which orders equal ranges its own
+        way): ``(d, t, slot)`` of the targets ``arrays`` of the sensors with ``counts``."""
+        picked: list[np.ndarray] = []
+        slots: list[int] = []
+        sensors = [i for i, c in enumerate(counts) if c]
+        for i, tg in zip(sensors, arrays, strict=True):
             if len(tg) > 1:
                 tg = tg[np.argsort(tg[:, 0])[: self.slots]]
             picked.append(tg)
             slots.extend(range(i * self.slots, i * self.slots + len(tg)))
-        if picked:
-            tg = np.concatenate(picked) if len(picked) > 1 else picked[0]
-            t = tg[:, 1:] / np.linalg.norm(tg[:, 1:], axis=1, keepdims=True)
-            t = t @ np.asarray(scan.rotation, dtype=float).T
-            idx = (4 * np.asarray(slots)[:, None] + np.arange(4)[None, :]).ravel()
-            A_out[idx], ub_out[idx] = point_rows(
-                tg[:, 0],
-                t,
-                np.full(len(tg), self.angle_noise),
-                self.radius,
-                self.d_safe,
-                self.a_brake,
-                self.t_delay,
-            )
+        tg = np.concatenate(picked)
+        t = tg[:, 1:] / np.linalg.norm(tg[:, 1:], axis=1, keepdims=True)
+        return np.ascontiguousarray(tg[:, 0]), t, np.array(slots, dtype=np.int64)
+
+
+def _writable_c(a: np.ndarray, shape: tuple[int, ...]) -> bool:
+    """``a`` is a C-contiguous, writeable float64 array of ``shape`` (a kernel can write
+    into it)."""
+    return (
+        type(a) is np.ndarray
+        and a.dtype == np.float64
+        and a.shape == shape
+        and a.flags.c_contiguous
+        and a.flags.writeable
+    )

@@ -171,18 +171,20 @@ class _Layout:
         speed = math.sqrt(float(d_world @ d_world))
         j = self.home_att
         if speed > 1e-6:
-            j, self.home, deepest = cov.home(d_world / speed, Rs, self.home)
+            unit = d_world / speed
+            j, self.home, deepest = cov.home(unit, Rs, self.home)
             blind = stop_blind and not deepest >= -1e-9
         else:
             j, blind = min(j, self.att_n - 1), False
         self.home_att = j
-        np.matmul(cov.rows[self.home], Rs[j].T, out=A_out[:4])
-        ub_out[:4] = np.where(cov.active[self.home], 0.0, np.inf)
+        home = self.home
+        np.matmul(cov.rows[home], Rs[j].T, out=A_out[:4])
+        ub_out[:4] = [0.0 if a else math.inf for a in cov.active[home].tolist()]
         if blind:
-            A_out[4] = d_world / speed
+            A_out[4] = unit
             ub_out[4] = 0.0
         else:
-            ub_out[4] = np.inf
+            ub_out[4] = math.inf
 
 
 def _layout_key(scan: RadarScan) -> tuple:
@@ -560,9 +562,11 @@ class SafetyFilter:
         """
         cfg = self.config
         margin = cfg.margin + cfg.radius
-        ranges = np.where(fault, np.inf, ranges)
-        if not min(ranges.tolist()) < margin - lay.recovery.deadband:
+        seen = zip(ranges.tolist(), fault.tolist(), strict=True)
+        nearest = min([math.inf if f else r for r, f in seen])
+        if not nearest < margin - lay.recovery.deadband:  # the common case: nothing inside
             return None
+        ranges = np.where(fault, np.inf, ranges)
         dirs = lay.boresights.copy()
         if radar.mode == "targets":
             for i, tg in enumerate(radar.targets):

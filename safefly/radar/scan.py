@@ -78,10 +78,22 @@ def check_rotation(R: object, what: str = "radar scan rotation") -> np.ndarray:
             raise InputError(f"{what} must be a (3, 3) rotation matrix: {exc}") from exc
     if R.shape != (3, 3):
         raise InputError(f"{what} must be a (3, 3) rotation matrix, got shape {R.shape}")
-    err = float(np.abs(R.T @ R - _EYE).max())
-    if not err <= ROTATION_TOL:  # NaN fails too
-        raise InputError(f"{what} is not orthonormal (max |RᵀR − I| = {err:.3g})")
     (a, b, c), (d, e, f), (g, h, i) = R.tolist()
+    # RᵀR − I in Python floats; only a matrix not clearly within the tolerance is judged
+    # by numpy's product (whose rounding may differ in the last bits), so the verdict is
+    # that of the numpy check. NaN fails every comparison.
+    tol = 0.5 * ROTATION_TOL
+    if not (
+        abs(a * a + d * d + g * g - 1.0) <= tol
+        and abs(b * b + e * e + h * h - 1.0) <= tol
+        and abs(c * c + f * f + i * i - 1.0) <= tol
+        and abs(a * b + d * e + g * h) <= tol
+        and abs(a * c + d * f + g * i) <= tol
+        and abs(b * c + e * f + h * i) <= tol
+    ):
+        err = float(np.abs(R.T @ R - _EYE).max())
+        if not err <= ROTATION_TOL:  # NaN fails too
+            raise InputError(f"{what} is not orthonormal (max |RᵀR − I| = {err:.3g})")
     det = a * (e * i - f * h) - b * (d * i - f * g) + c * (d * h - e * g)
     if not abs(det - 1.0) <= ROTATION_TOL:
         raise InputError(f"{what} has determinant {det:.6g}, expected +1 (a mirror?)")

@@ -562,7 +562,8 @@ class SafetyFilter:
         """
         cfg = self.config
         margin = cfg.margin + cfg.radius
-        seen = zip(ranges.tolist(), fault.tolist(), strict=True)
+        fault_l = fault.tolist()
+        seen = zip(ranges.tolist(), fault_l, strict=True)
         nearest = min([math.inf if f else r for r, f in seen])
         if not nearest < margin - lay.recovery.deadband:  # the common case: nothing inside
             return None
@@ -570,11 +571,14 @@ class SafetyFilter:
         dirs = lay.boresights.copy()
         if radar.mode == "targets":
             for i, tg in enumerate(radar.targets):
-                if len(tg) and not fault[i]:
+                if len(tg) and not fault_l[i]:
                     tg = np.asarray(tg, dtype=float)
-                    k = int(np.argmin(tg[:, 0]))
-                    dirs[i] = tg[k, 1:] / np.linalg.norm(tg[k, 1:])
-                    ranges[i] = min(ranges[i], float(tg[k, 0]))
+                    col = tg[:, 0].tolist()
+                    # the first nearest, as np.argmin finds it (which also takes a NaN)
+                    k = col.index(min(col)) if not math.isnan(sum(col)) else int(np.argmin(col))
+                    u = tg[k, 1:]
+                    dirs[i] = u / math.sqrt(u.dot(u))  # np.linalg.norm(u)
+                    ranges[i] = min(ranges[i], col[k])
         return recovery_row(ranges, dirs @ R.T, margin, lay.recovery)
 
     def _user_rows(self, lay: _Layout, tick: FilterTick) -> None:

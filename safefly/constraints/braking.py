@@ -267,13 +267,10 @@ class BrakingCone:
 def _writable_c(a: np.ndarray, shape: tuple[int, ...]) -> bool:
     """``a`` is a C-contiguous, writeable float64 array of ``shape`` (a kernel can write
     into it)."""
-    return (
-        type(a) is np.ndarray
-        and a.dtype == np.float64
-        and a.shape == shape
-        and a.flags.c_contiguous
-        and a.flags.writeable
-    )
+    if type(a) is not np.ndarray or a.dtype != np.float64 or a.shape != shape:
+        return False
+    flags = a.flags
+    return flags.c_contiguous and flags.writeable
 
 
 @jit

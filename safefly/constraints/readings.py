@@ -188,7 +188,7 @@ def check_scan(
         for i, tg in enumerate(scan.targets):
             if not reasons[i] and _bad_targets(tg, scan.sensors[i].name):
                 reasons[i] = "bad target"
-    fault = np.array([bool(r) for r in reasons], dtype=bool)
+    fault = np.array([bool(r) for r in reasons]) if any(reasons) else np.zeros(n, dtype=bool)
     return ScanCheck(rotation, ranges, ages, fault, tuple(reasons))
 
 

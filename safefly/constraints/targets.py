@@ -265,11 +265,12 @@ class TargetCones:
         """
         arrays: list[np.ndarray] = []
         counts = [0] * self.n
-        for i in np.flatnonzero(use).tolist():
-            tg = np.asarray(scan.targets[i], dtype=float)
-            if len(tg):
-                arrays.append(tg)
-                counts[i] = len(tg)
+        for i, u in enumerate(use.tolist()):
+            if u:
+                tg = np.asarray(scan.targets[i], dtype=float)
+                if len(tg):
+                    arrays.append(tg)
+                    counts[i] = len(tg)
         if not arrays:
             A_out[:] = (1.0, 0.0, 0.0)
             ub_out[:] = np.inf
@@ -315,10 +316,7 @@ class TargetCones:
 def _writable_c(a: np.ndarray, shape: tuple[int, ...]) -> bool:
     """``a`` is a C-contiguous, writeable float64 array of ``shape`` (a kernel can write
     into it)."""
-    return (
-        type(a) is np.ndarray
-        and a.dtype == np.float64
-        and a.shape == shape
-        and a.flags.c_contiguous
-        and a.flags.writeable
-    )
+    if type(a) is not np.ndarray or a.dtype != np.float64 or a.shape != shape:
+        return False
+    flags = a.flags
+    return flags.c_contiguous and flags.writeable

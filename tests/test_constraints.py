@@ -237,3 +237,93 @@ def test_point_rows_are_the_four_corners_of_each_cone() -> None:
     np.testing.assert_allclose(mean / np.linalg.norm(mean, axis=1, keepdims=True), t, atol=1e-12)
     stop = stopping_speed(d, D_SAFE, RADIUS, A_BRAKE, T_DELAY)
     np.testing.assert_allclose(ub.reshape(k, 4), (stop * cos_off)[:, None] * np.ones(4), rtol=1e-12)
+
+
+def _target_rows_by_numpy(tc, scan, use):
+    """TargetCones' rows written out in numpy: each used sensor's targets sorted by
+    ``np.argsort``, the nearest ``slots``, normalised, rotated, then ``point_rows``."""
+    from safefly.constraints.targets import point_rows
+
+    A, ub = np.tile([1.0, 0.0, 0.0], (tc.m, 1)), np.full(tc.m, np.inf)
+    picked, slots = [], []
+    for i in np.flatnonzero(use):
+        tg = np.asarray(scan.targets[i], dtype=float)
+        if len(tg) > 1:
+            tg = tg[np.argsort(tg[:, 0])[: tc.slots]]
+        picked.append(tg)
+        slots.extend(range(i * tc.slots, i * tc.slots + len(tg)))
+    if picked:
+        tg = np.concatenate(picked)
+        t = tg[:, 1:] / np.linalg.norm(tg[:, 1:], axis=1, keepdims=True)
+        t = t @ scan.rotation.T
+        idx = (4 * np.asarray(slots)[:, None] + np.arange(4)[None, :]).ravel()
+        noise = np.full(len(tg), tc.angle_noise)
+        A[idx], ub[idx] = point_rows(
+            tg[:, 0], t, noise, tc.radius, tc.d_safe, tc.a_brake, tc.t_delay
+        )
+    return A, ub
+
+
+@pytest.mark.parametrize("ties", [False, True])
+def test_target_rows_are_numpys_bit_for_bit(ties: bool) -> None:
+    """TargetCones.fill (compiled) writes the very rows of the numpy computation, also
+    into strided outputs; with equal ranges it orders them as np.argsort does."""
+    from safefly.state import rotation_zxy
+
+    rng = np.random.default_rng(11)
+    tc = TargetCones(8, 3, math.radians(5), RADIUS, D_SAFE, A_BRAKE, T_DELAY)
+    for _ in range(60):
+        targets = []
+        for _ in range(8):
+            k = int(rng.integers(0, 7))
+            tg = np.column_stack([rng.uniform(0.1, 6.0, k), rng.normal(size=(k, 3))])
+            if ties and k > 1:
+                tg[:, 0] = np.round(tg[:, 0])  # several targets at one range
+            targets.append(tg)
+        scan = RadarScan.from_targets(
+            targets, rotation=rotation_zxy(rng.uniform(-1.0, 1.0, 3)), t=0.0
+        )
+        use = rng.random(8) < 0.7
+        want_A, want_ub = _target_rows_by_numpy(tc, scan, use)
+        A, ub = np.zeros((tc.m, 3)), np.zeros(tc.m)
+        tc.fill(scan, use, A, ub)
+        np.testing.assert_array_equal(A, want_A)
+        np.testing.assert_array_equal(ub, want_ub)
+        A2, ub2 = np.zeros((3, tc.m)).T, np.zeros(2 * tc.m)[::2]  # not C-contiguous
+        tc.fill(scan, use, A2, ub2)
+        np.testing.assert_array_equal(A2, want_A)
+        np.testing.assert_array_equal(ub2, want_ub)
+
+
+def test_braking_rows_are_the_table_rows_bit_for_bit(ring) -> None:
+    """BrakingCone.fill (compiled) picks the table rows of ``levels`` (NaN, inf, ranges
+    below the radius and on the level edges included) and bounds ``stop·factor``."""
+    from safefly.constraints.readings import SensorReadings
+    from safefly.state import rotation_zxy
+
+    cone = BrakingCone(ring, RADIUS, 5, 3)
+    n, k = cone.n, cone.k
+    rng = np.random.default_rng(4)
+    edges = cone._edges[1:]
+    for _ in range(40):
+        widen = rng.uniform(0.0, 8.0, n)
+        widen[rng.random(n) < 0.2] = np.inf
+        widen[rng.random(n) < 0.1] = np.nan
+        widen[rng.random(n) < 0.2] = rng.choice(edges[np.isfinite(edges)], n)[0]
+        stop = rng.uniform(0.0, 3.0, n)
+        stop[rng.random(n) < 0.3] = np.inf
+        fault = np.zeros(n, dtype=bool)
+        rd = SensorReadings("range", widen, widen, stop, fault, fault, fault, ("",) * n)
+        R = rotation_zxy(rng.uniform(-1.0, 1.0, 3))
+        A, ub = np.zeros((cone.m, 3)), np.zeros(cone.m)
+        rows = cone.fill(rd, R, A, ub)
+        want = cone._table[cone.levels(widen)]
+        np.testing.assert_array_equal(rows, want)
+        with np.errstate(invalid="ignore"):
+            want_ub = (stop[:, None] * want[:, 3 * k : 4 * k]).ravel()
+        np.testing.assert_array_equal(ub, want_ub)
+        want_A = want[:, : 3 * k].reshape(n, k, 3) @ R.T
+        np.testing.assert_array_equal(A, want_A.reshape(-1, 3))
+        ub2 = np.zeros(2 * cone.m)[::2]
+        cone.fill(rd, R, np.zeros((cone.m, 3)), ub2)
+        np.testing.assert_array_equal(ub2, want_ub)

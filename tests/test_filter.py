@@ -316,13 +316,16 @@ def test_warm_up_runs_every_kernel_of_the_tick_in_a_fresh_process() -> None:
         "from safefly.filter.core import SafetyFilter\n"
         "from safefly.braking_law import root\n"
         "from safefly.constraints.coverage import _home\n"
-        "from safefly.constraints.targets import _point_rows\n"
+        "from safefly.constraints.targets import _point_rows, _nearest_targets, _target_rows\n"
+        "from safefly.constraints.braking import _table_rows\n"
+        "from safefly.constraints.readings import _plausible_targets\n"
         "from safefly.radar.persistence import _judge_points\n"
         "f = SafetyFilter()\n"
-        "kernels = (root, _home, _point_rows, _judge_points)\n"
+        "kernels = (root, _home, _point_rows, _judge_points, _nearest_targets, _target_rows,\n"
+        "           _table_rows, _plausible_targets)\n"
         "assert not any(k.signatures for k in kernels)\n"
         "f.warm_up()\n"
-        "print([len(k.signatures) for k in kernels])\n"
+        "print(*[len(k.signatures) for k in kernels])\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.split() == ["[1,", "1,", "1,", "1]"], out.stdout
+    assert out.stdout.split() == ["1"] * 8, out.stdout

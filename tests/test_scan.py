@@ -144,3 +144,38 @@ def test_targets_of_the_wrong_shape_are_a_programmer_error() -> None:
     good = np.array([[2.0, 1.0, 0.0, 0.0]])
     with pytest.raises(InputError, match="s2"):
         check_scan(_with_targets([good, np.ones((1, 3))] + [good] * 4))
+
+
+def test_targets_just_above_the_direction_limit_are_judged_per_sensor() -> None:
+    """The compiled look over all targets passes only directions clearly above the
+    per-sensor limit (squared length 1e-18); between the two, and for float32 or listed
+    targets, each sensor is judged on its own, with the same verdicts."""
+    good = np.array([[2.0, 1.0, 0.0, 0.0]])
+    short = np.array([[2.0, 1.1e-9, 0.0, 0.0]])  # squared length 1.21e-18: not bad
+    shorter = np.array([[2.0, 0.9e-9, 0.0, 0.0]])  # 0.81e-18: bad
+    assert not check_scan(_with_targets([good, short] + [good] * 4)).fault.any()
+    assert check_scan(_with_targets([good, shorter] + [good] * 4)).reasons[1] == "bad target"
+    single = good.astype(np.float32)
+    assert not check_scan(_with_targets([single] + [good] * 5)).fault.any()
+    huge = np.array([[2.0, 1e300, 0.0, 0.0]])  # finite: not bad, though past the quick look
+    assert not check_scan(_with_targets([huge] + [good] * 5)).fault.any()
+
+
+@pytest.mark.parametrize(("err", "ok"), [(0.0, True), (0.7e-6, True), (1.5e-6, False)])
+def test_check_rotation_accepts_exactly_the_tolerance_of_rtr(err: float, ok: bool) -> None:
+    """An orthonormality error just inside or outside ROTATION_TOL (past the Python-float
+    quick look, so numpy's product judges it) is accepted or refused as numpy finds it."""
+    from safefly.radar.scan import ROTATION_TOL, check_rotation
+
+    R = rotation_zxy(np.array([0.3, -0.2, 1.1]))
+    R[:, 0] *= 1.0 + err / 2.0  # |RᵀR − I| ≈ err, det ≈ 1 + err / 2
+    assert (float(np.abs(R.T @ R - np.eye(3)).max()) <= ROTATION_TOL) == ok
+    if ok:
+        assert check_rotation(R) is R
+    else:
+        with pytest.raises(InputError, match="orthonormal"):
+            check_rotation(R)
+    bad = R.copy()
+    bad[1, 2] = math.nan
+    with pytest.raises(InputError, match="orthonormal"):
+        check_rotation(bad)

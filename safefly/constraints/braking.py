@@ -20,7 +20,7 @@ import numpy as np
 from safefly.constraints.cone import MAX_HALF_ANGLE, PyramidGrid, sensor_frame
 from safefly.constraints.readings import SensorReadings
 from safefly.constraints.rows import RowBlock
-from safefly.errors import ConfigError
+from safefly.errors import ConfigError, InputError
 from safefly.jit import jit, kernel_array
 from safefly.radar.scan import SensorSpec
 
@@ -195,6 +195,11 @@ class BrakingCone:
         """
         n, k = self.n, self.k
         widen, stop = kernel_array(readings.widen_range), kernel_array(readings.stop)
+        if widen.shape != (n,) or stop.shape != (n,):
+            raise InputError(
+                f"readings have {widen.shape} widening ranges and {stop.shape} stopping "
+                f"speeds, expected ({n},) each"
+            )
         if _writable_c(ub_out, (self.m,)):
             rows = _table_rows(self._table, self._edges, self._offset, widen, stop, ub_out, k)
         else:

@@ -7,6 +7,7 @@ import numpy as np
 from safefly.braking_law import root
 from safefly.constraints.cone import MAX_HALF_ANGLE
 from safefly.constraints.rows import RowBlock
+from safefly.errors import InputError
 from safefly.jit import jit, jit_inline, kernel_array
 from safefly.radar.scan import RadarScan
 
@@ -153,7 +154,7 @@ def _nearest_targets(
     """
     p = 0
     for i in range(len(counts)):
-        p += counts[i] if counts[i] <= 1 else min(counts[i], slots)
+        p += min(counts[i], slots)
     d = np.empty(p)
     t = np.empty((p, 3))
     slot = np.empty(p, dtype=np.int64)
@@ -170,7 +171,7 @@ def _nearest_targets(
         for a in range(1, c):
             if not targets[order[a - 1], 0] < targets[order[a], 0]:
                 return d, t, slot, False
-        for a in range(c if c <= 1 else min(c, slots)):
+        for a in range(min(c, slots)):
             j = order[a]
             x, y, z = targets[j, 1], targets[j, 2], targets[j, 3]
             norm = np.sqrt(x * x + y * y + z * z)
@@ -276,6 +277,8 @@ class TargetCones:
             ub_out[:] = np.inf
             return
         tg = kernel_array(np.concatenate(arrays) if len(arrays) > 1 else arrays[0])
+        if tg.ndim != 2 or tg.shape[1] != 4:
+            raise InputError(f"targets must have shape (k, 4) [range, ux, uy, uz], got {tg.shape}")
         d, t, slot, distinct = _nearest_targets(tg, np.array(counts), self.slots)
         if not distinct:
             d, t, slot = self._nearest_by_numpy(arrays, counts)
@@ -304,8 +307,7 @@ class TargetCones:
         slots: list[int] = []
         sensors = [i for i, c in enumerate(counts) if c]
         for i, tg in zip(sensors, arrays, strict=True):
-            if len(tg) > 1:
-                tg = tg[np.argsort(tg[:, 0])[: self.slots]]
+            tg = tg[np.argsort(tg[:, 0])[: self.slots]]
             picked.append(tg)
             slots.extend(range(i * self.slots, i * self.slots + len(tg)))
         tg = np.concatenate(picked)

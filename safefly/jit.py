@@ -49,6 +49,15 @@ def kernel_array(a: object, dtype: type = np.float64) -> np.ndarray:
     return np.array(a, dtype=dtype, order="C")
 
 
+def is_kernel_output(a: object, shape: tuple[int, ...]) -> bool:
+    """``a`` is a C-contiguous, writeable float64 array of ``shape``: a kernel can write
+    into it (numba does not check bounds, so callers check before they pass one)."""
+    if type(a) is not np.ndarray or a.dtype != np.float64 or a.shape != shape:
+        return False
+    flags = a.flags
+    return bool(flags.c_contiguous and flags.writeable)
+
+
 def _compiler(**options: object) -> Callable[[Callable], Callable]:
     """``numba.njit`` with numpy's error model, cached where numba can write its cache."""
 

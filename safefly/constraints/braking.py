@@ -21,7 +21,7 @@ from safefly.constraints.cone import MAX_HALF_ANGLE, PyramidGrid, sensor_frame
 from safefly.constraints.readings import SensorReadings
 from safefly.constraints.rows import RowBlock
 from safefly.errors import ConfigError, InputError
-from safefly.jit import jit, kernel_array
+from safefly.jit import is_kernel_output, jit, kernel_array
 from safefly.radar.scan import SensorSpec
 
 #: Default widening quantum [rad].
@@ -200,7 +200,7 @@ class BrakingCone:
                 f"readings have {widen.shape} widening ranges and {stop.shape} stopping "
                 f"speeds, expected ({n},) each"
             )
-        if _writable_c(ub_out, (self.m,)):
+        if is_kernel_output(ub_out, (self.m,)):
             rows = _table_rows(self._table, self._edges, self._offset, widen, stop, ub_out, k)
         else:
             ub = np.empty(self.m)
@@ -267,15 +267,6 @@ class BrakingCone:
         ub = np.empty(self.m)
         self.fill(readings, np.asarray(rotation, dtype=float), A, ub)
         return RowBlock(self.kind, A, self._lb, ub, self.sensor_index)
-
-
-def _writable_c(a: np.ndarray, shape: tuple[int, ...]) -> bool:
-    """``a`` is a C-contiguous, writeable float64 array of ``shape`` (a kernel can write
-    into it)."""
-    if type(a) is not np.ndarray or a.dtype != np.float64 or a.shape != shape:
-        return False
-    flags = a.flags
-    return flags.c_contiguous and flags.writeable
 
 
 @jit

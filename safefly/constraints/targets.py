@@ -8,7 +8,7 @@ from safefly.braking_law import root
 from safefly.constraints.cone import MAX_HALF_ANGLE
 from safefly.constraints.rows import RowBlock
 from safefly.errors import InputError
-from safefly.jit import jit, jit_inline, kernel_array
+from safefly.jit import is_kernel_output, jit, jit_inline, kernel_array
 from safefly.radar.scan import RadarScan
 
 
@@ -292,7 +292,7 @@ class TargetCones:
             float(MAX_HALF_ANGLE),
         )
         A, ub = A_out, ub_out
-        if not (_writable_c(A_out, (self.m, 3)) and _writable_c(ub_out, (self.m,))):
+        if not (is_kernel_output(A_out, (self.m, 3)) and is_kernel_output(ub_out, (self.m,))):
             A, ub = np.empty((self.m, 3)), np.empty(self.m)  # the kernel writes these
         _target_rows(d, t, slot, A, ub, *args)
         if A is not A_out:
@@ -313,12 +313,3 @@ class TargetCones:
         tg = np.concatenate(picked)
         t = tg[:, 1:] / np.linalg.norm(tg[:, 1:], axis=1, keepdims=True)
         return np.ascontiguousarray(tg[:, 0]), t, np.array(slots, dtype=np.int64)
-
-
-def _writable_c(a: np.ndarray, shape: tuple[int, ...]) -> bool:
-    """``a`` is a C-contiguous, writeable float64 array of ``shape`` (a kernel can write
-    into it)."""
-    if type(a) is not np.ndarray or a.dtype != np.float64 or a.shape != shape:
-        return False
-    flags = a.flags
-    return flags.c_contiguous and flags.writeable

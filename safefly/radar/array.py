@@ -316,7 +316,7 @@ class RadarArray:
         k_max = min(self.config.max_targets, len(dist))
         near, near_points = _nearest_rows(dist, points, k_max)
         body = near_points @ rot  # (k, S, 3), world -> body (row vectors)
-        table, counts = _target_rows(near, body, self._frames.boresight)
+        table, counts = _detection_table(near, body, self._frames.boresight)
         return dist.min(axis=0), table, counts
 
 
@@ -360,7 +360,7 @@ def _nearest_rows(dist: np.ndarray, points: np.ndarray, k: int) -> tuple[np.ndar
 
 
 @jit
-def _target_rows(
+def _detection_table(
     near: np.ndarray, body: np.ndarray, boresight: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
     """The finite detections ``[range, unit direction]`` as one table, sensor by sensor.

@@ -4,7 +4,10 @@ After a change to the filter or the simulator, the flights a campaign already fl
 the regression set: this script selects rows of a campaign's table with a pandas query,
 flies the same flights (``generate_flight(spec, i)`` of the campaign's stored spec) on the
 code it runs with, and prints before/after: failures, worst clearance, how many flights
-changed, and every flight whose pass/fail changed.
+changed their minimum clearance (by more than 1e-9 m), how many differ at all in any
+metric that does not depend on the machine (``FLOWN_METRICS``, compared exactly: a change
+meant to keep every flight bit for bit shows 0 here), and every flight whose pass/fail
+changed.
 
 Usage::
 
@@ -29,6 +32,23 @@ from safefly.campaign.execute import execute
 from safefly.campaign.results import load_table
 from safefly.campaign.spec import parse_spec
 
+#: The metrics of a flight that do not depend on the machine (no timings).
+FLOWN_METRICS = (
+    "collided",
+    "min_clearance",
+    "d_safe_violation",
+    "time_to_goal",
+    "path_length",
+    "mean_intervention",
+    "wall_distance_rms",
+    "fallback_ticks",
+    "closest_elevation_deg",
+    "closest_in_view",
+    "closest_seen",
+    "closest_seen_range",
+    "failed",
+)
+
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -40,7 +60,12 @@ def main() -> None:
     meta = json.loads((Path(args.dir) / "campaign.json").read_text("utf-8"))
     spec = parse_spec(tomllib.loads(meta["spec"]), meta["source"])
     rows = Path(args.dir) / "rows.jsonl"  # every finished flight, also of a stopped run
-    table = pd.read_json(rows, lines=True) if rows.is_file() else load_table(args.dir)
+    # json reads the stored floats exactly (pandas' own JSON parser rounds the last digit)
+    table = (
+        pd.DataFrame([json.loads(line) for line in rows.read_text("utf-8").splitlines()])
+        if rows.is_file()
+        else load_table(args.dir)
+    )
     before = table.set_index("flight").sort_index()
     if args.where:
         before = before.query(args.where)
@@ -55,6 +80,14 @@ def main() -> None:
     fb, fa = before["failed"].astype(bool), after["failed"].astype(bool)
     changed = int(((a - b).abs() > 1e-9).sum())
     print(f"flown in {wall:.0f} s; {changed} of {len(indices)} flights changed min clearance")
+    flown = [c for c in FLOWN_METRICS if c in before and c in after]
+    differ = _differing(before[flown], after[flown])
+    print(
+        f"  {len(differ)} of {len(indices)} flights differ in any flown metric ("
+        + ", ".join(flown)
+        + ") as stored"
+        + (f": {differ[:20]}" if differ else "")
+    )
     for name, clr, failed, col in (
         ("before", b, fb, before["collided"]),
         ("after", a, fa, after["collided"]),
@@ -75,6 +108,30 @@ def main() -> None:
             if col in before and col in after:
                 both[f"{col}_before"], both[f"{col}_after"] = before[col], after[col]
         both.to_csv(args.csv)
+
+
+def _differing(before: pd.DataFrame, after: pd.DataFrame) -> list[int]:
+    """Flights whose values differ exactly (a float stored in ``rows.jsonl`` is the
+    shortest repr of the flown one, so it reads back equal; a missing metric is NaN or
+    None on either side)."""
+    out = []
+    for i in after.index:
+        b = [_plain(v) for v in before.loc[i].tolist()]
+        a = [_plain(v) for v in after.loc[i].tolist()]
+        if a != b:
+            out.append(int(i))
+    return out
+
+
+def _plain(v: object) -> object:
+    """A value as a Python float (bools and ints too), None when missing."""
+    if v is None or v is pd.NA:
+        return None
+    try:
+        f = float(v)
+    except (TypeError, ValueError):
+        return v
+    return None if f != f else f
 
 
 if __name__ == "__main__":

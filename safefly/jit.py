@@ -84,7 +84,8 @@ def _warn_uncached() -> None:
 jit = _compiler()
 """Decorator of a compiled kernel."""
 jit_inline = _compiler(inline="always")
-"""Decorator of a kernel that takes function arguments (inlined into its callers)."""
+"""Decorator of a kernel inlined into its callers: one that takes function arguments, or
+a small step that several kernels share."""
 
 
 def kernel_sources_digest(package: Path) -> str:

@@ -49,7 +49,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from safefly.errors import ConfigError
-from safefly.jit import jit, kernel_array
+from safefly.jit import jit, jit_inline, kernel_array
 from safefly.validation import check_numbers
 
 
@@ -473,6 +473,23 @@ def _judge_points(
     return dist, dirs, rho, kept
 
 
+@jit_inline
+def _move_point(
+    src: int,
+    dst: int,
+    q: np.ndarray,
+    owner: np.ndarray,
+    clear: np.ndarray,
+    stamp: np.ndarray,
+    ang: np.ndarray,
+    keys: np.ndarray,
+) -> None:
+    """Copy point ``src`` of the buffers over point ``dst``."""
+    q[dst, 0], q[dst, 1], q[dst, 2] = q[src, 0], q[src, 1], q[src, 2]
+    owner[dst], clear[dst], stamp[dst] = owner[src], clear[src], stamp[src]
+    ang[dst], keys[dst] = ang[src], keys[src]
+
+
 @jit
 def _compact(
     gone: np.ndarray,
@@ -493,14 +510,7 @@ def _compact(
         if gone[j]:
             continue
         if k < j:
-            q[k, 0], q[k, 1], q[k, 2] = q[j, 0], q[j, 1], q[j, 2]
-            owner[k], clear[k], stamp[k], ang[k], keys[k] = (
-                owner[j],
-                clear[j],
-                stamp[j],
-                ang[j],
-                keys[j],
-            )
+            _move_point(j, k, q, owner, clear, stamp, ang, keys)
         k += 1
     if k < m:
         sorted_keys[:k] = np.sort(keys[:k])
@@ -551,14 +561,7 @@ def _add_points(
         first = max(c - cap, 0)  # more new points than room: the last ones of them
         keep = max(n - drop, 0)
         for j in range(keep):
-            src = j + drop
-            points[j, 0], points[j, 1], points[j, 2] = (
-                points[src, 0],
-                points[src, 1],
-                points[src, 2],
-            )
-            owner[j], clear[j], stamp[j] = owner[src], clear[src], stamp[src]
-            ang[j], keys[j] = ang[src], keys[src]
+            _move_point(j + drop, j, points, owner, clear, stamp, ang, keys)
         n = keep
     else:
         first = 0

@@ -205,6 +205,18 @@ def _points(mem: Any) -> int:
     return len(mem)
 
 
+def _drop(mem: Any, keep: np.ndarray) -> None:
+    """Keep only the memory's points ``keep`` (increasing indices), as the judge drops
+    cleared or expired ones."""
+    from safefly.radar.persistence import _compact
+
+    n = len(mem)
+    gone = np.ones(n, dtype=bool)
+    gone[keep] = False
+    bufs = (mem._q, mem._owner, mem._clear, mem._t, mem._ang, mem._keys, mem._sorted)
+    mem._n = _compact(gone, *(b[:n] for b in bufs))
+
+
 @pytest.mark.parametrize("skip_explained", [False, True])
 def test_memory_adds_a_reading_once_and_holds_a_miss_at_it(skip_explained: bool) -> None:
     """A wall read at 3 m by the forward sector: one patch of samples (one per 0.5 m
@@ -254,7 +266,7 @@ def test_memory_voxel_lookup_matches_a_list_of_keys() -> None:
         assert mem.keys.tolist() == ref
         if k % 3 == 2:  # drop some points, as cleared or expired ones are
             keep = np.flatnonzero(rng.random(len(ref)) < 0.8)
-            mem._select(keep)
+            _drop(mem, keep)
             ref = [ref[i] for i in keep]
         assert np.array_equal(mem._sorted[: len(mem)], np.sort(mem.keys))
 

@@ -294,21 +294,6 @@ class PointMemory:
         if len(d):
             self._blind = (d, u, ang)
 
-    def _select(self, keep: np.ndarray) -> None:
-        """Keep only the points ``keep`` (indices, increasing: insertion order stays)."""
-        gone = np.ones(self._n, dtype=bool)
-        gone[keep] = False
-        self._n = _compact(
-            gone,
-            self._q[: self._n],
-            self._owner[: self._n],
-            self._clear[: self._n],
-            self._t[: self._n],
-            self._ang[: self._n],
-            self._keys[: self._n],
-            self._sorted[: self._n],
-        )
-
     def _add(self, q: np.ndarray, ang: np.ndarray, owner: np.ndarray, t: float) -> None:
         """Add points; one falling in the voxel of a remembered point is that point."""
         # voxel indices as digits of base 2²¹ (one key per voxel inside ±500 km)

@@ -200,11 +200,9 @@ class BrakingCone:
                 f"readings have {widen.shape} widening ranges and {stop.shape} stopping "
                 f"speeds, expected ({n},) each"
             )
-        if is_kernel_output(ub_out, (self.m,)):
-            rows = _table_rows(self._table, self._edges, self._offset, widen, stop, ub_out, k)
-        else:
-            ub = np.empty(self.m)
-            rows = _table_rows(self._table, self._edges, self._offset, widen, stop, ub, k)
+        ub = ub_out if is_kernel_output(ub_out, (self.m,)) else np.empty(self.m)
+        rows = _table_rows(self._table, self._edges, self._offset, widen, stop, ub, k)
+        if ub is not ub_out:
             ub_out[:] = ub
         np.matmul(rows[:, : self._c_fac].reshape(n, k, 3), rotation.T, out=A_out.reshape(n, k, 3))
         return rows

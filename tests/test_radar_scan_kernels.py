@@ -60,6 +60,16 @@ def _same(a: np.ndarray, b: np.ndarray) -> bool:
 # ------------------------------------------------------------ numpy formulations
 
 
+def _numpy_perturb(u: np.ndarray, std: float, rng: np.random.Generator) -> np.ndarray:
+    """Unit vectors ``u`` (k, 3) turned by the tangent part of a ``normal(0, std)`` draw."""
+    noise = rng.normal(0.0, std, size=u.shape)
+    noise -= np.einsum("kc,kc->k", noise, u)[:, None] * u
+    n = np.linalg.norm(noise, axis=1, keepdims=True)
+    unit = np.where(n > 0, noise / np.where(n > 0, n, 1.0), 0.0)
+    out = u + np.tan(n) * unit
+    return out / np.linalg.norm(out, axis=1, keepdims=True)
+
+
 def _numpy_targets(
     dist: np.ndarray, points: np.ndarray, rot: np.ndarray, boresight: np.ndarray, k: int
 ) -> list[np.ndarray]:
@@ -96,7 +106,7 @@ def _numpy_corrupt(
         counts = [len(t) for t in tg]
         if faults.angle_std > 0.0 and sum(counts):
             table = np.concatenate([t for t in tg if len(t)])
-            table[:, 1:] = _perturb_directions(table[:, 1:], faults.angle_std, rng)
+            table[:, 1:] = _numpy_perturb(table[:, 1:], faults.angle_std, rng)
             k = 0
             for i, c in enumerate(counts):
                 if c:
@@ -146,7 +156,7 @@ def _numpy_corrupt(
             if counts[i]:
                 table[first[i], 0] = r[i]
     if faults.angle_std > 0.0 and len(table):
-        table[:, 1:] = _perturb_directions(table[:, 1:], faults.angle_std, rng)
+        table[:, 1:] = _numpy_perturb(table[:, 1:], faults.angle_std, rng)
     sensor = np.repeat(np.arange(s), counts)
     table = table[np.lexsort((table[:, 0], sensor))]
     out = [EMPTY_TARGETS] * s
@@ -228,3 +238,22 @@ def test_corrupt_draws_and_returns_what_the_numpy_formulation_does(fault: dict, 
             for a, b in zip(tg, ref_tg, strict=True):
                 assert _same(a, b)
         assert rng.bit_generator.state == ref_rng.bit_generator.state
+
+
+def test_direction_noise_equals_the_numpy_formulation() -> None:
+    """Turned directions to the last bit, and the same draws from the generator."""
+    rng = np.random.default_rng(5)
+    for _ in range(400):
+        k = int(rng.integers(1, 30))
+        u = rng.normal(size=(k, 3))
+        u /= np.linalg.norm(u, axis=1, keepdims=True)
+        u[rng.random(k) < 0.2] = (0.0, 0.0, -1.0)  # boresight-aligned rows, signed zeros
+        table = np.column_stack([rng.uniform(0.1, 5.0, k), u])
+        std = float(rng.choice([1e-3, 0.02, 0.3, 2.0]))
+        seed = int(rng.integers(1 << 30))
+        a, b = np.random.default_rng(seed), np.random.default_rng(seed)
+        ref = table.copy()
+        ref[:, 1:] = _numpy_perturb(ref[:, 1:], std, b)
+        _perturb_directions(table, std, a)
+        assert _same(table, ref)
+        assert a.bit_generator.state == b.bit_generator.state

@@ -36,19 +36,52 @@ class SensorFrames:
     max_range: float
 
 
-def _perturb_directions(u: np.ndarray, std: float, rng: np.random.Generator) -> np.ndarray:
-    """Rotate unit vectors ``u`` (k, 3) by small random angles (std per axis, rad)."""
-    if std <= 0.0 or len(u) == 0:
-        return u
-    noise = rng.normal(0.0, std, size=u.shape)
-    noise -= np.einsum("kc,kc->k", noise, u)[:, None] * u  # tangent part only
-    out = u + np.tan(np.linalg.norm(noise, axis=1, keepdims=True)) * _unit_or_zero(noise)
-    return out / np.linalg.norm(out, axis=1, keepdims=True)
+def _perturb_directions(table: np.ndarray, std: float, rng: np.random.Generator) -> None:
+    """Rotate the unit directions ``table[:, 1:]`` (table (k, 4)) in place by small
+    random angles (``std`` per axis [rad]): a draw ``normal(0, std, (k, 3))``, its part
+    tangent to each direction as the rotation vector."""
+    if std <= 0.0 or len(table) == 0:
+        return
+    noise = rng.normal(0.0, std, size=(len(table), 3))
+    angle = _tangent_part(table, noise)
+    _turn(table, noise, angle, np.tan(angle))  # numpy's tan, as the flights were flown
 
 
-def _unit_or_zero(v: np.ndarray) -> np.ndarray:
-    n = np.linalg.norm(v, axis=1, keepdims=True)
-    return np.where(n > 0, v / np.where(n > 0, n, 1.0), 0.0)
+@jit
+def _tangent_part(table: np.ndarray, noise: np.ndarray) -> np.ndarray:
+    """``noise`` (k, 3) minus its component along each direction ``table[:, 1:]``, in
+    place; returns its norms (k,) [rad].
+
+    The dot products are summed as ``(n0·u0 + n2·u2) + n1·u1``, the order of numpy's
+    ``einsum`` on this data, so that the simulated scans keep their last bits.
+    """
+    k = len(table)
+    angle = np.empty(k)
+    for i in range(k):
+        u0, u1, u2 = table[i, 1], table[i, 2], table[i, 3]
+        dot = (noise[i, 0] * u0 + noise[i, 2] * u2) + noise[i, 1] * u1
+        t0 = noise[i, 0] - dot * u0
+        t1 = noise[i, 1] - dot * u1
+        t2 = noise[i, 2] - dot * u2
+        noise[i, 0], noise[i, 1], noise[i, 2] = t0, t1, t2
+        angle[i] = math.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
+    return angle
+
+
+@jit
+def _turn(table: np.ndarray, axis: np.ndarray, angle: np.ndarray, tan: np.ndarray) -> None:
+    """Directions ``table[:, 1:]`` moved by ``tan(angle)`` along the unit ``axis`` (k, 3)
+    (tangent vectors of norm ``angle``; none when 0) and normalised again, in place."""
+    for i in range(len(table)):
+        a = angle[i]
+        w0 = w1 = w2 = 0.0
+        if a > 0.0:
+            w0, w1, w2 = axis[i, 0] / a, axis[i, 1] / a, axis[i, 2] / a
+        o0 = table[i, 1] + tan[i] * w0
+        o1 = table[i, 2] + tan[i] * w1
+        o2 = table[i, 3] + tan[i] * w2
+        n = math.sqrt(o0 * o0 + o1 * o1 + o2 * o2)
+        table[i, 1], table[i, 2], table[i, 3] = o0 / n, o1 / n, o2 / n
 
 
 def split_targets(table: np.ndarray, counts: np.ndarray) -> list[np.ndarray]:
@@ -121,7 +154,7 @@ def corrupt(
         table, counts = targets
         if faults.angle_std > 0.0 and len(table):
             table = table.copy()
-            table[:, 1:] = _perturb_directions(table[:, 1:], faults.angle_std, rng)
+            _perturb_directions(table, faults.angle_std, rng)
         return r, split_targets(table, counts)
     s = len(r)
     none = np.empty(0)
@@ -168,7 +201,7 @@ def corrupt(
     if faults.angle_std > 0.0 and n:
         # one draw for every sensor's targets, in sensor order (the same numbers as one
         # draw per sensor)
-        table[:, 1:] = _perturb_directions(table[:, 1:], faults.angle_std, rng)
+        _perturb_directions(table, faults.angle_std, rng)
     # Nearest first within each sensor (stable), then the reported range follows it.
     _sort_targets(table, counts, first, r, faults.noise_std > 0.0 or faults.p_outlier > 0.0)
     return r, split_targets(table, counts)

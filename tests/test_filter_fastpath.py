@@ -16,7 +16,7 @@ from scipy.optimize import linprog
 from safefly import FilterConfig, SafetyFilter
 from safefly.constraints import BrakingCone, PyramidGrid, read_scan, sensor_frame, stopping_speed
 from safefly.constraints.readings import SensorReadings
-from safefly.errors import InputError
+from safefly.errors import InputError, SolverError
 from safefly.radar import RadarConfig, sensor_specs
 from safefly.radar.scan import RadarScan
 from safefly.solvers import DaqpSolver, OsqpSolver
@@ -176,6 +176,32 @@ def test_warm_started_daqp_equals_cold_solves():
     cold = DaqpSolver()
     cold.setup(P, q, A, lb, ub, np.ones((3, 3), bool), np.ones(A.shape, bool))
     np.testing.assert_allclose(warm.solve(P, q, A, lb, ub).x, cold.solve(P, q, A, lb, ub).x)
+
+
+def test_warm_daqp_follows_equality_rows_cost_changes_and_bad_bounds():
+    """Rows that become and stop being equalities, a changed cost, a NaN bound: the warm
+    workspace answers as a fresh one; data of another shape is refused."""
+    rng = np.random.default_rng(10)
+    qps = list(_filter_like_qps(rng, k=20))
+    warm = DaqpSolver()
+    warm.setup(*qps[0], np.ones((3, 3), bool), np.ones(qps[0][2].shape, bool))
+    for i, (P, q, A, lb, ub) in enumerate(qps):
+        lb = lb.copy()
+        if i % 3 == 1:
+            lb[-2] = ub[-2] = 0.5  # v_y = 0.5: an equality row, gone again next time
+        P = P * (1.0 + i % 2)
+        cold = DaqpSolver()
+        cold.setup(P, q, A, lb, ub, np.ones((3, 3), bool), np.ones(A.shape, bool))
+        a, b = warm.solve(P, q, A, lb, ub), cold.solve(P, q, A, lb, ub)
+        assert a.ok and b.ok
+        np.testing.assert_allclose(a.x, b.x, atol=1e-9)
+        if i % 5 == 4:
+            nan_lb = lb.copy()
+            nan_lb[0] = np.nan
+            assert not warm.solve(P, q, A, nan_lb, ub).ok
+    P, q, A, lb, ub = qps[0]
+    with pytest.raises(SolverError, match="shapes changed"):
+        warm.solve(P, q, A[:-1], lb[:-1], ub[:-1])
 
 
 def test_osqp_sends_changed_matrices_and_skips_unchanged_ones():

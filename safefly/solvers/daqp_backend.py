@@ -8,6 +8,7 @@ import time
 import numpy as np
 
 from safefly.errors import SolverError
+from safefly.jit import jit, kernel_array
 from safefly.solvers.base import (
     QPBackend,
     QPData,
@@ -39,21 +40,18 @@ class DaqpSolver(QPBackend):
         self._daqp = daqp
         self._primal_tol = float(primal_tol)
         self._model: object | None = None
+        self._warm = False
 
     def _setup(self, qp: QPData, P_pattern: np.ndarray, A_pattern: np.ndarray) -> None:
         """Allocate the workspace (the patterns are not needed: DAQP is dense)."""
         m = qp.m
         self._model = self._daqp.Model()
-        self._sense = np.zeros(m, dtype=np.int32)
         self._bl = np.empty(m)
         self._bu = np.empty(m)
-        self._eq: np.ndarray | None = None
-        self._any_eq = False
-        np.maximum(qp.l, -_DAQP_INF, out=self._bl)
-        np.minimum(qp.u, _DAQP_INF, out=self._bu)
-        self._eq = self._bl == self._bu
-        self._any_eq = bool(self._eq.any())
-        np.multiply(self._eq, _EQUALITY, out=self._sense, casting="unsafe")
+        self._eq = np.zeros(m, dtype=np.bool_)
+        self._sense = np.zeros(m, dtype=np.int32)
+        l, u = kernel_array(qp.l), kernel_array(qp.u)  # noqa: E741
+        feasible = _clip_bounds(l, u, self._bl, self._bu, self._eq, self._sense, False) >= 0
         self._H = np.array(qp.P, dtype=float)
         flag = self._model.setup(
             self._H.copy(),
@@ -69,29 +67,7 @@ class DaqpSolver(QPBackend):
         settings = self._model.settings
         settings["primal_tol"] = self._primal_tol
         self._model.settings = settings
-
-    def _fill(self, l: np.ndarray, u: np.ndarray) -> bool | None:  # noqa: E741
-        """Clip the bounds into the buffers.
-
-        Returns None if some row has ``l > u`` (infeasible), else whether the set of
-        equality rows changed (then the senses must be sent, resetting the working set).
-        """
-        # One-sided clips suffice: a lower bound of +inf (or upper of -inf) leaves l > u.
-        np.maximum(l, -_DAQP_INF, out=self._bl)
-        np.minimum(u, _DAQP_INF, out=self._bu)
-        gap = float((self._bu - self._bl).min())
-        if not gap >= 0.0:
-            return None
-        has_eq = gap == 0.0
-        if not has_eq and self._eq is not None and not self._any_eq:
-            return False
-        eq = self._bl == self._bu
-        if self._eq is not None and not (eq != self._eq).any():
-            return False
-        self._eq = eq
-        self._any_eq = has_eq
-        np.multiply(eq, _EQUALITY, out=self._sense, casting="unsafe")
-        return True
+        self._warm = feasible
 
     def _solve(
         self, P: np.ndarray, q: np.ndarray, A: np.ndarray, lo: np.ndarray, hi: np.ndarray
@@ -99,31 +75,90 @@ class DaqpSolver(QPBackend):
         """Update the data and solve, warm-started from the previous working set.
 
         ``H`` is sent only when it changed; the constraint senses only when the set of
-        equality rows changed (sending them resets DAQP's working set).
+        equality rows changed (sending them resets DAQP's working set), or after a failed
+        solve (whose working set may be meaningless).
         """
         t0 = time.perf_counter()
-        new_sense = self._fill(lo, hi)
-        if new_sense is None:
+        lo, hi, H = kernel_array(lo), kernel_array(hi), kernel_array(P)
+        m = self._m
+        if lo.shape != (m,) or hi.shape != (m,) or H.shape != self._H.shape:
+            raise SolverError(
+                f"QP shapes changed since setup: P {H.shape}, l {lo.shape}, u {hi.shape}"
+            )
+        eq = _clip_bounds(lo, hi, self._bl, self._bu, self._eq, self._sense, self._warm)
+        if eq < 0:
             # DAQP's update path does not detect a row with l > u (it answers "solved").
             return failed_solution(t0, self._n, "daqp: l > u (infeasible)")
-        new_H = bool((P != self._H).any())
+        new_H = _differs(H, self._H)
         if new_H:
-            self._H = np.array(P, dtype=float)
+            self._H = np.array(H)
         self._model.update(
             H=self._H if new_H else None,
             f=_dense(q),
             A=_dense(A),
             bupper=self._bu,
             blower=self._bl,
-            sense=self._sense if new_sense else None,
+            sense=self._sense if eq else None,
         )
         x, _fval, exitflag, info = self._model.solve()
         x = np.array(x, dtype=float)
-        ok = exitflag >= 1 and math.isfinite(float(x.sum()))
-        if not ok:
-            self._eq = None  # cold start next time: the working set may be meaningless
+        ok = exitflag >= 1 and math.isfinite(sum(x.tolist()))
+        self._warm = ok
         iters = int(info.get("iterations", -1)) if isinstance(info, dict) else -1
         return timed_solution(t0, x, ok, f"daqp exitflag {exitflag}", iters)
+
+
+@jit
+def _clip_bounds(
+    lo: np.ndarray,
+    hi: np.ndarray,
+    bl: np.ndarray,
+    bu: np.ndarray,
+    eq: np.ndarray,
+    sense: np.ndarray,
+    warm: bool,
+) -> int:
+    """Bounds ``lo``, ``hi`` (m,) clipped at ``±DAQP_INF`` into ``bl``, ``bu``, and the
+    equality rows.
+
+    Returns -1 (``bl``, ``bu`` written, nothing else) if some row has ``lo > hi`` or a
+    NaN bound; else 1 if the senses must be sent (the equality rows ``eq`` (m,) changed,
+    or not ``warm``), with ``eq`` and ``sense`` (m,) (``5`` on an equality row, else 0)
+    updated in place; 0 if they stand.
+    """
+    m = len(lo)
+    feasible = True
+    for i in range(m):
+        a, b = lo[i], hi[i]
+        if a < -_DAQP_INF:
+            a = -_DAQP_INF
+        if b > _DAQP_INF:
+            b = _DAQP_INF
+        bl[i], bu[i] = a, b
+        if not b - a >= 0.0:
+            feasible = False
+    if not feasible:
+        return -1
+    changed = not warm
+    for i in range(m):
+        e = bl[i] == bu[i]
+        if e != eq[i]:
+            eq[i] = e
+            changed = True
+    if changed:
+        for i in range(m):
+            sense[i] = _EQUALITY if eq[i] else 0
+    return 1 if changed else 0
+
+
+@jit
+def _differs(a: np.ndarray, b: np.ndarray) -> bool:
+    """Whether the matrices ``a`` and ``b`` (same shape) differ anywhere (NaN differs)."""
+    for i in range(a.shape[0]):
+        for j in range(a.shape[1]):
+            if a[i, j] != b[i, j]:
+                return True
+    return False
 
 
 def _dense(a: np.ndarray) -> np.ndarray:

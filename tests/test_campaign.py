@@ -124,6 +124,24 @@ def test_flights_are_reproducible_loadable_files(tmp_path):
     assert generate_flight(spec, 3).toml != generate_flight(short_spec(), 3).toml
 
 
+def test_wide_fov_example_flies_the_default_flights_with_another_array():
+    """examples/campaign_wide_fov.toml: flight i is the default's flight i (tank,
+    obstacles, start, pilot, faults and their seed) with ±45° sectors and ±60° up/down."""
+    wide = load_spec(Path(__file__).parents[1] / "examples" / "campaign_wide_fov.toml")
+    default = load_spec()
+    assert [p.name for p in wide.radar] == [p.name for p in default.radar]
+    for i in range(0, 60, 3):
+        a = tomllib.loads(generate_flight(default, i).toml)
+        b = tomllib.loads(generate_flight(wide, i).toml)
+        radar_a, radar_b = a.pop("radar"), b.pop("radar")
+        a.pop("description"), b.pop("description")
+        assert a == b
+        assert radar_b.pop("half_height") == 45.0 and radar_b.pop("up_down_half_angle") == 60.0
+        assert radar_b.pop("up_down") is True
+        radar_a.pop("up_down")
+        assert radar_a == radar_b
+
+
 def test_obstacles_have_every_orientation():
     spec = load_spec()
     axes = set()

@@ -25,6 +25,7 @@ scan sees through them, and forgotten ``ttl`` seconds after they were last seen.
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
 from dataclasses import dataclass
 
@@ -231,7 +232,10 @@ class LocalMap:
                 tg = np.vstack([t for t in scan.targets if t.shape[0]])
                 q = p + (tg[:, 1:4] @ rot.T) * tg[:, 0:1]
                 flags = self.unmapped(q, tg[:, 0])
-                self._last_unmapped = tuple(np.split(flags, np.cumsum(sizes)[:-1]))
+                self._last_unmapped = tuple(
+                    flags[end - n : end]
+                    for n, end in zip(sizes, itertools.accumulate(sizes), strict=True)
+                )
                 self._last_scan = scan
                 sel = flags & healthy[np.repeat(np.arange(scan.n), sizes)]
                 count = int(sel.sum())

@@ -321,7 +321,7 @@ class GlobalHQP:
             res = self.cascade.solve(self.lb, self.ub, soft_lb, soft_ub, vg, v_now, 0.0)
             status = "relaxed"
         us = float(sum(lv.solve_us for lv in res.levels))
-        if not res.ok or not np.all(np.isfinite(res.v)):
+        if not res.ok or not np.isfinite(res.v).all():
             return self._step(None, False, "stop", c, use, ignore_floor, us)
         v = np.clip(res.v, -cfg.v_max, cfg.v_max)
         return self._step(v, ok, status, c, use, ignore_floor, us)
@@ -344,10 +344,10 @@ class GlobalHQP:
         reachable-velocity rows ``soft_lb ≤ v ≤ soft_ub``."""
         A = self.cascade.hard_A
         return bool(
-            np.all(A @ v <= self.ub + 1e-9)
-            and np.all(A @ v >= self.lb - 1e-9)
-            and np.all(v >= soft_lb)
-            and np.all(v <= soft_ub)
+            (A @ v <= self.ub + 1e-9).all()
+            and (A @ v >= self.lb - 1e-9).all()
+            and (v >= soft_lb).all()
+            and (v <= soft_ub).all()
         )
 
     def _step(
@@ -375,6 +375,6 @@ class GlobalHQP:
 
 def _vec3(x: np.ndarray, what: str) -> np.ndarray:
     a = np.asarray(x, dtype=float).reshape(-1)
-    if a.shape != (3,) or not np.all(np.isfinite(a)):
+    if a.shape != (3,) or not np.isfinite(a).all():
         raise InputError(f"GlobalHQP: {what} must be 3 finite numbers, got {x!r}")
     return a

@@ -150,7 +150,9 @@ def _distances(
     The formulas of :func:`_tank_query`, :func:`_cylinder_query`, :func:`_segment_query`
     and :func:`_box_query`, operation by operation in the same order (numpy sums three
     elements from the first, ``(x0 + x1) + x2``), so the floats are the same; numba
-    contracts nothing into fused multiply-adds.
+    contracts nothing into fused multiply-adds. One exception: at a coordinate -0.0 a
+    zero distance to the tank or a box may have the other sign (which of -0.0 and 0.0
+    numpy's ``min`` over the walls or faces keeps is left to the CPU's vector minimum).
     """
     n, mc, ms, mb = p.shape[0], cyl.shape[0], seg.shape[0], box.shape[0]
     out = np.empty((n, 1 + mc + ms + mb))

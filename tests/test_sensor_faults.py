@@ -356,3 +356,28 @@ def test_home_sensor_is_the_deepest_pyramid_over_the_remembered_attitudes() -> N
         assert got[2] == pytest.approx(depth.max(), abs=1e-12)
         flips += not keep
     assert 50 < flips < 350  # both branches of the hysteresis are exercised
+
+
+@pytest.mark.parametrize(
+    ("config", "blind"),
+    [
+        ({}, 0.75),  # six ±15° sectors
+        ({"up_down": True}, 0.59),  # with the ±30° up/down pyramids
+        # examples/campaign_wide_fov.toml's array: ±45° sectors, ±60° up/down
+        (
+            {
+                "up_down": True,
+                "half_height": math.radians(45),
+                "up_down_half_angle": math.radians(60),
+            },
+            0.0,
+        ),
+    ],
+)
+def test_blind_share_of_the_arrays_the_docs_name(config: dict, blind: float) -> None:
+    """docs/safety.md: the share of all directions no sensor of the array sees."""
+    from safefly.constraints.coverage import Coverage
+    from safefly.radar import RadarConfig, sensor_specs
+
+    share = 1.0 - float(Coverage(sensor_specs(RadarConfig(**config))).covered.mean())
+    assert share == pytest.approx(blind, abs=0.005)

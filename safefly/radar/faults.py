@@ -44,7 +44,8 @@ def _perturb_directions(table: np.ndarray, std: float, rng: np.random.Generator)
         return
     noise = rng.normal(0.0, std, size=(len(table), 3))
     angle = _tangent_part(table, noise)
-    _turn(table, noise, angle, np.tan(angle))  # numpy's tan, as the flights were flown
+    # numpy's tan, not libm's: numpy may use its own vectorised one, different in the last bit
+    _turn(table, noise, angle, np.tan(angle))
 
 
 @jit
@@ -70,8 +71,9 @@ def _tangent_part(table: np.ndarray, noise: np.ndarray) -> np.ndarray:
 
 @jit
 def _turn(table: np.ndarray, axis: np.ndarray, angle: np.ndarray, tan: np.ndarray) -> None:
-    """Directions ``table[:, 1:]`` moved by ``tan(angle)`` along the unit ``axis`` (k, 3)
-    (tangent vectors of norm ``angle``; none when 0) and normalised again, in place."""
+    """Directions ``table[:, 1:]`` moved by ``tan`` (k,) along the tangent vectors ``axis``
+    (k, 3) of norms ``angle`` (k,) (not at all where ``angle`` is 0), and normalised again,
+    in place."""
     for i in range(len(table)):
         a = angle[i]
         w0 = w1 = w2 = 0.0

@@ -186,8 +186,9 @@ def test_any_array_of_points(points: object) -> None:
     dist = w.obstacle_distances(points)
     assert dist.shape == (ro.reshape(-1, 3).shape[0], 3)
     assert _same_bits(w.obstacle_distances(ro), dist)
-    if len(dist):  # (the numpy query cannot reshape zero points)
-        assert _same_bits(dist, w._query(points)[0])
+    assert _same_bits(dist, w._query(points)[0])
+    d, c = w.nearest(points)
+    assert d.shape == (len(dist),) and c.shape == (len(dist), 3)
 
 
 @pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])

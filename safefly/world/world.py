@@ -344,8 +344,8 @@ class World:
         if len(pk.box_index):
             parts.append((1 + pk.box_index, _box_query(pk.box_min, pk.box_max, p)))
         for cols, (d, c) in parts:
-            dist[:, cols] = d.reshape(len(p), -1)
-            closest[:, cols] = c.reshape(len(p), -1, 3)
+            dist[:, cols] = d.reshape(len(p), len(cols))
+            closest[:, cols] = c.reshape(len(p), len(cols), 3)
         return dist, closest
 
     def obstacle_distances(self, points: np.ndarray) -> np.ndarray:

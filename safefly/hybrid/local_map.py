@@ -32,6 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from safefly.errors import ConfigError, InputError
+from safefly.jit import jit, kernel_array
 from safefly.radar.geometry import build_pyramids
 from safefly.radar.scan import RadarScan, SensorSpec
 from safefly.validation import check_numbers
@@ -226,6 +227,7 @@ class LocalMap:
         seen = self._seen(scan, geom)
         new = np.zeros((0, 3))
         count = 0
+        keyframe = False
         if by_target:
             sizes = [tg.shape[0] for tg in scan.targets]
             if sum(sizes):
@@ -244,7 +246,8 @@ class LocalMap:
             tol = self.config.tolerance
             unexplained = np.flatnonzero(healthy & np.isfinite(ranges) & (ranges < pred - tol))
             count = int(unexplained.size)
-            if count and self._is_keyframe(scan.t, p, rot):
+            keyframe = self._is_keyframe(scan.t, p, rot)
+            if count and keyframe:
                 arcs, owner = [], []
                 for i, k in enumerate(unexplained):
                     s = scan.sensors[k]
@@ -253,7 +256,7 @@ class LocalMap:
                     owner.append(np.full(arcs[-1].shape[0], i))
                 new = self._plausible(np.vstack(arcs), np.concatenate(owner), geom)
         self._carve(p, rot, seen, geom)
-        if scan.mode == "range":
+        if scan.mode == "range" and keyframe:
             self._keyframe(scan.t, p, rot, seen)
         if new.shape[0]:
             confirmed = scan.mode != "range" or bounds
@@ -274,16 +277,21 @@ class LocalMap:
         rot: np.ndarray,
         seen: np.ndarray,
         geom: _SensorGeometry,
+        reach2: float = math.inf,
     ) -> np.ndarray:
         """Which points ``q`` (N, 3) some of the poses ``pos`` (K, 3), ``rot`` (K, 3, 3)
-        saw as free space, given their free ranges ``seen`` (K, S). Shape (N,)."""
-        rel = np.einsum("knj,kji->kni", q[None, :, :] - pos[:, None, :], rot)  # body, (K,N,3)
-        dist = np.linalg.norm(rel, axis=2)
-        # inside sensor s's pyramid (with an angular safety band): every face n·x <= -δ|x|
-        side = np.einsum("knc,sjc->knsj", rel, geom.normals)
-        inside = np.all(side <= -_ANGLE_BAND * dist[..., None, None], axis=3)  # (K,N,S)
-        free = inside & (dist[..., None] < seen[:, None, :] - self.config.tolerance)
-        return free.any(axis=(0, 2))
+        saw as free space, given their free ranges ``seen`` (K, S); only points nearer
+        than ``sqrt(reach2)`` [m] to a pose count. Shape (N,)."""
+        return _seen_free(
+            kernel_array(q),
+            kernel_array(pos),
+            kernel_array(rot),
+            kernel_array(seen),
+            geom.normals,
+            _ANGLE_BAND,
+            self.config.tolerance,
+            reach2,
+        )
 
     def _plausible(self, arcs: np.ndarray, owner: np.ndarray, geom: _SensorGeometry) -> np.ndarray:
         """The points of range-mode arcs (n, 3) that no keyframe saw as free space.
@@ -322,10 +330,8 @@ class LocalMap:
         )
 
     def _keyframe(self, t: float, p: np.ndarray, rot: np.ndarray, seen: np.ndarray) -> None:
-        """Keep this scan's free space as a keyframe when :meth:`_is_keyframe`."""
+        """Keep this scan's free space as a keyframe (the scan passed :meth:`_is_keyframe`)."""
         cfg = self.config
-        if not self._is_keyframe(t, p, rot):
-            return
         if self._kf_seen.shape[1] != seen.shape[0]:
             self._kf_pos = np.zeros((0, 3))
             self._kf_rot = np.zeros((0, 3, 3))
@@ -346,14 +352,9 @@ class LocalMap:
         reach = float(np.max(seen, initial=-np.inf))
         if reach <= self.config.tolerance:
             return
-        near = np.flatnonzero(np.sum((self._pts - p) ** 2, axis=1) < reach * reach)
-        if near.size == 0:
-            return
-        drop = self._seen_through(self._pts[near], p[None], rot[None], seen[None], geom)
-        if np.any(drop):
-            keep = np.ones(self._keys.shape[0], dtype=bool)
-            keep[near[drop]] = False
-            self._filter(keep)
+        drop = self._seen_through(self._pts, p[None], rot[None], seen[None], geom, reach * reach)
+        if drop.any():
+            self._filter(~drop)
 
     def unmapped(self, points: np.ndarray, ranges: np.ndarray) -> np.ndarray:
         """Which target points (k, 3) [m] seen at ``ranges`` (k,) [m] lie on no known surface.
@@ -464,7 +465,7 @@ class _SensorGeometry:
     def of(cls, sensors: tuple[SensorSpec, ...]) -> _SensorGeometry:
         return cls(
             sensors=sensors,
-            normals=np.asarray(build_pyramids(sensors).normals, dtype=float),
+            normals=np.ascontiguousarray(build_pyramids(sensors).normals, dtype=float),
             max_range=np.array([float(s.max_range) for s in sensors]),
         )
 
@@ -526,3 +527,55 @@ def mask_known(scan: RadarScan, local_map: LocalMap, position: np.ndarray) -> Ra
         new_ranges = np.where(unknown, ranges, np.inf)
     detected = np.asarray(scan.detected, dtype=bool) & np.isfinite(new_ranges)
     return dataclasses.replace(scan, ranges=new_ranges, detected=detected, targets=targets)
+
+
+@jit
+def _seen_free(
+    q: np.ndarray,
+    pos: np.ndarray,
+    rot: np.ndarray,
+    seen: np.ndarray,
+    normals: np.ndarray,
+    band: float,
+    tol: float,
+    reach2: float,
+) -> np.ndarray:
+    """:meth:`LocalMap._seen_through`, compiled: which points ``q`` (N, 3) [m] lie inside
+    some sensor's pyramid of some pose (``pos`` (K, 3) [m], ``rot`` (K, 3, 3)), every face
+    ``n·x <= −band·|x|`` (``normals`` (S, 4, 3), body frame; ``band`` [rad]), nearer than
+    that sensor's free range ``seen`` (K, S) [m] less ``tol`` [m], and nearer than
+    ``sqrt(reach2)`` [m] to the pose. Shape (N,) bool.
+
+    The body-frame point is ``Σ_j (q − p)_j R_ji`` summed in index order and a face value
+    ``x₀n₀ + x₂n₂ + x₁n₁``: numpy's einsum sums these products in that order for
+    C-contiguous operands, so the answers are the same as the einsum formulation's.
+    """
+    n_pts, n_pose, n_sens = q.shape[0], pos.shape[0], normals.shape[0]
+    out = np.zeros(n_pts, dtype=np.bool_)
+    for i in range(n_pts):
+        for k in range(n_pose):
+            d0 = q[i, 0] - pos[k, 0]
+            d1 = q[i, 1] - pos[k, 1]
+            d2 = q[i, 2] - pos[k, 2]
+            if not (d0 * d0 + d1 * d1) + d2 * d2 < reach2:
+                continue
+            x0 = (d0 * rot[k, 0, 0] + d1 * rot[k, 1, 0]) + d2 * rot[k, 2, 0]
+            x1 = (d0 * rot[k, 0, 1] + d1 * rot[k, 1, 1]) + d2 * rot[k, 2, 1]
+            x2 = (d0 * rot[k, 0, 2] + d1 * rot[k, 1, 2]) + d2 * rot[k, 2, 2]
+            dist = np.sqrt((x0 * x0 + x1 * x1) + x2 * x2)
+            limit = -band * dist
+            for s in range(n_sens):
+                if not dist < seen[k, s] - tol:
+                    continue
+                inside = True
+                for f in range(4):
+                    a = normals[s, f]
+                    if not (x0 * a[0] + x2 * a[2]) + x1 * a[1] <= limit:
+                        inside = False
+                        break
+                if inside:
+                    out[i] = True
+                    break
+            if out[i]:
+                break
+    return out

@@ -320,7 +320,8 @@ class LocalMap:
         if self._kf_pos.shape[0] == 0:
             return True
         moved = float(np.linalg.norm(p - self._kf_pos[-1]))
-        turned = float(np.arccos(np.clip(rot[:, 0] @ self._kf_rot[-1][:, 0], -1.0, 1.0)))
+        cos = float(rot[:, 0] @ self._kf_rot[-1][:, 0])
+        turned = float(np.arccos(min(max(cos, -1.0), 1.0)))
         waited = float(t) - float(self._kf_t[-1])
         return bool(
             moved >= cfg.keyframe_step

@@ -49,9 +49,8 @@ class HoldAltitude:
         """
         if state is None:
             raise InputError("HoldAltitude needs the vehicle state (state=None given)")
-        rate = float(
-            np.clip(self.gain * (self.z - float(state.position[2])), -self.v_max, self.v_max)
-        )
+        rate = self.gain * (self.z - float(state.position[2]))
+        rate = min(max(rate, -self.v_max), self.v_max)  # np.clip's answer, without its cost
         return TaskRow(self.name, _EZ, rate, over_soft=self.over_soft)
 
 

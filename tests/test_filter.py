@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from types import SimpleNamespace
 
@@ -35,6 +36,24 @@ def test_open_space_passes_pilot_and_wall_limits_forward_speed(scan_of, backend)
     assert res.status is FilterStatus.CONSTRAINED
     assert "s1" in res.active_sensors and "braking:s1" in res.active
     assert res.intervention == pytest.approx(3.0 - v_stop, abs=1e-3)
+
+
+def test_filters_of_equal_arrays_share_their_read_only_geometry(scan_of, ring):
+    """The braking tables and the coverage are built once per array: two filters of equal
+    sensor sets (not the same objects) share them, a changed half-width gets its own, and
+    what is shared cannot be written."""
+    a, b = SafetyFilter(FilterConfig()), SafetyFilter(FilterConfig())
+    a.filter(np.zeros(3), scan_of())
+    b.filter(np.zeros(3), scan_of(sensors=tuple(dataclasses.replace(s) for s in ring)))
+    assert b._layout.braking is a._layout.braking
+    assert b._layout.coverage is a._layout.coverage
+    wider = tuple(dataclasses.replace(s, half_width=s.half_width + 0.01) for s in ring)
+    c = SafetyFilter(FilterConfig())
+    c.filter(np.zeros(3), scan_of(sensors=wider))
+    assert c._layout.braking is not a._layout.braking
+    cone = a._layout.braking
+    for arr in (cone.frames, cone.half_a, cone.half_b, cone.sensor_index, cone.corner_index):
+        assert not arr.flags.writeable
 
 
 def test_speed_box_clips_pilot(scan_of):

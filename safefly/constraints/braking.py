@@ -143,7 +143,10 @@ class BrakingCone:
         self._c_fac = k * 3
         self._c_full = k * 4
         self._offset = np.arange(n) * self.n_levels - 1
-        for a in (self._table, self._offset, self._edges):
+        for a in (self._table, self._offset, self._edges, self._deltas):
+            a.flags.writeable = False
+        # read-only throughout: filters of equal arrays share one BrakingCone
+        for a in (self.frames, self.half_a, self.half_b, self.sensor_index, self.corner_index):
             a.flags.writeable = False
 
     def levels(self, widen_range: np.ndarray) -> np.ndarray:

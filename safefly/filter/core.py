@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from collections.abc import Callable, Sequence
@@ -63,7 +64,8 @@ class _Layout:
         self.key = _layout_key(scan)
         self.names = tuple(s.name for s in scan.sensors)
         n_az, n_el = cfg.cone_samples
-        self.braking = BrakingCone(scan.sensors, cfg.radius, n_az, n_el)
+        shape = _ArrayShape(scan.sensors)
+        self.braking = _braking_cone(shape, cfg.radius, n_az, n_el)
         self.targets = None
         if scan.mode == "targets" and cfg.max_targets > 0:
             self.targets = TargetCones(
@@ -75,7 +77,7 @@ class _Layout:
                 cfg.a_brake,
                 cfg.t_delay,
             )
-        self.coverage = Coverage(scan.sensors, cfg.blind_margin) if cfg.blind_zones else None
+        self.coverage = _coverage(shape, cfg.blind_margin) if cfg.blind_zones else None
         self.home = 0
         self.mb = self.braking.m
         self.mt = self.targets.m if self.targets is not None else 0
@@ -185,6 +187,39 @@ class _Layout:
             ub_out[4] = 0.0
         else:
             ub_out[4] = math.inf
+
+
+class _ArrayShape:
+    """A sensor set, hashed and compared by the exact values its geometry tables come
+    from (names, boresights, half-angles, ranges), so that equal arrays share them."""
+
+    __slots__ = ("_key", "sensors")
+
+    def __init__(self, sensors: tuple[SensorSpec, ...]) -> None:
+        self.sensors = sensors
+        self._key = tuple(
+            (s.name, tuple(s.boresight.tolist()), s.half_width, s.half_height, s.max_range)
+            for s in sensors
+        )
+
+    def __hash__(self) -> int:
+        return hash(self._key)
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, _ArrayShape) and other._key == self._key
+
+
+# The braking-cone tables and the coverage depend on the array and a few numbers only and
+# are never written after they are built (the tables are read-only arrays), so layouts of
+# equal arrays share them: a campaign's flights build them once per worker, not per flight.
+@functools.lru_cache(maxsize=8)
+def _braking_cone(shape: _ArrayShape, radius: float, n_az: int, n_el: int) -> BrakingCone:
+    return BrakingCone(shape.sensors, radius, n_az, n_el)
+
+
+@functools.lru_cache(maxsize=8)
+def _coverage(shape: _ArrayShape, margin: float) -> Coverage:
+    return Coverage(shape.sensors, margin)
 
 
 def _layout_key(scan: RadarScan) -> tuple:

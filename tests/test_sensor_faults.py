@@ -243,11 +243,30 @@ def test_memory_adds_a_reading_once_and_holds_a_miss_at_it(skip_explained: bool)
     assert 2.5 - 0.3 <= out[0] <= 2.5 + 0.3
 
 
+def _voxel_keys(q: np.ndarray, voxel: float) -> np.ndarray:
+    """Voxel indices ``floor(x / voxel)`` packed as digits of base 2²¹, shape (k,)."""
+    ijk = np.floor(q / voxel).astype(np.int64)
+    return ijk[:, 0] * (1 << 42) + ijk[:, 1] * (1 << 21) + ijk[:, 2]
+
+
+def test_memory_points_take_their_groups_radius_and_owner() -> None:
+    """A range reading's samples come in groups (one per sensor): each new point gets its
+    group's radius and owner and the key of its voxel, also at negative coordinates."""
+    mem, _ = _memory()
+    q = np.array([[-0.2, 0.1, 3.0], [1.2, -3.7, 0.0], [2.6, 2.6, 2.6]])
+    q = np.concatenate([q, q + 10.0])  # two groups of three, six voxels
+    mem._add(q, np.array([0.1, 0.4]), np.array([3, -1]), 3, 0.5)
+    assert mem.keys.tolist() == _voxel_keys(q, mem.config.voxel).tolist()
+    assert mem._owner[:6].tolist() == [3, 3, 3, -1, -1, -1]
+    assert mem._ang[:6].tolist() == [0.1, 0.1, 0.1, 0.4, 0.4, 0.4]
+    assert mem._t[:6].tolist() == [0.5] * 6
+
+
 def test_memory_voxel_lookup_matches_a_list_of_keys() -> None:
     """Batches of points (repeats within and across batches) with drops in between, a
     small ``max_points``: the memory keeps exactly the voxels a plain insertion-ordered
     list keeps (one point per voxel, the first sample of a voxel wins, oldest evicted)."""
-    from safefly.radar.persistence import _KEY_DIGITS, PointMemoryConfig
+    from safefly.radar.persistence import PointMemoryConfig
 
     mem, _ = _memory()
     mem.config = PointMemoryConfig(max_points=200)
@@ -257,8 +276,8 @@ def test_memory_voxel_lookup_matches_a_list_of_keys() -> None:
     for k in range(80):
         q = rng.uniform(0.0, 6.0, (60, 3))
         q[30:] = q[:30] + rng.uniform(-0.2, 0.2, (30, 3))  # near repeats
-        keys = (np.floor(q / mem.config.voxel).astype(np.int64) @ _KEY_DIGITS).tolist()
-        mem._add(q, np.full(60, 0.1), np.zeros(60, dtype=np.int64), 0.1 * k)
+        keys = _voxel_keys(q, mem.config.voxel).tolist()
+        mem._add(q, np.full(60, 0.1), np.zeros(60, dtype=np.int64), 1, 0.1 * k)
         for key in keys:
             if key not in ref:
                 ref.append(key)
@@ -290,7 +309,7 @@ def test_memory_judges_every_point_as_a_direct_reading_of_the_rules_does() -> No
         R = rotation_zxy(rng.uniform(-0.4, 0.4, 3) * [1, 1, 8])
         m = 300
         q = p + rng.normal(size=(m, 3)) * rng.uniform(0.5, 4.0, (m, 1))
-        mem._add(q, np.full(m, 0.1), rng.integers(-1, n, m), 0.0)
+        mem._add(q, np.full(m, 0.1), rng.integers(-1, n, m), 1, 0.0)
         m = len(mem)
         mem._clear[:m] = rng.integers(0, 3, m) * (trial % 2)
         owner, clear0 = mem._owner[:m].copy(), mem._clear[:m].copy()

@@ -37,7 +37,7 @@ so the memory may hold a sector whose obstacle has only moved to the edge of its
 The work per scan is two compiled passes (numba) over buffers of ``max_points`` rows:
 the judge (face tests of every point within reach against every pyramid, the hold / seen
 / beyond logic of the (sensor, point) pairs inside a view, the blind points, the drop of
-the cleared ones), then the voxel look-up of the new points in the sorted keys kept
+the cleared ones), then the voxel keys of the new points, their look-up in the sorted keys kept
 between scans and their insertion.
 """
 
@@ -101,7 +101,7 @@ class PointMemoryConfig:
 
 
 #: Weights that pack a voxel's (i, j, k), each within ±2²⁰, into one int64 key.
-_KEY_DIGITS = np.array([1 << 42, 1 << 21, 1], dtype=np.int64)
+_KEY_X, _KEY_Y = 1 << 42, 1 << 21
 #: No blind points (read-only).
 _NO_POINTS = (np.zeros(0), np.zeros((0, 3)), np.zeros(0))
 for _a in _NO_POINTS:
@@ -239,12 +239,11 @@ class PointMemory:
                     u = g[:, 1:] / np.linalg.norm(g[:, 1:], axis=1, keepdims=True)
                     q = p + (g[:, :1] * u) @ R.T
                     a = g[:, 0] * math.sin(target_angle)
-                    self._add(q, a, np.full(len(g), -1), t)
+                    self._add(q, a, np.full(len(g), -1), 1, t)
             else:
-                m = self._grids.shape[1]
                 ri = r[read]
                 q = p + (ri[:, None, None] * self._grids[read]).reshape(-1, 3) @ R.T
-                self._add(q, np.repeat(ri * self._angles[read], m), np.repeat(read, m), t)
+                self._add(q, ri * self._angles[read], read, self._grids.shape[1], t)
         return out, held
 
     def _judge(
@@ -294,15 +293,16 @@ class PointMemory:
         if len(d):
             self._blind = (d, u, ang)
 
-    def _add(self, q: np.ndarray, ang: np.ndarray, owner: np.ndarray, t: float) -> None:
-        """Add points; one falling in the voxel of a remembered point is that point."""
-        # voxel indices as digits of base 2²¹ (one key per voxel inside ±500 km)
-        keys = np.floor(q * (1.0 / self.config.voxel)).astype(np.int64) @ _KEY_DIGITS
+    def _add(self, q: np.ndarray, ang: np.ndarray, owner: np.ndarray, m: int, t: float) -> None:
+        """Add points ``q`` (k·m, 3), in ``k`` groups of ``m`` with the radius ``ang`` (k,)
+        and ``owner`` (k,) of each group; one falling in the voxel of a remembered point is
+        that point."""
         self._n = _add_points(
             kernel_array(q),
-            keys,
             kernel_array(ang),
             kernel_array(owner, np.int64),
+            int(m),
+            1.0 / self.config.voxel,
             t,
             self._n,
             self._q,
@@ -505,9 +505,10 @@ def _compact(
 @jit
 def _add_points(
     q: np.ndarray,
-    new_keys: np.ndarray,
-    new_ang: np.ndarray,
-    new_owner: np.ndarray,
+    group_ang: np.ndarray,
+    group_owner: np.ndarray,
+    m: int,
+    inv_voxel: float,
     t: float,
     n: int,
     points: np.ndarray,
@@ -520,10 +521,18 @@ def _add_points(
 ) -> int:
     """:meth:`PointMemory._add`, compiled: append the points ``q`` (k, 3) whose voxel key
     is neither remembered (among the buffers' first ``n``) nor that of an earlier one of
-    ``q``, oldest dropped beyond the buffers' size, and keep ``sorted_keys`` sorted.
+    ``q``, oldest dropped beyond the buffers' size, and keep ``sorted_keys`` sorted; point
+    ``i`` takes the radius and owner of group ``i // m``. A voxel's key packs its indices
+    ``floor(x / voxel)`` as digits of base 2²¹ (one key per voxel inside ±500 km).
     Returns the number of points in use."""
     cap = len(keys)
-    k = len(new_keys)
+    k = len(q)
+    new_keys = np.empty(k, dtype=np.int64)
+    for i in range(k):
+        vx = np.int64(np.floor(q[i, 0] * inv_voxel))
+        vy = np.int64(np.floor(q[i, 1] * inv_voxel))
+        vz = np.int64(np.floor(q[i, 2] * inv_voxel))
+        new_keys[i] = vx * _KEY_X + vy * _KEY_Y + vz
     fresh = np.empty(k, dtype=np.int64)  # indices into q of the points to add
     c = 0
     for i in range(k):
@@ -553,7 +562,9 @@ def _add_points(
     for f in range(first, c):
         i = fresh[f]
         points[n, 0], points[n, 1], points[n, 2] = q[i, 0], q[i, 1], q[i, 2]
-        owner[n], clear[n], stamp[n], ang[n], keys[n] = new_owner[i], 0, t, new_ang[i], new_keys[i]
+        g = i // m  # the reading the point belongs to
+        owner[n], ang[n] = group_owner[g], group_ang[g]
+        clear[n], stamp[n], keys[n] = 0, t, new_keys[i]
         n += 1
     if drop:
         sorted_keys[:n] = np.sort(keys[:n])

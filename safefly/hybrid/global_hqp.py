@@ -244,12 +244,13 @@ class GlobalHQP:
         r = self.config.radius
         c = np.full(self.m_obst, np.inf)
         n = np.zeros((self.m_obst, 3))
-        c[0:6] = np.concatenate([p, self.size - p])[[0, 3, 1, 4, 2, 5]] - r
+        (px, py, pz), (sx, sy, sz) = p.tolist(), self.size.tolist()
+        c[0:6] = (px - r, (sx - px) - r, py - r, (sy - py) - r, pz - r, (sz - pz) - r)
         n[0:6] = self._face_n
         if self.n_obs:
             d = np.asarray(self.world.obstacle_distances(p + self._fd), dtype=float)[:, 1:]  # type: ignore[attr-defined]
             grad = (d[1:4] - d[4:7]) / (2.0 * _FD_STEP)
-            norm = np.linalg.norm(grad, axis=0)
+            norm = np.sqrt((grad[0] * grad[0] + grad[1] * grad[1]) + grad[2] * grad[2])
             norm = np.where(norm > 1e-9, norm, 1.0)
             c[6 : 6 + self.n_obs] = d[0] - r
             n[6 : 6 + self.n_obs] = (grad / norm).T
@@ -367,7 +368,11 @@ class GlobalHQP:
         if v is None:
             return GlobalStep(np.zeros(3), False, "stop", (), cmin, us)
         slack = self.ub[: self.m_obst] - self.cascade.hard_A[: self.m_obst] @ v
-        binding = tuple(self.names[i] for i in np.flatnonzero(use & (slack < 1e-4)))
+        binding = tuple(
+            name
+            for name, u, s in zip(self.names, use.tolist(), slack.tolist(), strict=True)
+            if u and s < 1e-4
+        )
         if binding and status == "free":
             status = "sliding"
         return GlobalStep(v, ok, status, binding, cmin, us)

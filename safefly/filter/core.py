@@ -210,8 +210,9 @@ class _ArrayShape:
 
 
 # The braking-cone tables and the coverage depend on the array and a few numbers only and
-# are never written after they are built (the tables are read-only arrays), so layouts of
-# equal arrays share them: a campaign's flights build them once per worker, not per flight.
+# nothing writes them after they are built (the BrakingCone's arrays are read-only; the
+# coverage's stay writeable because a kernel takes them), so layouts of equal arrays share
+# them: a campaign's flights build them once per worker, not per flight.
 @functools.lru_cache(maxsize=8)
 def _braking_cone(shape: _ArrayShape, radius: float, n_az: int, n_el: int) -> BrakingCone:
     return BrakingCone(shape.sensors, radius, n_az, n_el)

@@ -2,7 +2,9 @@
 
 Flies a straight line past the thesis-reactive-2 valves (30 x 30 x 20 m tank, 0.25 m
 cells) with a slowly turning, slightly tilted body, and prints the median and p99 time
-of one update [µs] for the six-sector ring and for the ring plus up/down sensors.
+of one update [µs] for the six-sector ring and for the ring plus up/down sensors, with
+the median over the flown controller tick measured first in the same run (the tick of
+``radar_speed.py``: ``SafetyController.update`` on ``valve-push``).
 
 Usage::
 
@@ -15,6 +17,7 @@ import argparse
 import time
 
 import numpy as np
+from radar_speed import flown_tick  # benchmarks/ is the script's directory
 
 from safefly.radar import FreeSpaceMemory, RadarArray, RadarConfig, RadarFaults
 from safefly.scenarios import load_scenario
@@ -44,10 +47,16 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scans", type=int, default=400)
     args = parser.parse_args()
+    tick, tick99 = flown_tick()
+    label = "flown controller tick (valve-push, targets, memory, hold)"
+    print(f"{label}: {tick:5.0f} / {tick99:5.0f} µs")
     for up_down in (False, True):
         med, p99, det = run(args.scans, up_down)
         label = "6 sectors + up/down" if up_down else "6 sectors"
-        print(f"{label:20s}: median {med:5.0f} µs, p99 {p99:5.0f} µs ({det:.1f} detecting)")
+        print(
+            f"{label:20s}: median {med:5.0f} µs, p99 {p99:5.0f} µs ({det:.1f} detecting), "
+            f"{med / tick:.2f} of the flown tick"
+        )
 
 
 if __name__ == "__main__":

@@ -22,6 +22,12 @@ from safefly.sim.metrics import metrics
 POSITION_TOL = 0.03
 #: Largest difference of the minimum clearance [m].
 CLEARANCE_TOL = 0.005
+#: Scenes that are mirror-symmetric about the vertical plane ``x = value`` through the
+#: start: their two mirror-image flights are the same behaviour. Backing away from the
+#: wall of ``filter-wall``, a tie between mirror-image candidates (remembered points)
+#: sends the drone to one side, and the solvers' last bits decide which (measured: the
+#: OSQP flight is 0.34 m from the DAQP flight and 5 mm from its mirror image).
+MIRROR_X = {"filter-wall": 10.0}
 
 FAST = [("filter-valve", None), ("filter-wallfollow", 8.0)]
 SLOW = [
@@ -46,7 +52,12 @@ def _same_flight(name: str, duration: float | None, position_tol: float = POSITI
     assert abs(m_o["min_clearance"] - m_d["min_clearance"]) <= CLEARANCE_TOL, name
     assert abs(m_o["d_safe_violation"] - m_d["d_safe_violation"]) <= CLEARANCE_TOL, name
     assert len(log_o.t) == len(log_d.t)
-    gap = np.abs(np.asarray(log_o.position) - np.asarray(log_d.position)).max()
+    pos_o, pos_d = np.asarray(log_o.position), np.asarray(log_d.position)
+    gap = np.abs(pos_o - pos_d).max()
+    if name in MIRROR_X:
+        mirrored = pos_d.copy()
+        mirrored[:, 0] = 2.0 * MIRROR_X[name] - mirrored[:, 0]
+        gap = min(gap, np.abs(pos_o - mirrored).max())
     assert gap <= position_tol, f"{name}: flights {gap:.4f} m apart"
     status_o, status_d = list(log_o.status), list(log_d.status)
     same = np.mean([a == b for a, b in zip(status_o, status_d, strict=True)])

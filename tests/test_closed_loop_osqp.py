@@ -24,9 +24,10 @@ POSITION_TOL = 0.03
 CLEARANCE_TOL = 0.005
 #: Scenes that are mirror-symmetric about the vertical plane ``x = value`` through the
 #: start: their two mirror-image flights are the same behaviour. Backing away from the
-#: wall of ``filter-wall``, a tie between mirror-image candidates (remembered points)
-#: sends the drone to one side, and the solvers' last bits decide which (measured: the
-#: OSQP flight is 0.34 m from the DAQP flight and 5 mm from its mirror image).
+#: wall of ``filter-wall`` the rows of both front-oblique sectors bind, the straight-back
+#: command falls to one side, and the flights' last bits decide which (measured: 3e-5 m
+#: apart before 9 s; at the end the OSQP flight is 0.34 m from the DAQP flight and 5 mm
+#: from its mirror image).
 MIRROR_X = {"filter-wall": 10.0}
 
 FAST = [("filter-valve", None), ("filter-wallfollow", 8.0)]

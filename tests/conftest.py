@@ -15,6 +15,7 @@ import pytest
 from hypothesis import settings
 
 from safefly.radar import RadarConfig, RadarScan, SensorSpec, sensor_specs
+from safefly.scenarios import simulator
 
 settings.register_profile("safefly", derandomize=True)
 settings.load_profile("safefly")
@@ -49,3 +50,26 @@ def scan_of(ring: tuple[SensorSpec, ...]) -> Callable[..., RadarScan]:
         return RadarScan.from_ranges(values, specs, **kw)
 
     return build
+
+
+@pytest.fixture
+def fly_recording() -> Callable[..., tuple[Any, list[tuple[float, Any]]]]:
+    """``fly_recording(scenario) -> (log, results)``: fly ``scenario`` closed loop and keep
+    every :class:`~safefly.filter.FilterResult` of its controller's radar filter with the
+    scan time, ``results = [(t, result), ...]``."""
+
+    def fly(scenario: Any) -> tuple[Any, list[tuple[float, Any]]]:
+        sim = simulator(scenario)
+        filt = sim.controller.filter
+        inner = filt.filter
+        results: list[tuple[float, Any]] = []
+
+        def recorded(cmd: Any, scan: RadarScan, *args: Any, **kw: Any) -> Any:
+            res = inner(cmd, scan, *args, **kw)
+            results.append((float(scan.t), res))
+            return res
+
+        filt.filter = recorded
+        return sim.run(), results
+
+    return fly

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from safefly import RadarScan, SafetyFilter
-from safefly.scenarios import load_scenario, simulator
+from safefly.scenarios import load_scenario
 from safefly.sim import metrics
 
 
@@ -37,30 +37,19 @@ def test_a_roof_read_2_m_above_caps_level_flight(direction, quoted):
     assert res.rows.margin((limit + 0.01) * a).min() < 0.0
 
 
-def test_the_y_step_without_the_memory_is_held_by_the_wall_sector_and_the_roof():
+def test_the_y_step_without_the_memory_is_held_by_the_wall_sector_and_the_roof(fly_recording):
     sc = load_scenario("pid-step")
     sc = dataclasses.replace(
         sc, algorithm="safefly", filter={**sc.filter, "persistence": False}, duration=14.0
     )
-    sim = simulator(sc)
-    filt = sim.controller.filter
-    seen: list[tuple[float, tuple[str, ...], np.ndarray]] = []
-    inner = filt.filter
-
-    def recorded(cmd, scan, state=None, tasks=(), **kw):
-        res = inner(cmd, scan, state, tasks, **kw)
-        seen.append((float(scan.t), res.active, res.velocity.copy()))
-        return res
-
-    filt.filter = recorded
-    log = sim.run()
+    log, seen = fly_recording(sc)
     assert not metrics(log, sc)["collided"]
-    t = np.array([s[0] for s in seen])
-    wall = np.array(["braking:s2" in s[1] for s in seen])
-    roof = np.array(["braking:up" in s[1] for s in seen])
+    t = np.array([ts for ts, _ in seen])
+    wall = np.array(["braking:s2" in res.active for _, res in seen])
+    roof = np.array(["braking:up" in res.active for _, res in seen])
     assert wall[(t >= 0.5) & (t <= 12.0)].mean() >= 0.95
     assert not roof[(t >= 1.0) & (t < 5.5)].any() and roof[(t >= 6.0) & (t <= 11.0)].all()
-    speed = {round(s[0], 2): float(np.linalg.norm(s[2])) for s in seen}
+    speed = {round(ts, 2): float(np.linalg.norm(res.velocity)) for ts, res in seen}
     assert round(speed[1.0], 2) == 0.63 and round(speed[10.0], 1) == 1.0
     k10 = int(np.argmin(np.abs(log.t - 10.0)))
     assert round(float(log.position[k10, 0]), 1) == 2.6  # from the wall at x = 0

@@ -9,7 +9,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from safefly.scenarios import load_scenario, simulate, simulator
+from safefly.scenarios import load_scenario, simulate
 from safefly.sim.metrics import metrics
 
 
@@ -53,36 +53,22 @@ def test_the_range_wall_follow(persistence, path, speed):
 
 
 @pytest.mark.parametrize(("persistence", "speed"), [(None, 0.49), (False, 1.7)])
-def test_backing_away_from_the_wall(persistence, speed):
+def test_backing_away_from_the_wall(persistence, speed, fly_recording):
     """Full stick back from the wall of ``filter-wall`` (from 9 s): the up and down
     sensors' own patch samples, left in free space above and below the drone, hold them
     and brake the retreat (docs/safety.md)."""
     sc = load_scenario("filter-wall")
     if persistence is not None:
         sc = dataclasses.replace(sc, filter={**sc.filter, "persistence": persistence})
-    sim = simulator(sc)
-    filt = sim.controller.filter
-    inner = filt.filter
-    held, active, ticks = {"up": 0, "down": 0}, {"braking:down": 0}, [0]
-
-    def recorded(cmd, scan, state=None, tasks=(), **kw):
-        res = inner(cmd, scan, state, tasks, **kw)
-        if 9.0 <= float(scan.t) <= 12.0:
-            ticks[0] += 1
-            for name in held:
-                held[name] += name in res.held_sensors
-            active["braking:down"] += "braking:down" in res.active
-        return res
-
-    filt.filter = recorded
-    log = sim.run()
+    log, seen = fly_recording(sc)
     m = metrics(log, sc)
     assert not m["collided"] and m["min_clearance"] >= sc.d_safe - 0.05
-    back = log.t >= 9.0
-    mean = -float(log.velocity[back, 1].mean())
+    back = [res for t, res in seen if 9.0 <= t <= 12.0]
+    held = {name: sum(name in res.held_sensors for res in back) for name in ("up", "down")}
+    mean = -float(log.velocity[log.t >= 9.0, 1].mean())
     if persistence is None:
         assert round(mean, 2) == speed
-        assert ticks[0] == 60 and held == {"up": 49, "down": 51}
-        assert active["braking:down"] == 41
+        assert len(back) == 60 and held == {"up": 49, "down": 51}
+        assert sum("braking:down" in res.active for res in back) == 41
     else:
         assert round(mean, 1) == speed and held == {"up": 0, "down": 0}

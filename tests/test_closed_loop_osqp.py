@@ -23,11 +23,11 @@ POSITION_TOL = 0.03
 #: Largest difference of the minimum clearance [m].
 CLEARANCE_TOL = 0.005
 #: Scenes that are mirror-symmetric about the vertical plane ``x = value`` through the
-#: start: their two mirror-image flights are the same behaviour. Backing away from the
-#: wall of ``filter-wall`` the rows of both front-oblique sectors bind, the straight-back
-#: command falls to one side, and the flights' last bits decide which (measured: 3e-5 m
-#: apart before 9 s; at the end the OSQP flight is 0.34 m from the DAQP flight and 5 mm
-#: from its mirror image).
+#: start: their two mirror-image flights are the same behaviour. When the stick of
+#: ``filter-wall`` reverses at 9 s the drone turns to face its new direction of travel, a
+#: half turn either way: clockwise with DAQP, anticlockwise with OSQP (the flights are
+#: 3e-5 m apart before 9 s; at the end the OSQP flight is 0.34 m from the DAQP flight and
+#: 5 mm from its mirror image).
 MIRROR_X = {"filter-wall": 10.0}
 
 FAST = [("filter-valve", None), ("filter-wallfollow", 8.0)]

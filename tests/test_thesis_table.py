@@ -105,16 +105,28 @@ def test_cells_report_errors_stops_and_misses() -> None:
 
 
 @pytest.mark.parametrize(
-    ("key", "time_s", "clearance", "path"),
-    [("pid-wall", 33.95, 2.67, 2.0), ("full", 49.74, 1.70, 98.8)],
+    ("key", "column", "time_s", "clearance", "path"),
+    [
+        ("pid-wall", "same", 33.95, 2.67, 2.0),
+        ("full", "same", 49.74, 1.70, 98.8),
+        ("pid-none", "targets", 8.94, 1.70, 16.0),
+        ("nsb-ta3", "same", 9.96, 1.70, 17.2),
+        ("reactive-1", "same", 14.33, 2.97, 25.1),
+        ("reactive-2", "same", 25.03, 3.12, 41.2),
+        ("reactive-1", "targets", 8.68, 2.21, 18.2),
+        ("reactive-2", "targets", 8.09, 1.62, 17.3),
+        pytest.param("square", "same", 33.73, 1.70, 64.1, marks=pytest.mark.slow),  # 15 s
+    ],
 )
-def test_safefly_cells_the_readme_quotes(key, time_s, clearance, path) -> None:
-    """README Table 6.1, column "safefly, same sensor": the wall-override row (range radar,
-    held back by the detection memory) and the full inspection (its landing capped by the
-    braking law), at the table's precision."""
+def test_safefly_cells_the_readme_quotes(key, column, time_s, clearance, path) -> None:
+    """README Table 6.1 and docs/hybrid.md, safefly's cells at the table's precision: the
+    wall-override row (range radar, held back by the detection memory), the full
+    inspection (its landing capped by the braking law), the y-step with bearings, the
+    tuned NSB step, and both reactive rows with the boolean radar and with bearings (the
+    VO rows: ``tests/test_hybrid_vo_rows.py``)."""
     row = next(r for r in tt.ROWS if r.key == key)
-    _thesis, safefly, _targets, _sensor, _dur = tt.row_jobs(row)
-    out = tt.run_job(safefly)
+    _thesis, safefly, targets, _sensor, _dur = tt.row_jobs(row)
+    out = tt.run_job(safefly if column == "same" else targets)
     assert out.error == "" and not out.violated
     assert out.time_s == pytest.approx(time_s, abs=0.005)
     assert round(out.min_clearance, 2) == clearance

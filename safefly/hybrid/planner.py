@@ -186,6 +186,10 @@ class GridPlanner:
         self.config = config or PlannerConfig()
         self.size = np.asarray(getattr(world, "tank").size, dtype=float)  # noqa: B009
         self._n_obs = len(getattr(world, "obstacles"))  # noqa: B009
+        cfg = self.config
+        # no decision of the planner changes with a body clearance beyond
+        # preferred + tolerance: local points farther than this need not be found
+        self._decisive = cfg.preferred + cfg.tolerance + cfg.radius + 0.1
 
     # ------------------------------------------------------------ clearance
     @staticmethod
@@ -194,7 +198,11 @@ class GridPlanner:
             return None
         return cKDTree(np.asarray(points, dtype=float).reshape(-1, 3))
 
-    def _clearance(self, pts: np.ndarray, tree: cKDTree | None) -> np.ndarray:
+    def _clearance(
+        self, pts: np.ndarray, tree: cKDTree | None, reach: float = math.inf
+    ) -> np.ndarray:
+        """Body clearances [m] of ``pts`` (N, 3), shape (N,); local points farther than
+        ``reach`` [m] from a position are not looked for."""
         x = np.asarray(pts, dtype=float).reshape(-1, 3)
         c = np.minimum.reduce(
             [
@@ -209,7 +217,7 @@ class GridPlanner:
             d = np.asarray(self.world.obstacle_distances(x), dtype=float)[:, 1:]  # type: ignore[attr-defined]
             c = np.minimum(c, d.min(axis=1))
         if tree is not None and x.shape[0]:
-            dq, _ = tree.query(x)
+            dq, _ = tree.query(x, distance_upper_bound=reach)
             c = np.minimum(c, dq)
         return c - self.config.radius
 
@@ -218,17 +226,40 @@ class GridPlanner:
         and the local points ``points`` (k, 3); the floor is ignored. Shape (N,)."""
         return self._clearance(pts, self._tree(points))
 
-    def _segment_min(self, a: np.ndarray, b: np.ndarray, tree: cKDTree | None) -> np.ndarray:
-        """Clearances [m] sampled every ``step`` along ``a``–``b`` (3,), shape (n,)."""
-        n = max(2, math.ceil(float(np.linalg.norm(b - a)) / self.config.step) + 1)
-        s = np.linspace(0.0, 1.0, n)[:, None]
-        return self._clearance(a + s * (b - a), tree)
+    def _segments_ok(
+        self, a: np.ndarray, ends: np.ndarray, needs: np.ndarray, tree: cKDTree | None
+    ) -> np.ndarray:
+        """Whether each segment ``a``–``ends[k]`` keeps ``needs[k]`` [m]; shape (m,).
 
-    def _segment_ok(self, a: np.ndarray, b: np.ndarray, need: float, tree: cKDTree | None) -> bool:
-        """Whether ``a``–``b`` keeps ``need`` [m]; from a start inside ``need`` it may only
-        not get closer than it starts."""
-        c = self._segment_min(a, b, tree)
-        return bool(np.all(c[1:] >= min(float(c[0]), need) - _EPS))
+        Clearances are sampled every ``step`` along each segment (both ends included),
+        all segments in one clearance query. From a start inside ``needs[k]`` a segment
+        may only not get closer than it starts.
+        """
+        step = self.config.step
+        d = ends - a
+        n = [max(2, math.ceil(float(np.linalg.norm(e)) / step) + 1) for e in d]
+        s = np.concatenate([np.linspace(0.0, 1.0, k) for k in n])
+        cuts = np.concatenate([[0], np.cumsum(n)])
+        c = self._clearance(a + s[:, None] * np.repeat(d, n, axis=0), tree, self._decisive)
+        first = cuts[:-1]
+        floor = np.repeat(np.minimum(c[first], needs) - _EPS, n)
+        short = c < floor
+        short[first] = False
+        return np.add.reduceat(short, first) == 0
+
+    def _farthest_ok(
+        self, a: np.ndarray, ends: np.ndarray, needs: np.ndarray, tree: cKDTree | None
+    ) -> int:
+        """Index of the first segment ``a``–``ends[k]`` that keeps ``needs[k]`` (see
+        :meth:`_segments_ok`), trying them in order in growing batches; -1 if none."""
+        k, size = 0, 4
+        while k < ends.shape[0]:
+            ok = self._segments_ok(a, ends[k : k + size], needs[k : k + size], tree)
+            if ok.any():
+                return k + int(np.argmax(ok))
+            k += size
+            size *= 2
+        return -1
 
     def blocked(self, a: np.ndarray, b: np.ndarray, points: np.ndarray | None = None) -> bool:
         """Whether the segment ``a``–``b`` (3,) comes closer than ``clearance`` to anything.
@@ -238,12 +269,14 @@ class GridPlanner:
         """
         a = np.asarray(a, dtype=float)
         b = np.asarray(b, dtype=float)
-        return not self._segment_ok(a, b, self.config.clearance, self._tree(points))
+        need = np.array([self.config.clearance])
+        return not self._segments_ok(a, b[None, :], need, self._tree(points))[0]
 
-    def _need(self, kept: float) -> float:
-        """Clearance [m] a shortcut must keep when the vertices it replaces kept ``kept``."""
+    def _need(self, kept: np.ndarray) -> np.ndarray:
+        """Clearances [m] shortcuts must keep when the vertices they replace kept ``kept``
+        (m,)."""
         cfg = self.config
-        return max(cfg.clearance, min(kept - cfg.tolerance, cfg.preferred))
+        return np.maximum(cfg.clearance, np.minimum(kept - cfg.tolerance, cfg.preferred))
 
     # ------------------------------------------------------------ search
     def plan(
@@ -319,7 +352,7 @@ class GridPlanner:
         xs = (np.arange(nx) + 0.5) * h
         ys = (np.arange(ny) + 0.5) * h
         grid = np.stack(np.meshgrid(xs, ys, zs, indexing="ij"), axis=-1).reshape(-1, 3)
-        c_grid = self._clearance(grid, tree)
+        c_grid = self._clearance(grid, tree, self._decisive)
         free = c_grid >= cfg.node_clearance
         factor = cfg.cost_factor(c_grid)
         shape = (nx, ny, nz)
@@ -422,19 +455,18 @@ class GridPlanner:
             return self._resample(path)
         if tree is None:
             tree = self._tree(points)
-        c = self._clearance(path, tree)
+        c = self._clearance(path, tree, self._decisive)
         keep = [0]
         i = 0
         last = path.shape[0] - 1
-        while i < last:
-            nxt = i + 1
-            for j in range(last, i + 1, -1):
-                kept = float(c[i + 1 : j].min())
-                if self._segment_ok(path[i], path[j], self._need(kept), tree):
-                    nxt = j
-                    break
-            keep.append(nxt)
-            i = nxt
+        while i < last - 1:
+            # shortcuts i → j for j = last … i + 2, each keeping what c[i+1 : j] kept
+            kept = np.minimum.accumulate(c[i + 1 : last])[::-1]
+            k = self._farthest_ok(path[i], path[last : i + 1 : -1], self._need(kept), tree)
+            i = i + 1 if k < 0 else last - k
+            keep.append(i)
+        if i < last:
+            keep.append(last)
         return self._resample(path[keep])
 
     def _resample(self, path: np.ndarray) -> np.ndarray:
@@ -484,9 +516,10 @@ class GridPlanner:
         near = later[d2 <= self.config.horizon**2]
         if near.size == 0:
             return path[later[0]].copy()
-        c = self._clearance(path[seg + 1 : near[-1] + 1], tree)
+        c = self._clearance(path[seg + 1 : near[-1] + 1], tree, self._decisive)
         run = np.minimum.accumulate(c)
-        for j in near[::-1]:
-            if self._segment_ok(p0, path[j], self._need(float(run[j - seg - 1])), tree):
-                return path[j].copy()
+        far = near[::-1]
+        k = self._farthest_ok(p0, path[far], self._need(run[far - seg - 1]), tree)
+        if k >= 0:
+            return path[far[k]].copy()
         return path[later[0]].copy()

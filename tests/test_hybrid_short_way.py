@@ -150,20 +150,19 @@ def fly(name: str, mode: str):
     return sc, log, time.thread_time() - c0, spent["update"] - spent["filter"]
 
 
-# (scenario, radar mode, path bound as a multiple of the reference, and the ratio and
-# time to the goal docs/hybrid.md quotes)
+#: The path flown until the goal is first reached, at most this multiple of the reference.
+PATH_BOUND = 1.25
+# (scenario, radar mode, and the path ratio and time to the goal docs/hybrid.md quotes)
 CASES = [
-    ("hybrid-pipes", "range", 1.25, 1.182, 15.3),
-    ("hybrid-pipes", "targets", 1.25, 1.127, 9.9),
-    ("hybrid-field", "targets", 1.25, 1.158, 10.9),
-    # without bearings a range reading is an arc across a 60° sector; the field's gaps
-    # are found by crossing arcs from several poses, which costs some path
-    ("hybrid-field", "range", 1.35, 1.262, 18.4),
+    ("hybrid-pipes", "range", 1.151, 15.3),
+    ("hybrid-pipes", "targets", 1.096, 10.0),
+    ("hybrid-field", "targets", 1.155, 10.9),
+    ("hybrid-field", "range", 1.221, 17.4),
 ]
 
 
-@pytest.mark.parametrize(("name", "mode", "bound", "ratio", "at_goal"), CASES)
-def test_hybrid_takes_the_short_level_way_and_settles(name, mode, bound, ratio, at_goal):
+@pytest.mark.parametrize(("name", "mode", "ratio", "at_goal"), CASES)
+def test_hybrid_takes_the_short_level_way_and_settles(name, mode, ratio, at_goal):
     sc, log, cpu, own = fly(name, mode)
     m = metrics(log, sc)
     goal = np.asarray(sc.pilot.waypoints[-1], dtype=float)
@@ -172,7 +171,7 @@ def test_hybrid_takes_the_short_level_way_and_settles(name, mode, bound, ratio, 
     # the short way: path flown until the goal is first reached vs the reference
     flown = length(log.position[log.t <= m["time_to_goal"]])
     ref = reference_length(name)
-    assert flown <= bound * ref, f"flew {flown:.2f} m, shortest safe path {ref:.2f} m"
+    assert flown <= PATH_BOUND * ref, f"flew {flown:.2f} m, shortest safe path {ref:.2f} m"
     assert round(flown / ref, 3) == ratio and round(m["time_to_goal"], 1) == at_goal
     # the obstacles span floor to roof: no climbing over them
     assert np.max(np.abs(log.position[:, 2] - log.position[0, 2])) <= 0.5

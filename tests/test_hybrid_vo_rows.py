@@ -28,11 +28,11 @@ def _fly(name: str, algorithm: str):
 
 
 @pytest.mark.parametrize(
-    ("name", "bound"), [("thesis-vo-1", 8.9), ("thesis-vo-3", 11.6), ("thesis-vo-4", 11.45)]
+    ("name", "bound"), [("thesis-vo-1", 9.3), ("thesis-vo-3", 11.85), ("thesis-vo-4", 11.55)]
 )
 def test_vo_rows_safefly_keeps_d_safe_at_its_measured_time(name, bound):
-    # measured on this code: 8.68, 11.34 and 11.20 s (the VO: 8.33, 7.68 and 9.49 s); the
-    # runs are deterministic, the bound leaves 0.22-0.26 s for round-off between machines
+    # measured on this code: 9.09, 11.60 and 11.32 s (the VO: 8.33, 7.68 and 9.49 s); the
+    # runs are deterministic, the bound leaves 0.21-0.25 s for round-off between machines
     sc, log, m, clear = _fly(name, "safefly")
     d_safe = float(sc.filter["d_safe"])
     assert not m["collided"] and clear >= d_safe - TOL

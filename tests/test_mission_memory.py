@@ -26,7 +26,7 @@ from safefly.sim.metrics import metrics
 DATA = Path(__file__).parent / "data" / "campaign"
 
 
-@pytest.mark.parametrize(("flight", "quoted"), [("flight-000039", 1.12), ("flight-000786", 1.64)])
+@pytest.mark.parametrize(("flight", "quoted"), [("flight-000039", 1.10), ("flight-000786", 1.64)])
 def test_range_mission_keeps_d_safe_with_the_memory(flight, quoted):
     sc = load_scenario(str(DATA / f"{flight}.toml"))
     assert sc.radar.mode == "range" and "persistence" not in sc.filter
@@ -43,7 +43,7 @@ def test_the_hybrid_filter_remembers_in_every_mode():
     assert isinstance(ctl, HybridController) and ctl.filter.config.persistence
 
 
-@pytest.mark.parametrize(("flight", "quoted"), [("flight-004170", 1.58), ("flight-007088", 1.06)])
+@pytest.mark.parametrize(("flight", "quoted"), [("flight-004170", 1.59), ("flight-007088", 1.15)])
 def test_the_filters_detour_keeps_the_known_maps_limits(flight, quoted):
     sc = load_scenario(str(DATA / f"{flight}.toml"))
     assert sc.radar.mode == "targets" and sc.radar_faults.stale

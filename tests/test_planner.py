@@ -91,8 +91,8 @@ def test_wide_detour_preferred_over_hugging_when_it_costs_little():
 
 def test_weight_zero_hugs_the_minimum_and_weight_buys_clearance():
     world = cylinders((13.4, 15.0))
-    lean = GridPlanner(world, PlannerConfig(clearance=1.0, radius=R, weight=0.0))
-    wide = GridPlanner(world, PlannerConfig(clearance=1.0, radius=R, weight=6.0))
+    lean = GridPlanner(world, PlannerConfig(clearance=1.0, radius=R, prefer=0.6, weight=0.0))
+    wide = GridPlanner(world, PlannerConfig(clearance=1.0, radius=R, prefer=0.6, weight=6.0))
     a, b = lean.plan(START, GOAL), wide.plan(START, GOAL)
     assert a.ok and b.ok
     ca, cb = lean.clearance(a.path).min(), wide.clearance(b.path).min()

@@ -111,9 +111,9 @@ def test_cells_report_errors_stops_and_misses() -> None:
         ("full", "same", 49.74, 1.70, 98.8),
         ("pid-none", "targets", 8.94, 1.70, 16.0),
         ("nsb-ta3", "same", 9.96, 1.70, 17.2),
-        ("reactive-1", "same", 14.33, 2.97, 25.1),
-        ("reactive-2", "same", 25.03, 3.12, 41.2),
-        ("reactive-1", "targets", 8.68, 2.21, 18.2),
+        ("reactive-1", "same", 12.79, 2.97, 22.6),
+        ("reactive-2", "same", 17.85, 3.84, 31.1),
+        ("reactive-1", "targets", 9.09, 2.21, 18.0),
         ("reactive-2", "targets", 8.09, 1.62, 17.3),
         pytest.param("square", "same", 33.73, 1.70, 64.1, marks=pytest.mark.slow),  # 15 s
     ],

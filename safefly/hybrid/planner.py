@@ -100,7 +100,7 @@ class PlannerConfig:
     step: float = 0.1
     climb_cost: float = 3.0
     horizon: float = 6.0
-    prefer: float = 0.6
+    prefer: float = 0.4
     weight: float = 3.0
     tolerance: float = 0.05
     node_slack: float = 0.05

@@ -161,6 +161,48 @@ def test_smoothed_plans_never_go_below_the_minimum_clearance(x0, x1, gap):
     assert not pl.blocked(plan.path[0], plan.waypoint)
 
 
+def _keeps(pl: GridPlanner, a, b, need: float, points) -> bool:
+    """The shortcut rule by its definition: every clearance sampled every ``step`` along
+    ``a``–``b`` keeps ``need``, or (from a start inside it) does not get closer."""
+    n = max(2, math.ceil(float(np.linalg.norm(b - a)) / pl.config.step) + 1)
+    c = pl.clearance(a + np.linspace(0.0, 1.0, n)[:, None] * (b - a), points)
+    return bool(np.all(c[1:] >= min(float(c[0]), need) - 1e-6))
+
+
+def _need(pl: GridPlanner, kept: float) -> float:
+    cfg = pl.config
+    return max(cfg.clearance, min(kept - cfg.tolerance, cfg.preferred))
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(8, 30))
+def test_batched_shortcuts_and_lookahead_pick_the_farthest_vertex_the_rule_allows(seed, k):
+    # a random walk through random local points, smoothed and looked ahead on by the planner
+    # (segments checked in batches, far points not searched for) and by the definition
+    rng = np.random.default_rng(seed)
+    points = rng.uniform([10.0, 10.0, 9.0], [20.0, 20.0, 11.0], (40, 3))
+    path = np.cumsum(np.vstack([[10.0, 10.0, 10.0], rng.normal(0.4, 0.3, (k, 3)) * [1, 1, 0.1]]), 0)
+    pl = GridPlanner(cylinders((14.0, 17.0)), PlannerConfig(clearance=1.0, radius=R))
+    c = pl.clearance(path, points)
+    keep, i, last = [0], 0, path.shape[0] - 1
+    while i < last:
+        need = [_need(pl, float(c[i + 1 : j].min())) for j in range(last, i + 1, -1)]
+        ok = [j for j, n in zip(range(last, i + 1, -1), need, strict=True)
+              if _keeps(pl, path[i], path[j], n, points)]  # fmt: skip
+        i = ok[0] if ok else i + 1
+        keep.append(i)
+    np.testing.assert_array_equal(pl.smooth(path, points), pl._resample(path[keep]))
+    # from the first vertex: the farthest vertex within the horizon the rule allows
+    want = path[1]
+    for j in range(last, 0, -1):
+        kept = float(pl.clearance(path[1 : j + 1], points).min())
+        near = np.linalg.norm(path[j] - path[0]) <= pl.config.horizon
+        if near and _keeps(pl, path[0], path[j], _need(pl, kept), points):
+            want = path[j]
+            break
+    np.testing.assert_array_equal(pl.lookahead(path[0], path, points), want)
+
+
 # ---------------------------------------------------------------- lookahead
 def test_lookahead_sees_past_vertices_but_not_through_the_obstacle():
     pl = GridPlanner(cylinders((15.0, 15.0)), PlannerConfig(clearance=1.0, radius=R, horizon=6.0))

@@ -321,6 +321,8 @@ def test_hybrid_goes_around_a_head_on_unmapped_valve():
     m = metrics(log, sc)
     assert m["d_safe_violation"] == 0.0
     assert m["time_to_goal"] is not None and m["time_to_goal"] < 35.0
+    # as docs/hybrid.md quotes it
+    assert round(m["time_to_goal"], 1) == 11.6 and round(m["path_length"], 1) == 18.0
     # the global layer alone would fly into it (it is not on the map)
     m_g = metrics(simulate(sc, "safefly-global", duration=15.0, stop_on_collision=True), sc)
     assert m_g["collided"]

@@ -115,6 +115,9 @@ def test_cells_report_errors_stops_and_misses() -> None:
         ("reactive-2", "same", 17.85, 3.84, 31.1),
         ("reactive-1", "targets", 9.09, 2.21, 18.0),
         ("reactive-2", "targets", 8.09, 1.62, 17.3),
+        ("vo-1", "same", 9.09, 2.21, 18.0),
+        ("vo-3", "same", 11.60, 1.61, 23.0),
+        ("vo-4", "same", 11.32, 1.61, 22.8),
         pytest.param("square", "same", 33.73, 1.70, 64.1, marks=pytest.mark.slow),  # 15 s
     ],
 )
@@ -122,8 +125,8 @@ def test_safefly_cells_the_readme_quotes(key, column, time_s, clearance, path) -
     """README Table 6.1 and docs/hybrid.md, safefly's cells at the table's precision: the
     wall-override row (range radar, held back by the detection memory), the full
     inspection (its landing capped by the braking law), the y-step with bearings, the
-    tuned NSB step, and both reactive rows with the boolean radar and with bearings (the
-    VO rows: ``tests/test_hybrid_vo_rows.py``)."""
+    tuned NSB step, both reactive rows with the boolean radar and with bearings, and the
+    VO rows (their true clearances: ``tests/test_hybrid_vo_rows.py``)."""
     row = next(r for r in tt.ROWS if r.key == key)
     _thesis, safefly, targets, _sensor, _dur = tt.row_jobs(row)
     out = tt.run_job(safefly if column == "same" else targets)

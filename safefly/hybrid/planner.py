@@ -193,7 +193,9 @@ class GridPlanner:
 
     # ------------------------------------------------------------ clearance
     @staticmethod
-    def _tree(points: np.ndarray | None) -> cKDTree | None:
+    def index(points: np.ndarray | None) -> cKDTree | None:
+        """A k-d tree of the local points ``points`` (k, 3) [m] (None when there are none),
+        to pass as ``tree`` to several calls on the same points."""
         if points is None or len(points) == 0:
             return None
         return cKDTree(np.asarray(points, dtype=float).reshape(-1, 3))
@@ -221,10 +223,17 @@ class GridPlanner:
             c = np.minimum(c, dq)
         return c - self.config.radius
 
-    def clearance(self, pts: np.ndarray, points: np.ndarray | None = None) -> np.ndarray:
+    def clearance(
+        self,
+        pts: np.ndarray,
+        points: np.ndarray | None = None,
+        *,
+        tree: cKDTree | None = None,
+    ) -> np.ndarray:
         """Body clearance [m] of positions ``pts`` (N, 3) to walls, roof, known obstacles
-        and the local points ``points`` (k, 3); the floor is ignored. Shape (N,)."""
-        return self._clearance(pts, self._tree(points))
+        and the local points ``points`` (k, 3) (or their :meth:`index` ``tree``); the floor
+        is ignored. Shape (N,)."""
+        return self._clearance(pts, self.index(points) if tree is None else tree)
 
     def _segments_ok(
         self, a: np.ndarray, ends: np.ndarray, needs: np.ndarray, tree: cKDTree | None
@@ -261,8 +270,16 @@ class GridPlanner:
             size *= 2
         return -1
 
-    def blocked(self, a: np.ndarray, b: np.ndarray, points: np.ndarray | None = None) -> bool:
-        """Whether the segment ``a``–``b`` (3,) comes closer than ``clearance`` to anything.
+    def blocked(
+        self,
+        a: np.ndarray,
+        b: np.ndarray,
+        points: np.ndarray | None = None,
+        *,
+        tree: cKDTree | None = None,
+    ) -> bool:
+        """Whether the segment ``a``–``b`` (3,) comes closer than ``clearance`` to anything
+        (the local points ``points`` or their :meth:`index` ``tree``).
 
         When ``a`` itself is inside that margin, the segment is blocked only if it gets
         closer still (leaving the margin is always allowed).
@@ -270,7 +287,8 @@ class GridPlanner:
         a = np.asarray(a, dtype=float)
         b = np.asarray(b, dtype=float)
         need = np.array([self.config.clearance])
-        return not self._segments_ok(a, b[None, :], need, self._tree(points))[0]
+        tree = self.index(points) if tree is None else tree
+        return not self._segments_ok(a, b[None, :], need, tree)[0]
 
     def _need(self, kept: np.ndarray) -> np.ndarray:
         """Clearances [m] shortcuts must keep when the vertices they replace kept ``kept``
@@ -285,6 +303,8 @@ class GridPlanner:
         goal: np.ndarray,
         points: np.ndarray | None = None,
         velocity: np.ndarray | None = None,
+        *,
+        tree: cKDTree | None = None,
     ) -> Plan:
         """Clearance-weighted shortest path from ``start`` to ``goal`` (3,) [m].
 
@@ -299,6 +319,8 @@ class GridPlanner:
             ``|v|²/turn_accel`` [m] more (braking to a stop and coming back), so a drone
             that has committed to one way around does not turn back for a marginally
             shorter other way; the path may leave through any free node within ``entry``.
+        tree : cKDTree, optional
+            :meth:`index` of ``points``, when the caller already has it.
 
         Returns
         -------
@@ -322,7 +344,8 @@ class GridPlanner:
                 f"got {start!r}, {goal!r}"
             )
         cfg = self.config
-        tree = self._tree(points)
+        if tree is None:
+            tree = self.index(points)
         if abs(float(g[2] - p0[2])) <= cfg.level_band:
             # a level leg: search the goal's height alone first (no vertical detour)
             plan = self._search(p0, g, points, tree, np.array([float(g[2])]), velocity)
@@ -454,7 +477,7 @@ class GridPlanner:
         if path.shape[0] <= 2:
             return self._resample(path)
         if tree is None:
-            tree = self._tree(points)
+            tree = self.index(points)
         c = self._clearance(path, tree, self._decisive)
         keep = [0]
         i = 0
@@ -506,7 +529,7 @@ class GridPlanner:
         if path.shape[0] == 1:
             return path[0].copy()
         if tree is None:
-            tree = self._tree(points)
+            tree = self.index(points)
         a, b = path[:-1], path[1:]
         ab = b - a
         t = np.clip(np.sum((p0 - a) * ab, axis=1) / np.maximum(np.sum(ab**2, axis=1), 1e-12), 0, 1)

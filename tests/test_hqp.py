@@ -147,6 +147,32 @@ def test_task_met_by_level_one_skips_the_lower_levels():
     assert r2.v[2] == pytest.approx(0.5, abs=1e-3)
 
 
+@pytest.mark.parametrize("backend", ["daqp", "osqp"])
+def test_levels_met_by_the_answer_above_are_frozen_without_a_qp(backend):
+    """Pilot (2, 0.3, 0.4) under v_x ≤ 1: level 1's answer (1, 0.3, 0.4) is inside the band
+    0.2 ≤ v_y ≤ 0.5 (level 0) and meets v_y = 0.3 (level 2), not v_x = 0.5 (level 1)."""
+    c = cascade(backend, max_tasks=3)
+    lb, ub = set_rows(c, np.vstack([[1.0, 0, 0], np.eye(3)]), [1.0, 3, 3, 3])
+    ex, ey = np.array([1.0, 0, 0]), np.array([0.0, 1.0, 0.0])
+    band = TaskRow("band", ey, 0.2, level=0, lower=0.2, upper=0.5)
+    slow = TaskRow("slow", ex, 0.5, level=1)
+    side = TaskRow("side", ey, 0.3, level=2)
+    pilot = np.array([2.0, 0.3, 0.4])
+    r = c.solve(lb, ub, -INF3, INF3, pilot, np.zeros(3), 0.0, [band, slow, side])
+    assert [lv.name for lv in r.levels] == ["safety", "tasks:1", "pilot"]
+    np.testing.assert_allclose(r.v, [0.5, 0.3, 0.4], atol=1e-4)
+    # every level met: the pilot level would return level 1's answer again
+    capped = TaskRow("capped", ex, 1.0, level=1)
+    r = c.solve(lb, ub, -INF3, INF3, pilot, np.zeros(3), 0.0, [band, capped, side])
+    assert [lv.name for lv in r.levels] == ["safety"]
+    np.testing.assert_allclose(r.v, [1.0, 0.3, 0.4], atol=1e-4)
+    # the frozen band still binds the levels below: v_y = 0.9 is out of reach
+    far = TaskRow("far", ey, 0.9, level=2)
+    r = c.solve(lb, ub, -INF3, INF3, pilot, np.zeros(3), 0.0, [band, capped, far])
+    assert [lv.name for lv in r.levels] == ["safety", "tasks:2", "pilot"]
+    assert r.v[1] == pytest.approx(0.5, abs=1e-4)
+
+
 def test_iterative_backend_gets_wider_freeze_and_proximal_task_levels():
     from safefly.hqp.cascade import FREEZE_FACTOR, PROX_STEPS
 

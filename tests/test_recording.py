@@ -154,7 +154,8 @@ def test_replay_reproduces_the_flight_answers(recorded, refs):
     probs = recorded.problems
     assert len(probs) > 100
     levels = {p.level for p in probs}
-    assert {"safety", "pilot", "tasks:0", "tasks:1"} <= levels
+    # (the band level, met by the answer above on these 3 s, is frozen without a QP)
+    assert {"safety", "pilot", "tasks:1"} <= levels
     backends, _ = available_backends(["osqp", "daqp"])
     assert {b.name for b in backends} == {"osqp", "daqp"}
     feasible = np.array([r is not None for r in refs])

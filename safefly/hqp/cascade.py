@@ -30,12 +30,15 @@ Frozen quantities keep a band of :data:`FREEZE_FACTOR` × the backend's toleranc
 level above answered to that accuracy cannot make the one below infeasible. An exact
 backend (``tolerance = 0``: DAQP) gets the single regularised QP per level.
 
-Two refinements of the single-level (equality rows) path: when level 1's answer already
-meets every task row within ``met_tol``, levels 2–3 would return it again and are
-skipped; and when a row marked ``over_soft`` stays unmet (residual above ``met_tol``, or
-level 2 infeasible) because level 1 bought comfort with the soft rows' slack, level 2 is
-re-solved with that slack free (level ``"tasks:soft"``): such a behaviour outranks the
-reachable-velocity rows, never the hard ones.
+A task level whose rows the answer above already meets (equality rows within
+``met_tol``, bands within ``freeze_tol``) would return that answer again: it is frozen
+there without a QP, and when every task level is met the pilot level is skipped too (its
+objective is level 1's, on a subset of level 1's feasible set that still holds level 1's
+optimum). On the single-level (equality rows) path, when a row marked ``over_soft`` stays
+unmet (residual above ``met_tol``, or level 2 infeasible) because level 1 bought comfort
+with the soft rows' slack, level 2 is re-solved with that slack free (level
+``"tasks:soft"``): such a behaviour outranks the reachable-velocity rows, never the hard
+ones.
 """
 
 from __future__ import annotations
@@ -374,21 +377,31 @@ class Cascade:
         least-squares objective; if that QP fails (the band is out of reach), the band
         rows join the objective with their ``target``. Each level's result is frozen
         (equalities at their achieved value ± ``freeze_tol``, bands at
-        ``[min(lower, Jv), max(upper, Jv)]``) before the next one. A failed level keeps
+        ``[min(lower, Jv), max(upper, Jv)]``) before the next one; a level met by the
+        answer above is frozen there without a QP (:meth:`_met`). A failed level keeps
         the previous answer and ends the cascade.
         """
+        groups = []
+        for lev in sorted({t.level for t in tasks}):
+            rows = [t for t in tasks if t.level == lev]
+            groups.append(
+                (lev, rows, [t for t in rows if not t.is_band], [t for t in rows if t.is_band])
+            )
+        if all(self._met(eq, band, v) for _, _, eq, band in groups):
+            return CascadeResult(True, v, slack, tuple(levels))
         l, u, A = self.l, self.u, self.A  # noqa: E741
         self._lower_dirty = True
         l[self.r_slack : self.r_task] = slack - self.freeze_tol
         u[self.r_slack : self.r_task] = slack + self.freeze_tol
         P, q = self.P, self.q
         used = 0
-        for lev in sorted({t.level for t in tasks}):
-            rows = [t for t in tasks if t.level == lev]
-            eq = [t for t in rows if not t.is_band]
-            band = [t for t in rows if t.is_band]
+        for lev, rows, eq, band in groups:
             k0 = self.r_task + used
             kb = k0 + len(eq)
+            if self._met(eq, band, v):
+                self._freeze(eq, band, v, k0, kb)
+                used += len(rows)
+                continue
             for i, t in enumerate(band):
                 A[kb + i, 0:3] = t.J
                 l[kb + i], u[kb + i] = t.lower, t.upper
@@ -425,17 +438,40 @@ class Cascade:
             if not sol.ok:
                 return CascadeResult(True, v, slack.copy(), tuple(levels))
             v = sol.x[0:3].copy()
-            for i, t in enumerate(eq):
-                jv = float(t.J @ v)
-                A[k0 + i, 0:3] = t.J
-                l[k0 + i], u[k0 + i] = jv - self.freeze_tol, jv + self.freeze_tol
-            for i, t in enumerate(band):
-                jv = float(t.J @ v)
-                A[kb + i, 0:3] = t.J
-                l[kb + i] = min(t.lower, jv) - self.freeze_tol
-                u[kb + i] = max(t.upper, jv) + self.freeze_tol
+            self._freeze(eq, band, v, k0, kb)
             used += len(rows)
         return self._pilot_level(v, slack, levels, v_pilot, v_prev, smoothing)
+
+    def _met(self, eq: Sequence[TaskRow], band: Sequence[TaskRow], v: np.ndarray) -> bool:
+        """``v`` (3,) already meets a level: its equality rows within ``met_tol`` and its
+        bands within ``freeze_tol``, so the level's QP would return it again (to within
+        ``met_tol``)."""
+        for t in eq:
+            if not abs(float(t.J @ v) - t.target) <= self.met_tol:
+                return False
+        tol = self.freeze_tol
+        for t in band:
+            jv = float(t.J @ v)
+            if not t.lower - tol <= jv <= t.upper + tol:
+                return False
+        return True
+
+    def _freeze(
+        self, eq: Sequence[TaskRow], band: Sequence[TaskRow], v: np.ndarray, k0: int, kb: int
+    ) -> None:
+        """Freeze a level's rows at ``v`` (3,): equalities at ``J v ± freeze_tol`` into the
+        task rows from ``k0``, bands at ``[min(lower, J v), max(upper, J v)] ± freeze_tol``
+        from ``kb``."""
+        A, l, u, tol = self.A, self.l, self.u, self.freeze_tol  # noqa: E741
+        for i, t in enumerate(eq):
+            jv = float(t.J @ v)
+            A[k0 + i, 0:3] = t.J
+            l[k0 + i], u[k0 + i] = jv - tol, jv + tol
+        for i, t in enumerate(band):
+            jv = float(t.J @ v)
+            A[kb + i, 0:3] = t.J
+            l[kb + i] = min(t.lower, jv) - tol
+            u[kb + i] = max(t.upper, jv) + tol
 
     def _pilot_level(
         self,

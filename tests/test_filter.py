@@ -332,20 +332,21 @@ def test_warm_up_runs_every_kernel_of_the_tick_in_a_fresh_process() -> None:
     import sys
 
     code = (
-        "from safefly.filter.core import SafetyFilter\n"
+        "from safefly.filter.core import SafetyFilter, _hard_margins\n"
         "from safefly.braking_law import root\n"
         "from safefly.constraints.coverage import _home\n"
         "from safefly.constraints.targets import _point_rows, _nearest_targets, _target_rows\n"
-        "from safefly.constraints.braking import _table_rows\n"
-        "from safefly.constraints.readings import _plausible_targets\n"
-        "from safefly.radar.persistence import _add_points, _judge_points\n"
+        "from safefly.constraints.braking import _table_rows, _time_to_collision\n"
+        "from safefly.constraints.readings import _effective, _judge_sensors, _plausible_targets\n"
+        "from safefly.radar.persistence import _nearest, _update\n"
         "from safefly.solvers.daqp_backend import _clip_bounds, _differs\n"
         "f = SafetyFilter()\n"
-        "kernels = (root, _home, _point_rows, _judge_points, _add_points, _nearest_targets,\n"
-        "           _target_rows, _table_rows, _plausible_targets, _clip_bounds, _differs)\n"
+        "kernels = (root, _home, _point_rows, _update, _nearest, _nearest_targets,\n"
+        "           _target_rows, _table_rows, _time_to_collision, _plausible_targets,\n"
+        "           _judge_sensors, _effective, _hard_margins, _clip_bounds, _differs)\n"
         "assert not any(k.signatures for k in kernels)\n"
         "f.warm_up()\n"
         "print(*[len(k.signatures) for k in kernels])\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.split() == ["1"] * 11, out.stdout
+    assert out.stdout.split() == ["1"] * 15, out.stdout

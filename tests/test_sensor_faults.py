@@ -205,6 +205,24 @@ def _points(mem: Any) -> int:
     return len(mem)
 
 
+def _add(mem: Any, q: np.ndarray, ang: np.ndarray, owner: np.ndarray, m: int, t: float) -> None:
+    """Add points ``q`` to the memory, in groups of ``m`` with the radius ``ang`` and the
+    owner of each group, as a scan's readings add theirs."""
+    from safefly.radar.persistence import _add_points
+
+    bufs = (mem._q, mem._owner, mem._clear, mem._t, mem._ang, mem._keys, mem._sorted)
+    mem._n = _add_points(
+        np.ascontiguousarray(q, dtype=float),
+        np.asarray(ang, dtype=float),
+        np.asarray(owner, dtype=np.int64),
+        m,
+        1.0 / mem.config.voxel,
+        t,
+        len(mem),
+        *bufs,
+    )
+
+
 def _drop(mem: Any, keep: np.ndarray) -> None:
     """Keep only the memory's points ``keep`` (increasing indices), as the judge drops
     cleared or expired ones."""
@@ -255,7 +273,7 @@ def test_memory_points_take_their_groups_radius_and_owner() -> None:
     mem, _ = _memory()
     q = np.array([[-0.2, 0.1, 3.0], [1.2, -3.7, 0.0], [2.6, 2.6, 2.6]])
     q = np.concatenate([q, q + 10.0])  # two groups of three, six voxels
-    mem._add(q, np.array([0.1, 0.4]), np.array([3, -1]), 3, 0.5)
+    _add(mem, q, np.array([0.1, 0.4]), np.array([3, -1]), 3, 0.5)
     assert mem.keys.tolist() == _voxel_keys(q, mem.config.voxel).tolist()
     assert mem._owner[:6].tolist() == [3, 3, 3, -1, -1, -1]
     assert mem._ang[:6].tolist() == [0.1, 0.1, 0.1, 0.4, 0.4, 0.4]
@@ -277,7 +295,7 @@ def test_memory_voxel_lookup_matches_a_list_of_keys() -> None:
         q = rng.uniform(0.0, 6.0, (60, 3))
         q[30:] = q[:30] + rng.uniform(-0.2, 0.2, (30, 3))  # near repeats
         keys = _voxel_keys(q, mem.config.voxel).tolist()
-        mem._add(q, np.full(60, 0.1), np.zeros(60, dtype=np.int64), 1, 0.1 * k)
+        _add(mem, q, np.full(60, 0.1), np.zeros(60, dtype=np.int64), 1, 0.1 * k)
         for key in keys:
             if key not in ref:
                 ref.append(key)
@@ -309,7 +327,7 @@ def test_memory_judges_every_point_as_a_direct_reading_of_the_rules_does() -> No
         R = rotation_zxy(rng.uniform(-0.4, 0.4, 3) * [1, 1, 8])
         m = 300
         q = p + rng.normal(size=(m, 3)) * rng.uniform(0.5, 4.0, (m, 1))
-        mem._add(q, np.full(m, 0.1), rng.integers(-1, n, m), 1, 0.0)
+        _add(mem, q, np.full(m, 0.1), rng.integers(-1, n, m), 1, 0.0)
         m = len(mem)
         mem._clear[:m] = rng.integers(0, 3, m) * (trial % 2)
         owner, clear0 = mem._owner[:m].copy(), mem._clear[:m].copy()

@@ -194,7 +194,7 @@ class BrakingCone:
         Returns
         -------
         ndarray, shape (n, ·)
-            The table rows used this tick; pass them to :meth:`max_approach`.
+            The table rows used this tick; pass them to :meth:`time_to_collision`.
         """
         n, k = self.n, self.k
         widen, stop = kernel_array(readings.widen_range), kernel_array(readings.stop)
@@ -210,18 +210,42 @@ class BrakingCone:
         np.matmul(rows[:, : self._c_fac].reshape(n, k, 3), rotation.T, out=A_out.reshape(n, k, 3))
         return rows
 
-    def max_approach(self, rows: np.ndarray, v_body: np.ndarray) -> np.ndarray:
-        """Largest ``u·v`` over each sensor's grid corners (all of them), shape (n,) [m/s].
+    def time_to_collision(
+        self,
+        rows: np.ndarray,
+        ranges: np.ndarray,
+        radius: float,
+        v_world: np.ndarray,
+        rotation: np.ndarray,
+    ) -> float:
+        """Worst-case time to collision along ``v_world`` (thesis eq. 4.2, ``t_c = ρ / ρ̇``)
+        [s]; ``inf`` when no sensor with a finite range is approached.
+
+        ``ρ`` is each sensor's clearance ``max(range − radius, 0)`` and ``ρ̇`` the largest
+        approach speed ``u·v`` over all the corners of its (widened) cone grid.
 
         Parameters
         ----------
         rows : ndarray
             Table rows returned by :meth:`fill` this tick.
-        v_body : ndarray, shape (3,)
-            Velocity in the body frame [m/s].
+        ranges : ndarray, shape (n,)
+            The sensors' ranges [m] (``inf``: nothing in range).
+        radius : float
+            Body radius [m].
+        v_world : ndarray, shape (3,)
+            Velocity, world frame [m/s].
+        rotation : ndarray, shape (3, 3)
+            Body-to-world rotation of the scan.
         """
-        full = rows[:, self._c_full :].reshape(self.n, self.k_grid, 3)
-        return (full @ v_body).max(axis=1)
+        return _time_to_collision(
+            rows,
+            kernel_array(ranges),
+            float(radius),
+            kernel_array(v_world),
+            kernel_array(rotation),
+            self._c_full,
+            self.k_grid,
+        )
 
     def directions(
         self, widen_range: np.ndarray, rotation: np.ndarray | None = None
@@ -300,3 +324,33 @@ def _table_rows(
         for j in range(k):
             ub[s * k + j] = stop[s] * table[row, 3 * k + j]
     return rows
+
+
+@jit
+def _time_to_collision(
+    rows: np.ndarray,
+    ranges: np.ndarray,
+    radius: float,
+    v: np.ndarray,
+    R: np.ndarray,
+    c_full: int,
+    k_grid: int,
+) -> float:
+    """:meth:`BrakingCone.time_to_collision`, compiled: ``v`` taken to the body frame
+    (``Rᵀ v``), the grid directions of sensor ``s`` at ``rows[s, c_full:]``
+    (``k_grid`` × 3)."""
+    bx = R[0, 0] * v[0] + R[1, 0] * v[1] + R[2, 0] * v[2]
+    by = R[0, 1] * v[0] + R[1, 1] * v[1] + R[2, 1] * v[2]
+    bz = R[0, 2] * v[0] + R[1, 2] * v[1] + R[2, 2] * v[2]
+    best = np.inf
+    for s in range(len(ranges)):
+        d = ranges[s]
+        if not d < np.inf:
+            continue
+        rate = -np.inf
+        for j in range(k_grid):
+            c = c_full + 3 * j
+            rate = max(rate, rows[s, c] * bx + rows[s, c + 1] * by + rows[s, c + 2] * bz)
+        if rate > 1e-9:
+            best = min(best, max(d - radius, 0.0) / rate)
+    return best

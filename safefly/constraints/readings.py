@@ -17,12 +17,11 @@ Two kinds of bad data are told apart:
 from __future__ import annotations
 
 import math
-import operator
 from dataclasses import dataclass
 
 import numpy as np
 
-from safefly.braking_law import BrakingLaw
+from safefly.braking_law import BrakingLaw, root
 from safefly.errors import InputError
 from safefly.jit import jit, kernel_array
 from safefly.radar.scan import RADAR_MODES, RadarScan, check_rotation
@@ -156,40 +155,75 @@ def check_scan(
         raise InputError(
             f"targets mode: scan.targets has {len(scan.targets)} entries, expected {n}"
         )
-    ages = t - stamps
-    ages_l, stamps_l, healthy_l = ages.tolist(), stamps.tolist(), healthy.tolist()
-    reasons = ["" if h else "dead" for h in healthy_l]
-    # A quick look over all sensors; only when it finds something is each one judged.
-    bad = not math.isfinite(sum(ages_l)) or min(ages_l) < -FUTURE_TOL
-    bad = bad or max(ages_l) > stale_timeout or not all(healthy_l)
-    ranges_l = ranges.tolist()
-    if mode != "boolean":
-        bad = bad or not all(map((0.0).__le__, ranges_l))  # NaN or negative somewhere
-    prev_l = None
-    if prev_stamps is not None and len(prev_stamps) == n:
-        prev_l = prev_stamps.tolist() if isinstance(prev_stamps, np.ndarray) else list(prev_stamps)
-        bad = bad or any(map(operator.lt, stamps_l, prev_l))
-    if bad:
-        rows = zip(ages_l, stamps_l, ranges_l, strict=True)
-        for i, (a, st, r) in enumerate(rows):
-            if reasons[i]:
-                continue
-            if st != st:
-                reasons[i] = "nan stamp"
-            elif a < -FUTURE_TOL:
-                reasons[i] = "future stamp"
-            elif prev_l is not None and st < prev_l[i]:
-                reasons[i] = "stamp went back"
-            elif a > stale_timeout:
-                reasons[i] = "stale"
-            elif mode != "boolean" and not r >= 0.0:
-                reasons[i] = "bad range"
+    prev = _NO_STAMPS if prev_stamps is None else kernel_array(prev_stamps)
+    ages = np.empty(n)
+    codes = np.zeros(n, dtype=np.int64)
+    bad = _judge_sensors(
+        t,
+        kernel_array(stamps),
+        kernel_array(ranges),
+        kernel_array(healthy, np.bool_),
+        prev if len(prev) == n else _NO_STAMPS,
+        float(stale_timeout),
+        mode != "boolean",
+        ages,
+        codes,
+    )
+    reasons = [FAULT_REASONS[c] for c in codes.tolist()] if bad else [""] * n
     if mode == "targets" and not _all_targets_good(scan.targets):
         for i, tg in enumerate(scan.targets):
             if not reasons[i] and _bad_targets(tg, scan.sensors[i].name):
                 reasons[i] = "bad target"
     fault = np.array([bool(r) for r in reasons]) if any(reasons) else np.zeros(n, dtype=bool)
     return ScanCheck(rotation, ranges, ages, fault, tuple(reasons))
+
+
+#: Why a sensor is faulty, by the code :func:`_judge_sensors` gives it (0: it is not).
+FAULT_REASONS = ("", "dead", "nan stamp", "future stamp", "stamp went back", "stale", "bad range")
+_NO_STAMPS = np.zeros(0)
+
+
+@jit
+def _judge_sensors(
+    t: float,
+    stamps: np.ndarray,
+    ranges: np.ndarray,
+    healthy: np.ndarray,
+    prev: np.ndarray,
+    stale_timeout: float,
+    check_ranges: bool,
+    ages: np.ndarray,
+    codes: np.ndarray,
+) -> bool:
+    """Each sensor's fault, compiled: ``ages = t − stamps`` and ``codes`` (n,) the index
+    into :data:`FAULT_REASONS` of the first that applies (dead, a NaN stamp, a stamp more
+    than :data:`FUTURE_TOL` after ``t``, earlier than ``prev`` (when ``prev`` has one entry
+    per sensor), older than ``stale_timeout``, with ``check_ranges`` a NaN or negative
+    range); returns whether any sensor is faulty."""
+    n = len(stamps)
+    compare = len(prev) == n
+    bad = False
+    for i in range(n):
+        st = stamps[i]
+        a = t - st
+        ages[i] = a
+        if not healthy[i]:
+            c = 1
+        elif st != st:
+            c = 2
+        elif a < -FUTURE_TOL:
+            c = 3
+        elif compare and st < prev[i]:
+            c = 4
+        elif a > stale_timeout:
+            c = 5
+        elif check_ranges and not ranges[i] >= 0.0:
+            c = 6
+        else:
+            c = 0
+        codes[i] = c
+        bad = bad or c > 0
+    return bad
 
 
 #: :func:`_plausible_targets` takes values below this in magnitude, so that no sum of a
@@ -301,23 +335,23 @@ def read_scan(
     rng = chk.ranges if ranges is None else ranges
     n = len(scan.sensors)
     mode = scan.mode
-    # Per-sensor work on Python floats: for n ≈ 8 this is several times cheaper than a
-    # dozen numpy calls on tiny arrays.
-    fault_l = chk.fault.tolist()
     law = BrakingLaw.shared(d_safe, radius, a_brake, t_delay)
-    d_block = law.standoff
-    if mode == "boolean":
-        det_l = np.asarray(scan.detected, dtype=bool).tolist()
-        blocked = [d or f for d, f in zip(det_l, fault_l, strict=True)]
-        eff_l = [d_block if b else math.inf for b in blocked]
-        stop_l = [0.0 if b else math.inf for b in blocked]
-    else:
-        eff_l = [
-            d_block if f or not r >= 0.0 else r  # faulty or NaN: blocked, speed 0
-            for r, f in zip(rng.tolist(), fault_l, strict=True)
-        ]
-        stop_l = law.speeds_at(eff_l)
+    fault = chk.fault
+    eff, stop = np.empty(n), np.empty(n)
+    detected = kernel_array(scan.detected, np.bool_) if mode == "boolean" else fault
+    _effective(
+        kernel_array(rng),
+        kernel_array(fault, np.bool_),
+        detected,
+        mode == "boolean",
+        law.standoff,
+        2.0 * law.a_brake,
+        law.a_brake * law.t_delay,
+        eff,
+        stop,
+    )
     if mode == "targets":
+        fault_l = fault.tolist()
         counts = [0 if f else len(tg) for tg, f in zip(scan.targets, fault_l, strict=True)]
         keep_l = [False] * n if sector is None else np.asarray(sector, dtype=bool).tolist()
         folded_l = [False] * n
@@ -325,18 +359,44 @@ def read_scan(
             for i, c in enumerate(counts):
                 if c > max_targets:  # the nearest beyond the slots bounds all of them
                     far = np.sort(np.asarray(scan.targets[i], dtype=float)[:, 0])[max_targets]
-                    if not keep_l[i] or far < eff_l[i]:
-                        eff_l[i] = float(far)
-                        stop_l[i] = law.speed_at(float(far))
+                    if not keep_l[i] or far < eff[i]:
+                        eff[i] = float(far)
+                        stop[i] = law.speed_at(float(far))
                     folded_l[i] = True
         for i, c in enumerate(counts):
             if c and not keep_l[i] and not folded_l[i]:
-                stop_l[i] = math.inf
+                stop[i] = math.inf
         use_targets = np.array(counts, dtype=bool)
         folded = np.array(folded_l, dtype=bool)
     else:
         use_targets, folded = np.zeros(n, dtype=bool), np.zeros(n, dtype=bool)
-    fault = np.array(fault_l, dtype=bool)
-    eff = np.array(eff_l)
-    stop = np.array(stop_l)
     return SensorReadings(mode, eff, eff, stop, fault, use_targets, folded, chk.reasons)
+
+
+@jit
+def _effective(
+    ranges: np.ndarray,
+    fault: np.ndarray,
+    detected: np.ndarray,
+    boolean: bool,
+    standoff: float,
+    two_a: float,
+    at: float,
+    eff: np.ndarray,
+    stop: np.ndarray,
+) -> None:
+    """Each sensor's effective range ``eff`` [m] and stopping speed ``stop`` [m/s] (n,),
+    compiled. A faulty sensor, a NaN range, or with ``boolean`` a detection: blocked at
+    ``standoff`` (speed 0); a boolean sensor with nothing detected: ``inf``; else the range
+    and :meth:`~safefly.braking_law.BrakingLaw.speeds_at` of it."""
+    for i in range(len(eff)):
+        if boolean:
+            blocked = detected[i] or fault[i]
+            eff[i] = standoff if blocked else np.inf
+            stop[i] = 0.0 if blocked else np.inf
+            continue
+        r = ranges[i]
+        d = standoff if fault[i] or not r >= 0.0 else r
+        eff[i] = d
+        # d > standoff: the root is >= a·t (as in BrakingLaw.speeds_at)
+        stop[i] = root(two_a * (d - standoff), at) if d > standoff else 0.0

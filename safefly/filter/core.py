@@ -13,13 +13,14 @@ from safefly.constraints.base import Constraint, FilterTick, check_constraint, o
 from safefly.constraints.braking import BrakingCone
 from safefly.constraints.coverage import Coverage, face_normals, sample_grid
 from safefly.constraints.limits import ReachableVelocity
-from safefly.constraints.readings import SensorReadings, check_scan, read_scan
+from safefly.constraints.readings import check_scan, read_scan
 from safefly.constraints.targets import TargetCones, point_rows
 from safefly.errors import InputError
 from safefly.filter.config import FilterConfig
 from safefly.filter.fallback import MinViolation
 from safefly.filter.result import FilterResult, FilterStatus, HardRows
 from safefly.hqp.cascade import Cascade, LevelInfo
+from safefly.jit import jit
 from safefly.radar.persistence import PointMemory, PointMemoryConfig
 from safefly.radar.scan import RADAR_MODES, RadarScan, SensorSpec, default_sensors
 from safefly.solvers.base import QPSolver
@@ -135,7 +136,7 @@ class _Layout:
         self.ub[:] = np.inf
         self.lb[self.m_brake :] = -cfg.v_max
         self.ub[self.m_brake :] = cfg.v_max
-        self.margin = np.empty(self.m_hard)
+        self.binding = np.empty(self.m_hard, dtype=np.int64)  # _check's binding rows
         self.max_range = np.array([s.max_range for s in scan.sensors])
         self.prev_stamps: np.ndarray | None = None
         self.attitudes = np.zeros((ATTITUDE_MEMORY, 3, 3))
@@ -307,12 +308,17 @@ class SafetyFilter:
         fresh installation takes seconds: a process that flies calls this before its first
         real tick. Two ticks per radar mode on ``sensors`` (default: six sectors with
         up/down) with every sensor reading 2 m and the drone rising 0.5 m between them, so
-        the detection memory judges its points and some leave every view.
+        the detection memory judges its points and some leave every view; in ``targets``
+        mode the first sensor reports one target more than it has row slots (a fold).
         """
         sensors = default_sensors(up_down=True) if sensors is None else tuple(sensors)
         n = len(sensors)
+        extra = self.config.max_targets + 1
         for mode in RADAR_MODES:
-            targets = tuple(np.array([[2.0, *s.boresight]]) for s in sensors)
+            targets = tuple(
+                np.array([[2.0, *s.boresight]] * (extra if i == 0 else 1))
+                for i, s in enumerate(sensors)
+            )
             for k in range(2):
                 scan = RadarScan(
                     t=0.05 * k,
@@ -507,7 +513,7 @@ class SafetyFilter:
         self._v_prev = v.copy()
         intervention = math.dist(v.tolist(), v_p.tolist())
         ttc = (
-            _time_to_collision(lay.braking, table_rows, readings, cfg.radius, v_p, R)
+            lay.braking.time_to_collision(table_rows, readings.ranges, cfg.radius, v_p, R)
             if constrained
             else math.inf
         )
@@ -642,19 +648,11 @@ class SafetyFilter:
             x, y, z = (min(max(c, -vmax), vmax) for c in (x, y, z))
             ax, ay, az = abs(x), abs(y), abs(z)
         v = np.array((x, y, z))
-        # Margin of every hard row (>= 0: satisfied); the box rows are two-sided.
-        margin = lay.margin
-        np.matmul(lay.cascade.hard_A, v, out=margin)
-        np.subtract(lay.ub, margin, out=margin)
-        mb = lay.m_brake
-        margin[mb] = vmax - ax
-        margin[mb + 1] = vmax - ay
-        margin[mb + 2] = vmax - az
-        viol = max(-float(margin.min()), 0.0)
+        binding = lay.binding
+        viol, k = _hard_margins(lay.cascade.A, lay.ub, lay.m_brake, v, vmax, binding)
         if viol > HARD_TOL and not accept_any:
             return None
-        active = (margin < ACTIVE_TOL).nonzero()[0].tolist()
-        return v, viol, active
+        return v, viol, binding[:k].tolist()
 
 
 def _first_ids(names: tuple) -> tuple[tuple, tuple[int, ...]]:
@@ -724,22 +722,29 @@ def _check_pilot(pilot_cmd: np.ndarray) -> np.ndarray:
     return v
 
 
-def _time_to_collision(
-    braking: BrakingCone,
-    table_rows: np.ndarray,
-    readings: SensorReadings,
-    radius: float,
-    v_p: np.ndarray,
-    rotation: np.ndarray,
-) -> float:
-    """Worst-case time to collision along ``v_p`` (thesis eq. 4.2, ``t_c = ρ / ρ̇``) [s].
-
-    ``ρ`` is each sensor's clearance ``range − radius`` and ``ρ̇`` the largest approach
-    speed ``u·v_p`` over the sensor's (widened) cone grid corners.
-    """
-    rate = braking.max_approach(table_rows, v_p @ rotation).tolist()
-    best = math.inf
-    for d, r in zip(readings.ranges.tolist(), rate, strict=True):
-        if r > 1e-9 and d < math.inf:
-            best = min(best, max(d - radius, 0.0) / r)
-    return best
+@jit
+def _hard_margins(
+    A: np.ndarray,
+    ub: np.ndarray,
+    m_brake: int,
+    v: np.ndarray,
+    vmax: float,
+    binding: np.ndarray,
+) -> tuple[float, int]:
+    """Margins of the hard rows at ``v`` (3,), compiled: ``ub − A[:, :3]·v`` for the rows
+    before ``m_brake`` (``A`` the cascade's (m, 6) matrix, ``ub`` (m_hard,)), ``v_max −
+    |v_i|`` for the three box rows after them. Writes the rows with a margin below
+    :data:`ACTIVE_TOL` into ``binding``; returns the largest violation ``max(−min margin,
+    0)`` [m/s] and how many rows bind."""
+    worst = np.inf
+    k = 0
+    for i in range(len(ub)):
+        if i < m_brake:
+            margin = ub[i] - (A[i, 0] * v[0] + A[i, 1] * v[1] + A[i, 2] * v[2])
+        else:
+            margin = vmax - abs(v[i - m_brake])
+        worst = min(worst, margin)
+        if margin < ACTIVE_TOL:
+            binding[k] = i
+            k += 1
+    return max(-worst, 0.0), k

@@ -318,10 +318,10 @@ class Cascade:
             return CascadeResult(True, v, slack, (levels[0],))
         if any(t.level != 0 or t.is_band for t in tasks):
             return self._solve_levels(v, slack, levels, v_pilot, v_prev, smoothing, tasks)
+        if max(_residuals(tasks, v)) <= self.met_tol:
+            return CascadeResult(True, v, slack, (levels[0],))
         J = np.array([t.J for t in tasks], dtype=float)
         e = np.array([t.target for t in tasks], dtype=float)
-        if float(np.max(np.abs(J @ v - e))) <= self.met_tol:
-            return CascadeResult(True, v, slack, (levels[0],))
         # Level 2: freeze slack, minimise the task residuals.
         self._lower_dirty = True
         l[self.r_slack : self.r_task] = slack - self.freeze_tol
@@ -333,18 +333,16 @@ class Cascade:
         q[0:3] = -2.0 * (J.T @ e) - 2.0 * _REG * v
         q[3:6] = -2.0 * _REG * slack
         sol2 = self._task_qp("tasks", P, q, np.concatenate([v, slack]))
-        res2 = float(np.linalg.norm(J @ sol2.x[0:3] - e)) if sol2.ok else float("nan")
-        levels.append(LevelInfo("tasks", sol2.ok, sol2.status, sol2.solve_us, res2))
-        over = np.array([t.over_soft for t in tasks], dtype=bool)
-        if over.any() and (
-            not sol2.ok or float(np.max(np.abs((J @ sol2.x[0:3] - e)[over]))) > self.met_tol
-        ):
+        res = _residuals(tasks, sol2.x) if sol2.ok else [math.nan]
+        levels.append(LevelInfo("tasks", sol2.ok, sol2.status, sol2.solve_us, math.hypot(*res)))
+        over = [r for r, t in zip(res, tasks, strict=False) if t.over_soft]
+        if any(t.over_soft for t in tasks) and (not sol2.ok or max(over) > self.met_tol):
             # a behaviour that outranks the comfort rows: give level 1's slack back
             l[self.r_slack : self.r_task] = -np.inf
             u[self.r_slack : self.r_task] = np.inf
             q[3:6] = 0.0
             soft = self._task_qp("tasks:soft", P, q, np.concatenate([v, slack]))
-            res_s = float(np.linalg.norm(J @ soft.x[0:3] - e)) if soft.ok else float("nan")
+            res_s = math.hypot(*_residuals(tasks, soft.x)) if soft.ok else math.nan
             levels.append(LevelInfo("tasks:soft", soft.ok, soft.status, soft.solve_us, res_s))
             if soft.ok:
                 sol2 = soft
@@ -491,3 +489,15 @@ class Cascade:
         levels.append(LevelInfo("pilot", sol3.ok, sol3.status, sol3.solve_us, float("nan")))
         v = sol3.x[0:3].copy() if sol3.ok else v_above
         return CascadeResult(True, v, slack.copy(), tuple(levels))
+
+
+def _residuals(tasks: Sequence[TaskRow], x: np.ndarray) -> list[float]:
+    """``|J·v − target|`` of each row at ``v = x[:3]`` [m/s] (Python floats: for a few
+    rows cheaper than numpy)."""
+    vx, vy, vz = x[:3].tolist()
+    out = []
+    for t in tasks:
+        J = t.J if type(t.J) is np.ndarray else np.asarray(t.J, dtype=float)
+        jx, jy, jz = J.tolist()
+        out.append(abs(jx * vx + jy * vy + jz * vz - t.target))
+    return out

@@ -34,11 +34,11 @@ below ``tolerance``); a surface read in range mode is represented by its patch's
 so the memory may hold a sector whose obstacle has only moved to the edge of its view
 (until ``clear_scans`` readings beyond it).
 
-The work per scan is two compiled passes (numba) over buffers of ``max_points`` rows:
-the judge (face tests of every point within reach against every pyramid, the hold / seen
-/ beyond logic of the (sensor, point) pairs inside a view, the blind points, the drop of
-the cleared ones), then the voxel keys of the new points, their look-up in the sorted keys kept
-between scans and their insertion.
+The work per scan is one compiled call (numba) with two passes over buffers of
+``max_points`` rows: the judge (face tests of every point within reach against every
+pyramid, the hold / seen / beyond logic of the (sensor, point) pairs inside a view, the
+blind points, the drop of the cleared ones), then the new points of the readings, their
+voxel keys, their look-up in the sorted keys kept between scans and their insertion.
 """
 
 from __future__ import annotations
@@ -102,10 +102,10 @@ class PointMemoryConfig:
 
 #: Weights that pack a voxel's (i, j, k), each within ±2²⁰, into one int64 key.
 _KEY_X, _KEY_Y = 1 << 42, 1 << 21
-#: No blind points (read-only).
+#: No blind points; no targets and their sensors (range mode). Empty, so nothing can
+#: write into them, and writeable, as the kernels take their arrays (:mod:`safefly.jit`).
 _NO_POINTS = (np.zeros(0), np.zeros((0, 3)), np.zeros(0))
-for _a in _NO_POINTS:
-    _a.flags.writeable = False
+_NO_TARGETS, _NO_SENSORS = np.zeros((0, 4)), np.zeros(0, dtype=np.int64)
 
 
 class PointMemory:
@@ -217,93 +217,20 @@ class PointMemory:
         if t < self._last_t:
             self.reset()
         self._last_t = t
-        p = kernel_array(position)
-        R = kernel_array(rotation)
         r = kernel_array(ranges)
-        usable = kernel_array(usable, np.bool_)
+        n = len(r)
         out = r.copy()
-        held = np.zeros(len(r), dtype=bool)
-        explained = np.zeros(len(r), dtype=bool)
-        self._blind = _NO_POINTS
-        if self._n:
-            self._judge(t, p, R, r, usable, kernel_array(max_range), out, held, explained)
-        read = usable & np.isfinite(r) & (r < max_range)
-        if self.config.skip_explained and not targets:
-            read &= ~explained  # a range reading that its own points explain adds no samples
-        read = np.flatnonzero(read)
-        if len(read):
-            if targets:
-                tg = [np.asarray(targets[i], dtype=float) for i in read if len(targets[i])]
-                if tg:
-                    g = np.concatenate(tg)
-                    u = g[:, 1:] / np.linalg.norm(g[:, 1:], axis=1, keepdims=True)
-                    q = p + (g[:, :1] * u) @ R.T
-                    a = g[:, 0] * math.sin(target_angle)
-                    self._add(q, a, np.full(len(g), -1), 1, t)
-            else:
-                ri = r[read]
-                q = p + (ri[:, None, None] * self._grids[read]).reshape(-1, 3) @ R.T
-                self._add(q, ri * self._angles[read], read, self._grids.shape[1], t)
-        return out, held
-
-    def _judge(
-        self,
-        t: float,
-        p: np.ndarray,
-        R: np.ndarray,
-        r: np.ndarray,
-        usable: np.ndarray,
-        max_range: np.ndarray,
-        out: np.ndarray,
-        held: np.ndarray,
-        explained: np.ndarray,
-    ) -> None:
-        """Hold the readings, count the contradictions, drop the cleared points and find
-        the points out of every view (writes ``out``, ``held``, the blind points, and
-        ``explained``: sensors whose reading lies within ``tolerance`` of a point in view
-        that holds them)."""
+        held = np.zeros(n, dtype=bool)
+        usable = kernel_array(usable, np.bool_)
+        table, sensor = _NO_TARGETS, _NO_SENSORS
+        if targets:  # the usable sensors' (only theirs are checked)
+            use = [i for i, ok in enumerate(usable.tolist()) if ok and len(targets[i])]
+            if use:
+                blocks = [kernel_array(targets[i]) for i in use]
+                table = np.concatenate(blocks) if len(blocks) > 1 else blocks[0]
+                sensor = np.repeat(use, [len(b) for b in blocks])
         cfg = self.config
-        # only points within reach can be in a view that reads them or blind and near
-        # enough to matter (new points come from readings); the rest are left alone
-        reach = float(max_range.max()) + cfg.reach_margin
-        n = self._n
-        d, u, ang, self._n = _judge_points(
-            self._q[:n],
-            p,
-            R,
-            self._faces,
-            r,
-            usable,
-            max_range,
-            self._owner[:n],
-            self._clear[:n],
-            self._t[:n],
-            self._ang[:n],
-            self._keys[:n],
-            self._sorted[:n],
-            out,
-            held,
-            explained,
-            t,
-            reach * reach,
-            cfg.tolerance,
-            cfg.clear_scans,
-            cfg.ttl,
-        )
-        if len(d):
-            self._blind = (d, u, ang)
-
-    def _add(self, q: np.ndarray, ang: np.ndarray, owner: np.ndarray, m: int, t: float) -> None:
-        """Add points ``q`` (k·m, 3), in ``k`` groups of ``m`` with the radius ``ang`` (k,)
-        and ``owner`` (k,) of each group; one falling in the voxel of a remembered point is
-        that point."""
-        self._n = _add_points(
-            kernel_array(q),
-            kernel_array(ang),
-            kernel_array(owner, np.int64),
-            int(m),
-            1.0 / self.config.voxel,
-            t,
+        d, u, rho, self._n = _update(
             self._n,
             self._q,
             self._owner,
@@ -312,10 +239,34 @@ class PointMemory:
             self._ang,
             self._keys,
             self._sorted,
+            kernel_array(position),
+            kernel_array(rotation),
+            self._faces,
+            self._grids,
+            self._angles,
+            r,
+            usable,
+            kernel_array(max_range),
+            table,
+            sensor,
+            bool(targets),
+            math.sin(target_angle),
+            out,
+            held,
+            t,
+            cfg.reach_margin,
+            cfg.tolerance,
+            cfg.clear_scans,
+            cfg.ttl,
+            1.0 / cfg.voxel,
+            cfg.skip_explained,
         )
+        self._blind = (d, u, rho)
+        return out, held
 
     def blind_points(self, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The ``k`` nearest points in no sensor's view at the last :meth:`update`.
+        """The ``k`` nearest points in no sensor's view at the last :meth:`update`, nearest
+        first.
 
         Returns
         -------
@@ -326,12 +277,142 @@ class PointMemory:
         angle : ndarray, shape (m,)
             Half-angle each point's ball ``ρ`` subtends, ``asin(ρ / dist)`` [rad].
         """
-        dist, dirs, rho = self._blind
-        idx = np.arange(len(dist))
-        if len(idx) > k:
-            idx = np.argpartition(dist, k - 1)[:k]
-        angle = np.arcsin(np.minimum(rho[idx] / dist[idx], 1.0))
-        return dist[idx], dirs[idx], angle
+        return _nearest(*self._blind, int(k))
+
+
+@jit
+def _nearest(
+    dist: np.ndarray, dirs: np.ndarray, rho: np.ndarray, k: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:meth:`PointMemory.blind_points`, compiled: the ``k`` smallest of ``dist`` (m,),
+    ascending (the first of equal ones first), their ``dirs`` (m, 3) and ``asin(ρ / d)``
+    of their ``rho`` (m,)."""
+    m = len(dist)
+    k = min(k, m)
+    idx = np.empty(k, dtype=np.int64)
+    for i in range(k):  # selection: k is a handful
+        best = -1
+        for j in range(m):
+            if best >= 0 and not dist[j] < dist[best]:
+                continue
+            taken = False
+            for h in range(i):
+                if idx[h] == j:
+                    taken = True
+                    break
+            if not taken:
+                best = j
+        idx[i] = best
+    d = np.empty(k)
+    u = np.empty((k, 3))
+    angle = np.empty(k)
+    for i in range(k):
+        j = idx[i]
+        d[i] = dist[j]
+        u[i, 0], u[i, 1], u[i, 2] = dirs[j, 0], dirs[j, 1], dirs[j, 2]
+        angle[i] = np.arcsin(min(rho[j] / dist[j], 1.0))
+    return d, u, angle
+
+
+@jit
+def _update(
+    n: int,
+    q: np.ndarray,
+    owner: np.ndarray,
+    clear: np.ndarray,
+    stamp: np.ndarray,
+    ang: np.ndarray,
+    keys: np.ndarray,
+    sorted_keys: np.ndarray,
+    p: np.ndarray,
+    R: np.ndarray,
+    faces: np.ndarray,
+    grids: np.ndarray,
+    cell_angles: np.ndarray,
+    r: np.ndarray,
+    usable: np.ndarray,
+    max_range: np.ndarray,
+    table: np.ndarray,
+    sensor: np.ndarray,
+    use_targets: bool,
+    target_sin: float,
+    out: np.ndarray,
+    held: np.ndarray,
+    t: float,
+    reach_margin: float,
+    tol: float,
+    clear_scans: int,
+    ttl: float,
+    inv_voxel: float,
+    skip_explained: bool,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+    """:meth:`PointMemory.update`, compiled: :func:`_judge_points` over the ``n`` points
+    in use (when there are any), then the new points of the fresh, finite readings into
+    :func:`_add_points`: each target's point ``p + r·R·u/|u|`` (ball ``r·target_sin``,
+    owner -1; ``table`` (k, 4) holds the targets of sensor ``sensor[i]``), or each range
+    reading's samples ``p + r·R·g`` over its sensor's ``grids`` (ball
+    ``r·cell_angles[s]``, owner the sensor). Returns the blind points and the number of
+    points in use."""
+    ns = len(r)
+    explained = np.zeros(ns, dtype=np.bool_)
+    if n:
+        reach = max_range.max() + reach_margin
+        dist, dirs, rho, n = _judge_points(
+            q[:n], p, R, faces, r, usable, max_range, owner[:n], clear[:n], stamp[:n],
+            ang[:n], keys[:n], sorted_keys[:n], out, held, explained, t, reach * reach, tol,
+            clear_scans, ttl,
+        )  # fmt: skip
+    else:
+        dist, dirs, rho = np.zeros(0), np.zeros((0, 3)), np.zeros(0)
+    read = np.zeros(ns, dtype=np.bool_)
+    k = 0
+    for s in range(ns):
+        read[s] = usable[s] and np.isfinite(r[s]) and r[s] < max_range[s]
+        if skip_explained and not use_targets and explained[s]:
+            read[s] = False
+        if read[s]:
+            k += 1
+    if use_targets:
+        k = 0
+        for i in range(len(table)):
+            if read[sensor[i]]:
+                k += 1
+        m = 1
+    else:
+        m = grids.shape[1]
+    if k == 0:
+        return dist, dirs, rho, n
+    new = np.empty((k * m, 3))
+    new_ang = np.empty(k)
+    new_owner = np.full(k, -1, dtype=np.int64)
+    j = 0
+    if use_targets:
+        for i in range(len(table)):
+            if not read[sensor[i]]:
+                continue
+            rg, ux, uy, uz = table[i, 0], table[i, 1], table[i, 2], table[i, 3]
+            f = rg / np.sqrt(ux * ux + uy * uy + uz * uz)
+            for c in range(3):
+                new[j, c] = p[c] + f * (R[c, 0] * ux + R[c, 1] * uy + R[c, 2] * uz)
+            new_ang[j] = rg * target_sin
+            j += 1
+    else:
+        for s in range(ns):
+            if not read[s]:
+                continue
+            rs = r[s]
+            for g in range(m):
+                gx, gy, gz = rs * grids[s, g, 0], rs * grids[s, g, 1], rs * grids[s, g, 2]
+                for c in range(3):
+                    new[j * m + g, c] = p[c] + (R[c, 0] * gx + R[c, 1] * gy + R[c, 2] * gz)
+            new_ang[j] = rs * cell_angles[s]
+            new_owner[j] = s
+            j += 1
+    n = _add_points(
+        new, new_ang, new_owner, m, inv_voxel, t, n, q, owner, clear, stamp, ang, keys,
+        sorted_keys,
+    )  # fmt: skip
+    return dist, dirs, rho, n
 
 
 @jit
@@ -358,7 +439,7 @@ def _judge_points(
     clear_scans: int,
     ttl: float,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
-    """:meth:`PointMemory._judge` over the points ``q`` (N, 3), compiled.
+    """The judge of :meth:`PointMemory.update` over the points ``q`` (N, 3), compiled.
 
     Per point within ``sqrt(reach2)``: the sensors whose pyramid holds it (all four face
     tests ``faces[f·n + s]·x <= 0`` in the body frame), none: blind. Per (sensor, point)
@@ -519,11 +600,12 @@ def _add_points(
     keys: np.ndarray,
     sorted_keys: np.ndarray,
 ) -> int:
-    """:meth:`PointMemory._add`, compiled: append the points ``q`` (k, 3) whose voxel key
-    is neither remembered (among the buffers' first ``n``) nor that of an earlier one of
-    ``q``, oldest dropped beyond the buffers' size, and keep ``sorted_keys`` sorted; point
-    ``i`` takes the radius and owner of group ``i // m``. A voxel's key packs its indices
-    ``floor(x / voxel)`` as digits of base 2²¹ (one key per voxel inside ±500 km).
+    """The insertion of :meth:`PointMemory.update`, compiled: append the points ``q``
+    (k, 3) whose voxel key is neither remembered (among the buffers' first ``n``) nor that
+    of an earlier one of ``q``, oldest dropped beyond the buffers' size, and keep
+    ``sorted_keys`` sorted; point ``i`` takes the radius and owner of group ``i // m``.
+    A voxel's key packs its indices ``floor(x / voxel)`` as digits of base 2²¹ (one key
+    per voxel inside ±500 km).
     Returns the number of points in use."""
     cap = len(keys)
     k = len(q)

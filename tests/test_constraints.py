@@ -265,9 +265,10 @@ def _target_rows_by_numpy(tc, scan, use):
 
 
 @pytest.mark.parametrize("ties", [False, True])
-def test_target_rows_are_numpys_bit_for_bit(ties: bool) -> None:
-    """TargetCones.fill (compiled) writes the very rows of the numpy computation, also
-    into strided outputs; with equal ranges it orders them as np.argsort does."""
+def test_target_rows_are_numpys(ties: bool) -> None:
+    """TargetCones.fill (compiled) writes the rows of the numpy computation (the bounds bit
+    for bit, the directions to rounding), also from a first row of wider outputs; with
+    equal ranges it orders them as np.argsort does."""
     from safefly.state import rotation_zxy
 
     rng = np.random.default_rng(11)
@@ -287,17 +288,21 @@ def test_target_rows_are_numpys_bit_for_bit(ties: bool) -> None:
         want_A, want_ub = _target_rows_by_numpy(tc, scan, use)
         A, ub = np.zeros((tc.m, 3)), np.zeros(tc.m)
         tc.fill(scan, use, A, ub)
-        np.testing.assert_array_equal(A, want_A)
+        np.testing.assert_allclose(A, want_A, rtol=0, atol=1e-14)
         np.testing.assert_array_equal(ub, want_ub)
-        A2, ub2 = np.zeros((3, tc.m)).T, np.zeros(2 * tc.m)[::2]  # not C-contiguous
-        tc.fill(scan, use, A2, ub2)
-        np.testing.assert_array_equal(A2, want_A)
-        np.testing.assert_array_equal(ub2, want_ub)
+        A2, ub2 = np.full((tc.m + 5, 6), 7.0), np.full(tc.m + 5, 7.0)
+        tc.fill(scan, use, A2, ub2, row=2)
+        np.testing.assert_array_equal(A2[2 : 2 + tc.m, :3], A)
+        np.testing.assert_array_equal(ub2[2 : 2 + tc.m], ub)
+        assert (A2[:2] == 7.0).all() and (A2[:, 3:] == 7.0).all() and (ub2[:2] == 7.0).all()
+    with pytest.raises(InputError, match="C-contiguous"):
+        tc.fill(scan, use, np.zeros((3, tc.m)).T, np.zeros(tc.m))
 
 
 def test_braking_rows_are_the_table_rows_bit_for_bit(ring) -> None:
     """BrakingCone.fill (compiled) picks the table rows of ``levels`` (NaN, inf, ranges
-    below the radius and on the level edges included) and bounds ``stop·factor``."""
+    below the radius and on the level edges included), bounds ``stop·factor`` and turns
+    the rows' directions to the world (to rounding), at any first row of its outputs."""
     from safefly.constraints.readings import SensorReadings
     from safefly.state import rotation_zxy
 
@@ -317,13 +322,21 @@ def test_braking_rows_are_the_table_rows_bit_for_bit(ring) -> None:
         R = rotation_zxy(rng.uniform(-1.0, 1.0, 3))
         A, ub = np.zeros((cone.m, 3)), np.zeros(cone.m)
         rows = cone.fill(rd, R, A, ub)
-        want = cone._table[cone.levels(widen)]
-        np.testing.assert_array_equal(rows, want)
+        np.testing.assert_array_equal(rows, cone.levels(widen))
+        want = cone._table[rows]
         with np.errstate(invalid="ignore"):
             want_ub = (stop[:, None] * want[:, 3 * k : 4 * k]).ravel()
         np.testing.assert_array_equal(ub, want_ub)
-        want_A = want[:, : 3 * k].reshape(n, k, 3) @ R.T
-        np.testing.assert_array_equal(A, want_A.reshape(-1, 3))
-        ub2 = np.zeros(2 * cone.m)[::2]
-        cone.fill(rd, R, np.zeros((cone.m, 3)), ub2)
-        np.testing.assert_array_equal(ub2, want_ub)
+        want_A = (want[:, : 3 * k].reshape(n, k, 3) @ R.T).reshape(-1, 3)
+        np.testing.assert_allclose(A, want_A, rtol=0, atol=1e-15)
+        wide, ub2 = np.full((cone.m + 7, 6), 9.0), np.full(cone.m + 7, 9.0)
+        cone.fill(rd, R, wide, ub2, row=4)
+        np.testing.assert_array_equal(wide[4 : 4 + cone.m, :3], A)
+        np.testing.assert_array_equal(ub2[4 : 4 + cone.m], ub)
+        assert (
+            (wide[:4] == 9.0).all()
+            and (wide[4:, 3:] == 9.0).all()
+            and ub2[-3:].tolist() == [9.0] * 3
+        )
+    with pytest.raises(InputError, match="C-contiguous"):
+        cone.fill(rd, R, A, np.zeros(2 * cone.m)[::2])

@@ -112,7 +112,7 @@ def test_cells_report_errors_stops_and_misses() -> None:
         ("pid-none", "targets", 8.94, 1.70, 16.0),
         ("nsb-ta3", "same", 9.96, 1.70, 17.2),
         ("reactive-1", "same", 12.79, 2.97, 22.6),
-        ("reactive-2", "same", 17.85, 3.84, 31.1),
+        ("reactive-2", "same", 17.86, 3.84, 31.1),
         ("reactive-1", "targets", 9.09, 2.21, 18.0),
         ("reactive-2", "targets", 8.09, 1.62, 17.3),
         ("vo-1", "same", 9.09, 2.21, 18.0),

@@ -174,8 +174,9 @@ class BrakingCone:
         self,
         readings: SensorReadings,
         rotation: np.ndarray,
-        A_out: np.ndarray,
-        ub_out: np.ndarray,
+        A: np.ndarray,
+        ub: np.ndarray,
+        row: int = 0,
     ) -> np.ndarray:
         """Write the world-frame rows into preallocated arrays (the per-tick hot path).
 
@@ -185,30 +186,49 @@ class BrakingCone:
             Per-sensor stopping speeds and widening ranges.
         rotation : ndarray, shape (3, 3)
             Body-to-world rotation of the scan.
-        A_out : ndarray, shape (m, 3)
-            Receives the unit row directions (any strides).
-        ub_out : ndarray, shape (m,)
-            Receives ``v_stop·factor`` [m/s] (``+inf`` for sensors with nothing in range);
-            must be contiguous.
+        A : ndarray, shape (≥ row + m, ≥ 3)
+            C-contiguous float64; the unit row directions go into
+            ``A[row : row + m, :3]``.
+        ub : ndarray, shape (≥ row + m,)
+            C-contiguous float64; receives ``v_stop·factor`` [m/s] at
+            ``ub[row : row + m]`` (``+inf`` for sensors with nothing in range).
+        row : int
+            First row written.
 
         Returns
         -------
-        ndarray, shape (n, ·)
+        ndarray of int, shape (n,)
             The table rows used this tick; pass them to :meth:`time_to_collision`.
+
+        Raises
+        ------
+        InputError
+            Readings of the wrong length, or outputs that cannot take the rows.
         """
-        n, k = self.n, self.k
+        n = self.n
         widen, stop = kernel_array(readings.widen_range), kernel_array(readings.stop)
         if widen.shape != (n,) or stop.shape != (n,):
             raise InputError(
                 f"readings have {widen.shape} widening ranges and {stop.shape} stopping "
                 f"speeds, expected ({n},) each"
             )
-        ub = ub_out if is_kernel_output(ub_out, (self.m,)) else np.empty(self.m)
-        rows = _table_rows(self._table, self._edges, self._offset, widen, stop, ub, k)
-        if ub is not ub_out:
-            ub_out[:] = ub
-        np.matmul(rows[:, : self._c_fac].reshape(n, k, 3), rotation.T, out=A_out.reshape(n, k, 3))
-        return rows
+        if not (
+            is_kernel_output(A, A.shape)
+            and is_kernel_output(ub, ub.shape)
+            and A.ndim == 2
+            and A.shape[1] >= 3
+            and ub.ndim == 1
+            and 0 <= row
+            and row + self.m <= min(A.shape[0], ub.shape[0])
+        ):
+            raise InputError(
+                f"braking rows need C-contiguous float64 outputs with {row + self.m} rows, "
+                f"got A {A.shape}, ub {ub.shape}"
+            )
+        R = kernel_array(rotation)
+        return _fill_rows(
+            self._table, self._edges, self._offset, widen, stop, R, self.k, A, ub, row
+        )
 
     def time_to_collision(
         self,
@@ -226,7 +246,7 @@ class BrakingCone:
 
         Parameters
         ----------
-        rows : ndarray
+        rows : ndarray of int, shape (n,)
             Table rows returned by :meth:`fill` this tick.
         ranges : ndarray, shape (n,)
             The sensors' ranges [m] (``inf``: nothing in range).
@@ -238,6 +258,7 @@ class BrakingCone:
             Body-to-world rotation of the scan.
         """
         return _time_to_collision(
+            self._table,
             rows,
             kernel_array(ranges),
             float(radius),
@@ -295,21 +316,25 @@ class BrakingCone:
 
 
 @jit
-def _table_rows(
+def _fill_rows(
     table: np.ndarray,
     edges: np.ndarray,
     offset: np.ndarray,
     widen_range: np.ndarray,
     stop: np.ndarray,
-    ub: np.ndarray,
+    R: np.ndarray,
     k: int,
+    A: np.ndarray,
+    ub: np.ndarray,
+    row: int,
 ) -> np.ndarray:
-    """:meth:`BrakingCone.fill` without the rotation, compiled: per sensor ``s`` its table
-    row (:meth:`BrakingCone.levels`: the level of ``widen_range[s]`` found as
-    ``np.searchsorted(edges, ·, side="right")`` does, NaN past the last edge), copied out,
-    and ``ub[s·k + j] = stop[s] · factor_j``."""
+    """:meth:`BrakingCone.fill`, compiled: per sensor ``s`` its table row
+    (:meth:`BrakingCone.levels`: the level of ``widen_range[s]`` found as
+    ``np.searchsorted(edges, ·, side="right")`` does, NaN past the last edge), its ``k``
+    kept directions turned to the world (``R·u``) into ``A[row + s·k + j, :3]`` and
+    ``ub[row + s·k + j] = stop[s] · factor_j``. Returns the table rows."""
     n = len(widen_range)
-    rows = np.empty((n, table.shape[1]))
+    rows = np.empty(n, dtype=np.int64)
     for s in range(n):
         x = widen_range[s]
         lo, hi = 0, len(edges)
@@ -319,15 +344,20 @@ def _table_rows(
                 hi = mid
             else:
                 lo = mid + 1
-        row = lo + offset[s]
-        rows[s, :] = table[row, :]
+        t = lo + offset[s]
+        rows[s] = t
         for j in range(k):
-            ub[s * k + j] = stop[s] * table[row, 3 * k + j]
+            i = row + s * k + j
+            ux, uy, uz = table[t, 3 * j], table[t, 3 * j + 1], table[t, 3 * j + 2]
+            for c in range(3):
+                A[i, c] = R[c, 0] * ux + R[c, 1] * uy + R[c, 2] * uz
+            ub[i] = stop[s] * table[t, 3 * k + j]
     return rows
 
 
 @jit
 def _time_to_collision(
+    table: np.ndarray,
     rows: np.ndarray,
     ranges: np.ndarray,
     radius: float,
@@ -337,7 +367,7 @@ def _time_to_collision(
     k_grid: int,
 ) -> float:
     """:meth:`BrakingCone.time_to_collision`, compiled: ``v`` taken to the body frame
-    (``Rᵀ v``), the grid directions of sensor ``s`` at ``rows[s, c_full:]``
+    (``Rᵀ v``), the grid directions of sensor ``s`` at ``table[rows[s], c_full:]``
     (``k_grid`` × 3)."""
     bx = R[0, 0] * v[0] + R[1, 0] * v[1] + R[2, 0] * v[2]
     by = R[0, 1] * v[0] + R[1, 1] * v[1] + R[2, 1] * v[2]
@@ -348,9 +378,10 @@ def _time_to_collision(
         if not d < np.inf:
             continue
         rate = -np.inf
+        t = rows[s]
         for j in range(k_grid):
             c = c_full + 3 * j
-            rate = max(rate, rows[s, c] * bx + rows[s, c + 1] * by + rows[s, c + 2] * bz)
+            rate = max(rate, table[t, c] * bx + table[t, c + 1] * by + table[t, c + 2] * bz)
         if rate > 1e-9:
             best = min(best, max(d - radius, 0.0) / rate)
     return best

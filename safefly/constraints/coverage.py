@@ -178,6 +178,56 @@ class Coverage:
             faces[rest[int(np.argmax((~inner[meets][:, rest]).sum(axis=0)))]] = True
         return faces
 
+    def fill(
+        self,
+        d: np.ndarray,
+        attitudes: np.ndarray,
+        home: int,
+        home_att: int,
+        stop_blind: bool,
+        A: np.ndarray,
+        ub: np.ndarray,
+        row: int,
+    ) -> tuple[int, int]:
+        """Write the home sensor's rows for the command ``d`` into ``A[row : row + 5, :3]``
+        and ``ub[row : row + 5]`` (the per-tick hot path; see the module doc).
+
+        Parameters
+        ----------
+        d : ndarray, shape (3,)
+            Command (world frame) [m/s]; below 1e-6 m/s the home stays.
+        attitudes : ndarray, shape (r, 3, 3)
+            Remembered body-to-world rotations (r ≥ 1).
+        home, home_att : int
+            The previous home sensor and the index of its attitude.
+        stop_blind : bool
+            A command outside every pyramid also gets ``û·v ≤ 0``.
+        A : ndarray, shape (m, ≥ 3)
+            C-contiguous rows matrix; the rows go into its first three columns.
+        ub : ndarray, shape (m,)
+            Their upper bounds [m/s]: 0 on the home's faces that border blind space and
+            on the stop row, ``inf`` on the others.
+
+        Returns
+        -------
+        home_att, home : int
+            The new home's attitude index and sensor.
+        """
+        return _fill(
+            kernel_array(d),
+            attitudes,
+            self.normals,
+            self.rows,
+            self.active,
+            home,
+            home_att,
+            HOME_HYSTERESIS,
+            stop_blind,
+            A,
+            ub,
+            row,
+        )
+
     def home(self, d: np.ndarray, attitudes: np.ndarray, previous: int) -> tuple[int, int, float]:
         """``(attitude, sensor, depth)``: the pyramid that holds the command most deeply.
 
@@ -203,6 +253,55 @@ class Coverage:
         return _home(
             kernel_array(d), kernel_array(attitudes), self.normals, previous, HOME_HYSTERESIS
         )
+
+
+@jit
+def _fill(
+    d: np.ndarray,
+    attitudes: np.ndarray,
+    normals: np.ndarray,
+    face_rows: np.ndarray,
+    active: np.ndarray,
+    home: int,
+    home_att: int,
+    hysteresis: float,
+    stop_blind: bool,
+    A: np.ndarray,
+    ub: np.ndarray,
+    row: int,
+) -> tuple[int, int]:
+    """:meth:`Coverage.fill`, compiled: the home (:func:`_home` of the unit command; for
+    a command below 1e-6 m/s the previous home at its attitude, or the newest), its four
+    face rows ``face_rows[home]`` (body frame) turned to the world at the home's attitude
+    into ``A[row : row + 4, :3]`` with ``ub = 0`` on the faces that border blind space
+    (``active``) and ``inf`` on the others, and row ``row + 4``: ``û·v ≤ 0`` when
+    ``stop_blind`` and the command lies outside every pyramid, else ``inf``. Returns
+    ``(attitude, home)``."""
+    speed = np.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
+    blind = False
+    if speed > 1e-6:
+        unit = d / speed
+        home_att, home, deepest = _home(unit, attitudes, normals, home, hysteresis)
+        blind = stop_blind and not deepest >= -1e-9
+    else:
+        unit = d
+        home_att = min(home_att, attitudes.shape[0] - 1)
+    R = attitudes[home_att]
+    for f in range(4):
+        for c in range(3):
+            A[row + f, c] = (
+                face_rows[home, f, 0] * R[c, 0]
+                + face_rows[home, f, 1] * R[c, 1]
+                + face_rows[home, f, 2] * R[c, 2]
+            )
+        ub[row + f] = 0.0 if active[home, f] else np.inf
+    if blind:
+        for c in range(3):
+            A[row + 4, c] = unit[c]
+        ub[row + 4] = 0.0
+    else:
+        ub[row + 4] = np.inf
+    return home_att, home
 
 
 @jit

@@ -188,8 +188,11 @@ def _target_rows(
     d: np.ndarray,
     t: np.ndarray,
     slot: np.ndarray,
+    R: np.ndarray,
     A: np.ndarray,
     ub: np.ndarray,
+    row: int,
+    m: int,
     angle: float,
     radius: float,
     standoff: float,
@@ -197,16 +200,26 @@ def _target_rows(
     at: float,
     max_half: float,
 ) -> None:
-    """:meth:`TargetCones.fill` compiled: the rows of point ``i`` (:func:`_cone_rows`) at
-    rows ``4·slot[i]`` of ``A`` and ``ub``, every other row ``[1, 0, 0] ≤ inf``."""
-    for r in range(A.shape[0]):
+    """:meth:`TargetCones.fill` compiled: the rows of point ``i`` (:func:`_cone_rows` of
+    its body-frame bearing ``t[i]`` turned to the world, ``R·t``) at rows
+    ``row + 4·slot[i]`` of ``A`` and ``ub``, every other of the ``m`` rows from ``row``
+    ``[1, 0, 0] ≤ inf``."""
+    for r in range(row, row + m):
         A[r, 0], A[r, 1], A[r, 2] = 1.0, 0.0, 0.0
         ub[r] = np.inf
     for i in range(len(d)):
+        bx, by, bz = t[i, 0], t[i, 1], t[i, 2]
+        wx = R[0, 0] * bx + R[0, 1] * by + R[0, 2] * bz
+        wy = R[1, 0] * bx + R[1, 1] * by + R[1, 2] * bz
+        wz = R[2, 0] * bx + R[2, 1] * by + R[2, 2] * bz
         _cone_rows(
-            A, ub, 4 * slot[i], t[i, 0], t[i, 1], t[i, 2], d[i], angle, radius, standoff, two_a,
-            at, max_half,
+            A, ub, row + 4 * slot[i], wx, wy, wz, d[i], angle, radius, standoff, two_a, at,
+            max_half,
         )  # fmt: skip
+
+
+#: No targets: ``(d, t, slot)`` of :func:`_nearest_targets`, empty.
+_NO_TARGETS = (np.zeros(0), np.zeros((0, 3)), np.zeros(0, dtype=np.int64))
 
 
 class TargetCones:
@@ -258,12 +271,34 @@ class TargetCones:
         self.fill(scan, use, A, ub)
         return RowBlock(self.kind, A, np.full(self.m, -np.inf), ub, self.sensor_index)
 
-    def fill(self, scan: RadarScan, use: np.ndarray, A_out: np.ndarray, ub_out: np.ndarray) -> None:
+    def fill(
+        self, scan: RadarScan, use: np.ndarray, A: np.ndarray, ub: np.ndarray, row: int = 0
+    ) -> None:
         """:meth:`rows` written into preallocated arrays (the per-tick hot path).
 
-        ``A_out`` (m, 3) receives the unit row directions (unused slots ``[1, 0, 0]``),
-        ``ub_out`` (m,) their bounds [m/s] (unused slots ``+inf``).
+        ``A`` (≥ row + m, ≥ 3) receives the unit row directions in
+        ``A[row : row + m, :3]`` (unused slots ``[1, 0, 0]``), ``ub`` (≥ row + m,) their
+        bounds [m/s] at ``ub[row : row + m]`` (unused slots ``+inf``); both C-contiguous
+        float64.
+
+        Raises
+        ------
+        InputError
+            Targets not of shape (k, 4), or outputs that cannot take the rows.
         """
+        if not (
+            is_kernel_output(A, A.shape)
+            and is_kernel_output(ub, ub.shape)
+            and A.ndim == 2
+            and A.shape[1] >= 3
+            and ub.ndim == 1
+            and 0 <= row
+            and row + self.m <= min(A.shape[0], ub.shape[0])
+        ):
+            raise InputError(
+                f"target rows need C-contiguous float64 outputs with {row + self.m} rows, "
+                f"got A {A.shape}, ub {ub.shape}"
+            )
         arrays: list[np.ndarray] = []
         counts = [0] * self.n
         for i, u in enumerate(use.tolist()):
@@ -272,18 +307,26 @@ class TargetCones:
                 if len(tg):
                     arrays.append(tg)
                     counts[i] = len(tg)
-        if not arrays:
-            A_out[:] = (1.0, 0.0, 0.0)
-            ub_out[:] = np.inf
-            return
-        tg = kernel_array(np.concatenate(arrays) if len(arrays) > 1 else arrays[0])
-        if tg.ndim != 2 or tg.shape[1] != 4:
-            raise InputError(f"targets must have shape (k, 4) [range, ux, uy, uz], got {tg.shape}")
-        d, t, slot, distinct = _nearest_targets(tg, np.array(counts), self.slots)
-        if not distinct:
-            d, t, slot = self._nearest_by_numpy(arrays, counts)
-        t = t @ np.asarray(scan.rotation, dtype=float).T
-        args = (
+        if arrays:
+            tg = kernel_array(np.concatenate(arrays) if len(arrays) > 1 else arrays[0])
+            if tg.ndim != 2 or tg.shape[1] != 4:
+                raise InputError(
+                    f"targets must have shape (k, 4) [range, ux, uy, uz], got {tg.shape}"
+                )
+            d, t, slot, distinct = _nearest_targets(tg, np.array(counts), self.slots)
+            if not distinct:
+                d, t, slot = self._nearest_by_numpy(arrays, counts)
+        else:
+            d, t, slot = _NO_TARGETS
+        _target_rows(
+            d,
+            t,
+            slot,
+            kernel_array(scan.rotation),
+            A,
+            ub,
+            row,
+            self.m,
             self.angle_noise,
             self.radius,
             self.d_safe + self.radius,
@@ -291,12 +334,6 @@ class TargetCones:
             self.a_brake * self.t_delay,
             float(MAX_HALF_ANGLE),
         )
-        A, ub = A_out, ub_out
-        if not (is_kernel_output(A_out, (self.m, 3)) and is_kernel_output(ub_out, (self.m,))):
-            A, ub = np.empty((self.m, 3)), np.empty(self.m)  # the kernel writes these
-        _target_rows(d, t, slot, A, ub, *args)
-        if A is not A_out:
-            A_out[:], ub_out[:] = A, ub
 
     def _nearest_by_numpy(
         self, arrays: list[np.ndarray], counts: list[int]
@@ -312,4 +349,8 @@ class TargetCones:
             slots.extend(range(i * self.slots, i * self.slots + len(tg)))
         tg = np.concatenate(picked)
         t = tg[:, 1:] / np.linalg.norm(tg[:, 1:], axis=1, keepdims=True)
-        return np.ascontiguousarray(tg[:, 0]), t, np.array(slots, dtype=np.int64)
+        return (
+            np.ascontiguousarray(tg[:, 0]),
+            np.ascontiguousarray(t),
+            np.array(slots, dtype=np.int64),
+        )

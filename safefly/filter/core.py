@@ -160,34 +160,25 @@ class _Layout:
         self.att_k = (self.att_k + 1) % ATTITUDE_MEMORY
         self.att_n = min(self.att_n + 1, ATTITUDE_MEMORY)
 
-    def blind_rows(
-        self, d_world: np.ndarray, stop_blind: bool, A_out: np.ndarray, ub_out: np.ndarray
-    ) -> None:
-        """Write the home sensor's blind-zone rows for a command along ``d_world``.
+    def blind_rows(self, d_world: np.ndarray, stop_blind: bool, row: int) -> None:
+        """Write the home sensor's blind-zone rows for a command along ``d_world`` into
+        the hard rows from ``row`` (:meth:`~safefly.constraints.coverage.Coverage.fill`).
 
         With ``stop_blind`` a command into a blind direction also gets the row
         ``û·v ≤ 0`` (see :mod:`safefly.constraints.coverage`).
         """
         cov = self.coverage
         assert cov is not None
-        Rs = self.attitudes[: self.att_n]
-        speed = math.sqrt(float(d_world @ d_world))
-        j = self.home_att
-        if speed > 1e-6:
-            unit = d_world / speed
-            j, self.home, deepest = cov.home(unit, Rs, self.home)
-            blind = stop_blind and not deepest >= -1e-9
-        else:
-            j, blind = min(j, self.att_n - 1), False
-        self.home_att = j
-        home = self.home
-        np.matmul(cov.rows[home], Rs[j].T, out=A_out[:4])
-        ub_out[:4] = [0.0 if a else math.inf for a in cov.active[home].tolist()]
-        if blind:
-            A_out[4] = unit
-            ub_out[4] = 0.0
-        else:
-            ub_out[4] = math.inf
+        self.home_att, self.home = cov.fill(
+            d_world,
+            self.attitudes[: self.att_n],
+            self.home,
+            self.home_att,
+            stop_blind,
+            self.cascade.A,
+            self.ub,
+            row,
+        )
 
 
 class _ArrayShape:
@@ -435,11 +426,10 @@ class SafetyFilter:
         )
         hard_A = lay.cascade.hard_A
         ub = lay.ub
-        table_rows = lay.braking.fill(readings, R, hard_A[: lay.mb], ub[: lay.mb])
+        table_rows = lay.braking.fill(readings, R, lay.cascade.A, ub)
         constrained = min(readings.stop.tolist()) < math.inf
         if lay.targets is not None:
-            rows = slice(lay.mb, lay.mb + lay.mt)
-            lay.targets.fill(radar, readings.use_targets, hard_A[rows], ub[rows])
+            lay.targets.fill(radar, readings.use_targets, lay.cascade.A, ub, lay.mb)
             constrained = constrained or bool(readings.use_targets.any())
         soft_lb, soft_ub = _NEG_INF3, _POS_INF3
         if state is not None:
@@ -473,7 +463,7 @@ class SafetyFilter:
                 wanted = v_p
             else:
                 wanted = _task_velocity(task_rows)
-            lay.blind_rows(wanted, blind == "stop" and wanted is v_p, hard_A[rows], ub[rows])
+            lay.blind_rows(wanted, blind == "stop" and wanted is v_p, rows.start)
         lam = cfg.smoothing if constrained else 0.0
         v_prev = self._v_prev if self._v_prev is not None else v_p
         # A pilot command that meets every hard row passes unchanged when nothing pulls

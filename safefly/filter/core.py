@@ -409,9 +409,11 @@ class SafetyFilter:
                 cfg.target_angle_noise,
             )
         # a faulty sensor's stamp (NaN, in the future) is not the one to compare with next
-        stamps = np.asarray(radar.stamps, dtype=float)
+        stamps = np.array(radar.stamps, dtype=float)
         prev = lay.prev_stamps
-        lay.prev_stamps = stamps if prev is None else np.where(chk.fault, prev, stamps)
+        if prev is not None and any(chk.reasons):
+            stamps = np.where(chk.fault, prev, stamps)
+        lay.prev_stamps = stamps
         readings = read_scan(
             radar,
             cfg.margin,
@@ -519,9 +521,9 @@ class SafetyFilter:
             else tuple(lay.names[i] for i in np.flatnonzero(held))
         )
         folded_names = (
-            ()
-            if not readings.folded.any()
-            else tuple(lay.names[i] for i in np.flatnonzero(readings.folded))
+            tuple(lay.names[i] for i in np.flatnonzero(readings.folded))
+            if radar.mode == "targets" and readings.folded.any()
+            else ()
         )
         return FilterResult(
             velocity=v,

@@ -137,6 +137,7 @@ class PointMemory:
         self._normals = np.asarray(normals, dtype=float)
         # (4·n, 3), face-major: row f·n + s is face f of sensor s
         self._faces = np.ascontiguousarray(self._normals.transpose(1, 0, 2).reshape(-1, 3))
+        self._cones = _enclosing_cones(self._normals)
         self._grids = np.asarray(grids, dtype=float)
         self._angles = np.asarray(angles, dtype=float)
         self.reset()
@@ -242,6 +243,7 @@ class PointMemory:
             kernel_array(position),
             kernel_array(rotation),
             self._faces,
+            self._cones,
             self._grids,
             self._angles,
             r,
@@ -278,6 +280,32 @@ class PointMemory:
             Half-angle each point's ball ``ρ`` subtends, ``asin(ρ / dist)`` [rad].
         """
         return _nearest(*self._blind, int(k))
+
+
+def _enclosing_cones(normals: np.ndarray) -> np.ndarray:
+    """Per pyramid (outward face normals ``normals`` (n, 4, 3)) a cone that holds it:
+    ``[axis (3), cos]``, shape (n, 4), the axis the mean of the pyramid's edge directions
+    and ``cos`` that of the widest of them from it, less 1e-9 (so rounding cannot put a
+    direction of the pyramid outside); every direction ``x`` of the pyramid has
+    ``axis·x ≥ cos·|x|``."""
+    out = np.empty((len(normals), 4))
+    for s, nf in enumerate(normals):
+        edges = []
+        for i in range(4):
+            for j in range(i + 1, 4):
+                e = np.cross(nf[i], nf[j])
+                norm = np.linalg.norm(e)
+                if norm < 1e-12:
+                    continue
+                for cand in (e / norm, -e / norm):
+                    if (nf @ cand <= 1e-9).all():
+                        edges.append(cand)
+        edges = np.array(edges)
+        axis = edges.mean(axis=0)
+        axis /= np.linalg.norm(axis)
+        out[s, :3] = axis
+        out[s, 3] = float((edges @ axis).min()) - 1e-9
+    return out
 
 
 @jit
@@ -327,6 +355,7 @@ def _update(
     p: np.ndarray,
     R: np.ndarray,
     faces: np.ndarray,
+    cones: np.ndarray,
     grids: np.ndarray,
     cell_angles: np.ndarray,
     r: np.ndarray,
@@ -358,7 +387,7 @@ def _update(
     if n:
         reach = max_range.max() + reach_margin
         dist, dirs, rho, n = _judge_points(
-            q[:n], p, R, faces, r, usable, max_range, owner[:n], clear[:n], stamp[:n],
+            q[:n], p, R, faces, cones, r, usable, max_range, owner[:n], clear[:n], stamp[:n],
             ang[:n], keys[:n], sorted_keys[:n], out, held, explained, t, reach * reach, tol,
             clear_scans, ttl,
         )  # fmt: skip
@@ -421,6 +450,7 @@ def _judge_points(
     p: np.ndarray,
     R: np.ndarray,
     faces: np.ndarray,
+    cones: np.ndarray,
     r: np.ndarray,
     usable: np.ndarray,
     max_range: np.ndarray,
@@ -442,7 +472,8 @@ def _judge_points(
     """The judge of :meth:`PointMemory.update` over the points ``q`` (N, 3), compiled.
 
     Per point within ``sqrt(reach2)``: the sensors whose pyramid holds it (all four face
-    tests ``faces[f·n + s]·x <= 0`` in the body frame), none: blind. Per (sensor, point)
+    tests ``faces[f·n + s]·x <= 0`` in the body frame, tried only inside the pyramid's
+    enclosing cone ``cones[s]``), none: blind. Per (sensor, point)
     pair of a usable sensor within its range: a point of the sensor's own (``owner``
     ``-1`` or the sensor) gives the sensor's nearest remembered distance; a reading more
     than ``tol`` beyond counts one contradiction of the point per scan, one within
@@ -487,6 +518,9 @@ def _judge_points(
         seen = False
         dp = np.sqrt(dd)
         for s in range(n):
+            cx, cy, cz, cos_lim = cones[s, 0], cones[s, 1], cones[s, 2], cones[s, 3]
+            if cx * bx + cy * by + cz * bz < cos_lim * dp:
+                continue  # outside the cone, so outside the pyramid
             worst = -np.inf
             for f in range(4):
                 a = faces[f * n + s]

@@ -19,6 +19,8 @@ from safefly.solvers.base import (
 
 _DAQP_INF = 1e30
 _EQUALITY = 5
+#: Status text of DAQP's exit flags (others are formatted when they occur).
+_STATUS = {flag: f"daqp exitflag {flag}" for flag in range(-6, 3)}
 
 
 class DaqpSolver(QPBackend):
@@ -101,11 +103,13 @@ class DaqpSolver(QPBackend):
             sense=self._sense if eq else None,
         )
         x, _fval, exitflag, info = self._model.solve()
-        x = np.array(x, dtype=float)
+        if type(x) is not np.ndarray or x.dtype != np.float64:
+            x = np.array(x, dtype=float)  # (a fresh float64 array from every solve)
         ok = exitflag >= 1 and math.isfinite(sum(x.tolist()))
         self._warm = ok
         iters = int(info.get("iterations", -1)) if isinstance(info, dict) else -1
-        return timed_solution(t0, x, ok, f"daqp exitflag {exitflag}", iters)
+        status = _STATUS.get(exitflag) or f"daqp exitflag {exitflag}"
+        return timed_solution(t0, x, ok, status, iters)
 
 
 @jit

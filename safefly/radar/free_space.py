@@ -43,7 +43,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from safefly.errors import ConfigError, InputError
-from safefly.jit import jit
+from safefly.jit import jit, kernel_array
 from safefly.radar.geometry import build_pyramids
 from safefly.radar.scan import RadarScan, SensorSpec
 from safefly.validation import check_numbers
@@ -130,6 +130,7 @@ class _Geometry:
     key: tuple[tuple[float, ...], ...]
     normals: np.ndarray  # (S, 4, 3) body-frame outward unit normals of the pyramid faces
     edges: np.ndarray  # (S, 4, 3) body-frame unit edge rays
+    both: np.ndarray  # (S, 8, 3) the normals, then the edges
     max_range: np.ndarray  # (S,) [m]
     col_x: np.ndarray  # (C,) int column offsets from the drone's cell
     col_y: np.ndarray  # (C,)
@@ -252,6 +253,7 @@ class FreeSpaceMemory:
             key=key,
             normals=np.array(pyr.normals),
             edges=np.array(pyr.edges),
+            both=np.concatenate([pyr.normals, pyr.edges], axis=1),
             max_range=np.array([s.max_range for s in sensors], dtype=float),
             col_x=ox.astype(np.int64),
             col_y=oy.astype(np.int64),
@@ -301,21 +303,17 @@ class FreeSpaceMemory:
         reach : ndarray, shape (s,)
             A column passes only if ``col_rmin <= reach`` [m].
         """
-        rmax = geom.max_range[sensors]
-        exy = np.hypot(edges_w[:, :, 0], edges_w[:, :, 1])  # (s, 4)
-        vertical = (normals_z.max(axis=1) <= 1e-9) | (normals_z.min(axis=1) >= -1e-9)
-        vertical |= exy.min(axis=1) < 1e-6
-        az = np.arctan2(edges_w[:, :, 1], edges_w[:, :, 0])
-        rel = (az - az[:, :1] + np.pi) % (2.0 * np.pi) - np.pi
-        lo, hi = rel.min(axis=1), rel.max(axis=1)
-        a1, a2 = az[:, 0] + lo, az[:, 0] + hi  # the wedge's bounding directions
-        everywhere = vertical | (hi - lo >= np.pi - 1e-6)
-        margin = np.where(everywhere, -np.inf, -geom.spread)
-        # signed distances of the column centres left of direction 1 and right of 2
-        sides = np.empty((len(sensors), 2, 2))
-        sides[:, 0, 0], sides[:, 0, 1] = -np.sin(a1), np.cos(a1)
-        sides[:, 1, 0], sides[:, 1, 1] = np.sin(a2), -np.cos(a2)
-        reach = np.where(vertical, rmax * exy.max(axis=1), rmax) + 1e-9
+        k = len(sensors)
+        sides, margin, reach = np.empty((k, 2, 2)), np.empty(k), np.empty(k)
+        _wedge_tests(
+            kernel_array(edges_w),
+            kernel_array(normals_z),
+            geom.max_range[sensors],
+            geom.spread,
+            sides,
+            margin,
+            reach,
+        )
         return sides, margin, reach
 
     # ------------------------------------------------------------------ per scan
@@ -353,34 +351,35 @@ class FreeSpaceMemory:
         cfg = self.config
         cell = cfg.cell
         nx, ny, nz = self.shape
-        detected = np.asarray(scan.detected, dtype=bool)
-        healthy = np.asarray(scan.healthy, dtype=bool)
-        fresh = healthy & (np.abs(ages) <= cfg.stale_timeout)
-        current = fresh & (np.abs(ages) <= cfg.mark_age)  # taken at the scan-time pose
         stamps = np.asarray(scan.stamps, dtype=float)
         n = scan.n
-        in_tank = bool(np.all(p >= 0.0) and np.all(p < self.extent))
+        (px, py, pz), (ex, ey, ez) = p.tolist(), self.extent.tolist()
+        in_tank = 0.0 <= px < ex and 0.0 <= py < ey and 0.0 <= pz < ez
+        bounds, derived, lifted = np.empty(n), np.empty(n, dtype=bool), np.empty(n, dtype=bool)
+        used, n_mark, until = _classify(
+            kernel_array(ages),
+            kernel_array(scan.healthy, np.bool_),
+            kernel_array(scan.detected, np.bool_),
+            kernel_array(stamps),
+            cfg.stale_timeout,
+            cfg.mark_age,
+            cfg.ttl,
+            in_tank,
+            bounds,
+            derived,
+            lifted,
+        )
 
         i0 = np.floor(p / cell).astype(np.int64)
         delta = (i0 + 0.5) * cell - p  # drone-cell centre relative to the drone [m]
         dz = float(delta[2])
-        both = np.concatenate([geom.normals, geom.edges], axis=1) @ rot.T  # (S, 8, 3)
+        both = geom.both @ rot.T  # (S, 8, 3)
         normals_t = np.ascontiguousarray(both[:, :4].transpose(2, 1, 0))  # (3, 4, S)
         fu = self._free_until
         kz_min, kz_max = -int(i0[2]), nz - 1 - int(i0[2])  # grid layers, as offsets
 
-        empty = np.flatnonzero(current & ~detected) if in_tank else np.zeros(0, dtype=np.int64)
-        derived = fresh & detected
-        det = np.flatnonzero(derived) if in_tank else np.zeros(0, dtype=np.int64)
         marked = 0
-        bounds = np.full(n, np.inf)
-        bounds[~healthy] = np.nan
-        stale = healthy & ~fresh
-        bounds[stale] = 0.0
-        bounds[derived] = 0.0  # outside the tank nothing is known
-        used = np.concatenate([empty, det])
         if used.size:
-            n_mark = empty.size
             sides, margin, reach = self._wedges(geom, both[used, 4:], both[used, :4, 2], used)
             r = geom.reach
             col_ok = geom.col_all
@@ -398,8 +397,8 @@ class FreeSpaceMemory:
                 geom.col_pxy,
                 geom.col_rmin,
                 col_ok,
-                geom.col_x * cell + delta[0],
-                geom.col_y * cell + delta[1],
+                geom.col_pxy[0] + delta[0],
+                geom.col_pxy[1] + delta[1],
                 geom.col_flat,
                 (int(i0[0]) * ny + int(i0[1])) * nz + int(i0[2]),
                 dz,
@@ -407,16 +406,15 @@ class FreeSpaceMemory:
                 kz_min,
                 kz_max,
                 fu,
-                stamps[empty] + cfg.ttl,
+                until,
                 t,
             )
-            if det.size:
-                # every meeting cell free: a moving object or a false return, assume the worst
-                found = np.isfinite(best)
-                bounds[det] = np.where(found, np.minimum(np.sqrt(best), geom.max_range[det]), 0.0)
+            # every meeting cell free: a moving object or a false return, assume the worst
+            for k, s in enumerate(used[n_mark:].tolist()):
+                b = best[k]
+                bounds[s] = min(math.sqrt(b), geom.max_range[s]) if math.isfinite(b) else 0.0
 
         ranges = bounds.copy()
-        lifted = derived | stale
         ranges[lifted] = np.minimum(np.maximum(ranges[lifted], cfg.floor), geom.max_range[lifted])
         ranges.setflags(write=False)
         bounds.setflags(write=False)
@@ -468,6 +466,89 @@ class FreeSpaceMemory:
         if p.shape != (3,) or not math.isfinite(sum(p.tolist())):
             raise InputError(f"position must be 3 finite numbers [m], got {position!r}")
         return p, rot, t, t - stamps
+
+
+@jit
+def _classify(
+    ages: np.ndarray,
+    healthy: np.ndarray,
+    detected: np.ndarray,
+    stamps: np.ndarray,
+    stale_timeout: float,
+    mark_age: float,
+    ttl: float,
+    in_tank: bool,
+    bounds: np.ndarray,
+    derived: np.ndarray,
+    lifted: np.ndarray,
+) -> tuple[np.ndarray, int, np.ndarray]:
+    """Each sensor's part in :meth:`FreeSpaceMemory.update`, compiled. Fresh: healthy and
+    ``|age| ≤ stale_timeout``; a fresh detection is *derived* (bounded by the sweep), a
+    fresh, current (``|age| ≤ mark_age``) empty reading marks its field free; inside the
+    tank only. Writes ``bounds`` (n,) (``nan`` dead, 0 stale or derived, else ``inf``),
+    ``derived`` and ``lifted`` (derived or stale: raised to the floor later). Returns the
+    sensors the sweep uses (the marking ones first), how many mark, and until when each
+    marking one keeps its cells free (``stamp + ttl``) [s]."""
+    n = len(ages)
+    used = np.empty(n, dtype=np.int64)
+    n_mark = 0
+    for i in range(n):
+        fresh = healthy[i] and abs(ages[i]) <= stale_timeout
+        derived[i] = fresh and detected[i]
+        lifted[i] = derived[i] or (healthy[i] and not fresh)
+        bounds[i] = np.inf if fresh and not detected[i] else 0.0
+        if not healthy[i]:
+            bounds[i] = np.nan
+        if in_tank and fresh and abs(ages[i]) <= mark_age and not detected[i]:
+            used[n_mark] = i
+            n_mark += 1
+    until = np.empty(n_mark)
+    for u in range(n_mark):
+        until[u] = stamps[used[u]] + ttl
+    k = n_mark
+    if in_tank:
+        for i in range(n):
+            if derived[i]:
+                used[k] = i
+                k += 1
+    return used[:k], n_mark, until
+
+
+@jit
+def _wedge_tests(
+    edges_w: np.ndarray,
+    normals_z: np.ndarray,
+    max_range: np.ndarray,
+    spread: float,
+    sides: np.ndarray,
+    margin: np.ndarray,
+    reach: np.ndarray,
+) -> None:
+    """:meth:`FreeSpaceMemory._wedges`, compiled: per sensor ``u`` the wedge of the
+    azimuths of its four edge rays ``edges_w[u]`` (relative to the first, in
+    ``[−π, π)``), into ``sides[u]``, ``margin[u]`` and ``reach[u]``."""
+    for u in range(edges_w.shape[0]):
+        nz_max, nz_min = -np.inf, np.inf
+        exy_min, exy_max = np.inf, -np.inf
+        for f in range(4):
+            nz_max = max(nz_max, normals_z[u, f])
+            nz_min = min(nz_min, normals_z[u, f])
+            exy = np.hypot(edges_w[u, f, 0], edges_w[u, f, 1])
+            exy_min, exy_max = min(exy_min, exy), max(exy_max, exy)
+        vertical = nz_max <= 1e-9 or nz_min >= -1e-9 or exy_min < 1e-6
+        az0 = np.arctan2(edges_w[u, 0, 1], edges_w[u, 0, 0])
+        lo, hi = np.inf, -np.inf
+        for f in range(4):
+            az = np.arctan2(edges_w[u, f, 1], edges_w[u, f, 0])
+            rel = (az - az0 + np.pi) % (2.0 * np.pi) - np.pi
+            lo, hi = min(lo, rel), max(hi, rel)
+        a1, a2 = az0 + lo, az0 + hi  # the wedge's bounding directions
+        everywhere = vertical or hi - lo >= np.pi - 1e-6
+        margin[u] = -np.inf if everywhere else -spread
+        # signed distances of the column centres left of direction 1 and right of 2
+        sides[u, 0, 0], sides[u, 0, 1] = -np.sin(a1), np.cos(a1)
+        sides[u, 1, 0], sides[u, 1, 1] = np.sin(a2), -np.cos(a2)
+        reach[u] = (max_range[u] * exy_max if vertical else max_range[u]) + 1e-9
 
 
 @jit

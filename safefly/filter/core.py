@@ -638,7 +638,6 @@ class SafetyFilter:
             return None
         if ax > vmax or ay > vmax or az > vmax:
             x, y, z = (min(max(c, -vmax), vmax) for c in (x, y, z))
-            ax, ay, az = abs(x), abs(y), abs(z)
         v = np.array((x, y, z))
         binding = lay.binding
         viol, k = _hard_margins(lay.cascade.A, lay.ub, lay.m_brake, v, vmax, binding)

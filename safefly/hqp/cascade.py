@@ -444,9 +444,8 @@ class Cascade:
         """``v`` (3,) already meets a level: its equality rows within ``met_tol`` and its
         bands within ``freeze_tol``, so the level's QP would return it again (to within
         ``met_tol``)."""
-        for t in eq:
-            if not abs(float(t.J @ v) - t.target) <= self.met_tol:
-                return False
+        if eq and not max(_residuals(eq, v)) <= self.met_tol:
+            return False
         tol = self.freeze_tol
         for t in band:
             jv = float(t.J @ v)

@@ -385,6 +385,8 @@ def _update(
     ns = len(r)
     explained = np.zeros(ns, dtype=np.bool_)
     if n:
+        # only points within reach can be in a view that reads them or blind and near
+        # enough to matter (new points come from readings); the rest are left alone
         reach = max_range.max() + reach_margin
         dist, dirs, rho, n = _judge_points(
             q[:n], p, R, faces, cones, r, usable, max_range, owner[:n], clear[:n], stamp[:n],

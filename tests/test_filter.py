@@ -333,6 +333,7 @@ def test_warm_up_runs_every_kernel_of_the_tick_in_a_fresh_process() -> None:
 
     code = (
         "from safefly.filter.core import SafetyFilter, _hard_margins\n"
+        "from safefly.constraints.base import _write_one_sided\n"
         "from safefly.braking_law import root\n"
         "from safefly.constraints.coverage import _fill\n"
         "from safefly.constraints.targets import _point_rows, _nearest_targets, _target_rows\n"
@@ -343,10 +344,11 @@ def test_warm_up_runs_every_kernel_of_the_tick_in_a_fresh_process() -> None:
         "f = SafetyFilter()\n"
         "kernels = (root, _fill, _point_rows, _update, _nearest, _nearest_targets,\n"
         "           _target_rows, _fill_rows, _time_to_collision, _plausible_targets,\n"
-        "           _judge_sensors, _effective, _hard_margins, _clip_bounds, _differs)\n"
+        "           _judge_sensors, _effective, _hard_margins, _write_one_sided, _clip_bounds,\n"
+        "           _differs)\n"
         "assert not any(k.signatures for k in kernels)\n"
         "f.warm_up()\n"
         "print(*[len(k.signatures) for k in kernels])\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.split() == ["1"] * 15, out.stdout
+    assert out.stdout.split() == ["1"] * 16, out.stdout

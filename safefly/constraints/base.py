@@ -17,6 +17,7 @@ import numpy as np
 
 from safefly.constraints.rows import RowBlock
 from safefly.errors import ConfigError, InputError
+from safefly.jit import jit, kernel_array
 from safefly.radar.scan import RadarScan
 from safefly.state import VehicleState
 
@@ -74,8 +75,12 @@ def check_constraint(c: object) -> tuple[str, int]:
     return kind, int(m)
 
 
-def one_sided(block: object, kind: str, m: int) -> tuple[np.ndarray, np.ndarray]:
-    """``(G (2m, 3), h (2m,))`` with ``G·v ≤ h`` equivalent to the block, ``h ≥ 0``.
+def one_sided(
+    block: object, kind: str, m: int, A_out: np.ndarray, ub_out: np.ndarray, row: int
+) -> None:
+    """Write the block as ``2m`` one-sided rows ``G·v ≤ h`` (``G = [A; −A]``,
+    ``h = max([ub; −lb], 0) ≥ 0``) into ``A_out[row : row + 2m, :3]`` and
+    ``ub_out[row : row + 2m]`` (C-contiguous float64, as the cascade's rows are).
 
     Raises
     ------
@@ -85,16 +90,34 @@ def one_sided(block: object, kind: str, m: int) -> tuple[np.ndarray, np.ndarray]
     """
     if not isinstance(block, RowBlock):
         raise InputError(f"constraint {kind!r}: rows() must return a RowBlock, got {block!r}")
-    A = np.asarray(block.A, dtype=float)
-    lb = np.asarray(block.lb, dtype=float)
-    ub = np.asarray(block.ub, dtype=float)
+    A = kernel_array(block.A)
+    lb = kernel_array(block.lb)
+    ub = kernel_array(block.ub)
     if A.shape != (m, 3) or lb.shape != (m,) or ub.shape != (m,):
         raise InputError(
             f"constraint {kind!r}: rows() gave A {A.shape}, lb {lb.shape}, ub {ub.shape}; "
             f"expected ({m}, 3), ({m},), ({m},)"
         )
-    if not np.isfinite(A).all() or np.isnan(lb).any() or np.isnan(ub).any():
+    if not _write_one_sided(A, lb, ub, A_out, ub_out, row):
         raise InputError(f"constraint {kind!r}: rows() gave a non-finite A or a NaN bound")
-    G = np.concatenate([A, -A])
-    h = np.maximum(np.concatenate([ub, -lb]), 0.0)
-    return G, h
+
+
+@jit
+def _write_one_sided(
+    A: np.ndarray, lb: np.ndarray, ub: np.ndarray, A_out: np.ndarray, ub_out: np.ndarray, row: int
+) -> bool:
+    """:func:`one_sided`, compiled; False (nothing written) when ``A`` (m, 3) is not
+    finite or a bound is NaN."""
+    m = A.shape[0]
+    for i in range(m):
+        if not (np.isfinite(A[i, 0]) and np.isfinite(A[i, 1]) and np.isfinite(A[i, 2])):
+            return False
+        if np.isnan(lb[i]) or np.isnan(ub[i]):
+            return False
+    for i in range(m):
+        for c in range(3):
+            A_out[row + i, c] = A[i, c]
+            A_out[row + m + i, c] = -A[i, c]
+        ub_out[row + i] = max(ub[i], 0.0)
+        ub_out[row + m + i] = max(-lb[i], 0.0)
+    return True

@@ -14,6 +14,7 @@ from safefly.constraints.braking import BrakingCone
 from safefly.constraints.coverage import Coverage, face_normals, sample_grid
 from safefly.constraints.limits import ReachableVelocity
 from safefly.constraints.readings import check_scan, read_scan
+from safefly.constraints.rows import RowBlock
 from safefly.constraints.targets import TargetCones, point_rows
 from safefly.errors import InputError
 from safefly.filter.config import FilterConfig
@@ -300,7 +301,8 @@ class SafetyFilter:
         real tick. Two ticks per radar mode on ``sensors`` (default: six sectors with
         up/down) with every sensor reading 2 m and the drone rising 0.5 m between them, so
         the detection memory judges its points and some leave every view; in ``targets``
-        mode the first sensor reports one target more than it has row slots (a fold).
+        mode the first sensor reports one target more than it has row slots (a fold); and
+        the user constraints' row writer once.
         """
         sensors = default_sensors(up_down=True) if sensors is None else tuple(sensors)
         n = len(sensors)
@@ -332,6 +334,9 @@ class SafetyFilter:
                 self.filter(np.array([1.0, 0.0, 0.5]), scan, state)
             self.reset()
         self._layout = None
+        # the user constraints' row writer, on scratch rows
+        block = RowBlock("warm-up", np.eye(3), np.full(3, -1.0), np.ones(3), np.full(3, -1))
+        one_sided(block, "warm-up", 3, np.zeros((6, 6)), np.zeros(6), 0)
 
     def _layout_for(self, scan: RadarScan) -> _Layout:
         lay = self._layout
@@ -619,9 +624,7 @@ class SafetyFilter:
         """Write the user constraints' rows, each as two one-sided rows (module doc)."""
         k = lay.r_user
         for c, (kind, m) in zip(self.constraints, self._user, strict=True):
-            G, h = one_sided(c.rows(tick), kind, m)
-            lay.cascade.hard_A[k : k + 2 * m] = G
-            lay.ub[k : k + 2 * m] = h
+            one_sided(c.rows(tick), kind, m, lay.cascade.A, lay.ub, k)
             k += 2 * m
 
     def _check(self, lay: _Layout, v: np.ndarray, accept_any: bool = False) -> _Checked | None:

@@ -34,14 +34,16 @@ is no "lock" unless the goal pulls exactly into the obstacle normal (then the pl
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from safefly.braking_law import BrakingLaw
+from safefly.braking_law import BrakingLaw, root
 from safefly.defaults import A_BRAKE, D_SAFE, MAP_A_BRAKE, RADIUS, T_DELAY, V_MAX
 from safefly.errors import ConfigError, InputError
 from safefly.hqp.cascade import Cascade
+from safefly.jit import jit
 from safefly.solvers.registry import make_solver
 from safefly.validation import check_numbers
 
@@ -157,10 +159,8 @@ def approach_limit(clearance: np.ndarray, cfg: GlobalHQPConfig) -> np.ndarray:
     ``v_ok = min(v_brake(s), k_c·s)`` with ``s = c − d_safe``; for ``s < 0`` it is
     ``max(k_c·s, −recover_speed)`` (a back-off request).
     """
-    s = np.asarray(clearance, dtype=float) - cfg.d_safe
-    v_brake = cfg.map_law.speed(s)
-    inside = np.maximum(cfg.k_clear * s, -cfg.recover_speed)
-    return np.where(s >= 0.0, np.minimum(v_brake, cfg.k_clear * s), inside)
+    c = np.array(clearance, dtype=float).reshape(-1)
+    return _limits(c, len(c), cfg)
 
 
 def point_approach_limit(clearance: np.ndarray, cfg: GlobalHQPConfig) -> np.ndarray:
@@ -170,10 +170,77 @@ def point_approach_limit(clearance: np.ndarray, cfg: GlobalHQPConfig) -> np.ndar
     (``point_a_brake``, ``point_t_delay``), no linear cap; for ``s < 0`` the same back-off
     request as :func:`approach_limit`.
     """
-    s = np.asarray(clearance, dtype=float) - cfg.d_safe
-    v_brake = cfg.point_law.speed(s)
-    inside = np.maximum(cfg.k_clear * s, -cfg.recover_speed)
-    return np.where(s >= 0.0, v_brake, inside)
+    return _limits(np.array(clearance, dtype=float).reshape(-1), 0, cfg)
+
+
+def _limits(c: np.ndarray, m_map: int, cfg: GlobalHQPConfig) -> np.ndarray:
+    """:func:`approach_limit` of the first ``m_map`` clearances ``c`` (k,) [m] and
+    :func:`point_approach_limit` of the others, in one compiled pass."""
+    out = np.empty(len(c))
+    mp, pt = cfg.map_law, cfg.point_law
+    _approach_limits(
+        c,
+        m_map,
+        cfg.d_safe,
+        cfg.k_clear,
+        cfg.recover_speed,
+        2.0 * mp.a_brake,
+        mp.a_brake * mp.t_delay,
+        2.0 * pt.a_brake,
+        pt.a_brake * pt.t_delay,
+        out,
+    )
+    return out
+
+
+@jit
+def _approach_limits(
+    c: np.ndarray,
+    m_map: int,
+    d_safe: float,
+    k_clear: float,
+    recover: float,
+    map_two_a: float,
+    map_at: float,
+    point_two_a: float,
+    point_at: float,
+    out: np.ndarray,
+) -> None:
+    """:func:`_limits`, compiled: per clearance the braking law's speed on the spare
+    clearance ``s = c − d_safe`` (:meth:`~safefly.braking_law.BrakingLaw.speed` of a law
+    without stand-off), capped at ``k_c·s`` on the first ``m_map``; a back-off request
+    ``max(k_c·s, −recover)`` where ``s < 0``."""
+    for i in range(len(c)):
+        s = c[i] - d_safe
+        if not s >= 0.0:
+            out[i] = max(k_clear * s, -recover)
+            continue
+        if i < m_map:
+            out[i] = min(max(root(map_two_a * s, map_at), 0.0), k_clear * s)
+        else:
+            out[i] = max(root(point_two_a * s, point_at), 0.0)
+
+
+@jit
+def _within(
+    A: np.ndarray,
+    m: int,
+    lb: np.ndarray,
+    ub: np.ndarray,
+    v: np.ndarray,
+    soft_lb: np.ndarray,
+    soft_ub: np.ndarray,
+) -> bool:
+    """:meth:`GlobalHQP._admissible`, compiled: ``lb − 1e-9 ≤ A[:m, :3]·v ≤ ub + 1e-9``
+    (``A`` the cascade's (·, 6) matrix) and ``soft_lb ≤ v ≤ soft_ub``."""
+    for k in range(3):
+        if not soft_lb[k] <= v[k] <= soft_ub[k]:
+            return False
+    for i in range(m):
+        a = A[i, 0] * v[0] + A[i, 1] * v[1] + A[i, 2] * v[2]
+        if not (a <= ub[i] + 1e-9 and a >= lb[i] - 1e-9):
+            return False
+    return True
 
 
 class GlobalHQP:
@@ -301,9 +368,7 @@ class GlobalHQP:
         use = c < cfg.influence
         if ignore_floor:
             use[4] = False
-        vok = approach_limit(c, cfg)
-        j0 = self.m_map
-        vok[j0:] = point_approach_limit(c[j0:], cfg)
+        vok = _limits(c, self.m_map, cfg)
         A = self.cascade.hard_A
         A[: self.m_obst] = -n
         self.ub[: self.m_obst] = np.where(use, vok, np.inf)
@@ -343,13 +408,7 @@ class GlobalHQP:
     def _admissible(self, v: np.ndarray, soft_lb: np.ndarray, soft_ub: np.ndarray) -> bool:
         """Whether ``v`` (3,) [m/s] meets every hard row (as set for this tick) and the
         reachable-velocity rows ``soft_lb ≤ v ≤ soft_ub``."""
-        A = self.cascade.hard_A
-        return bool(
-            (A @ v <= self.ub + 1e-9).all()
-            and (A @ v >= self.lb - 1e-9).all()
-            and (v >= soft_lb).all()
-            and (v <= soft_ub).all()
-        )
+        return _within(self.cascade.A, self.m_hard, self.lb, self.ub, v, soft_lb, soft_ub)
 
     def _step(
         self,
@@ -380,6 +439,6 @@ class GlobalHQP:
 
 def _vec3(x: np.ndarray, what: str) -> np.ndarray:
     a = np.asarray(x, dtype=float).reshape(-1)
-    if a.shape != (3,) or not np.isfinite(a).all():
+    if a.shape != (3,) or not all(map(math.isfinite, a.tolist())):
         raise InputError(f"GlobalHQP: {what} must be 3 finite numbers, got {x!r}")
     return a

@@ -202,7 +202,7 @@ class LocalMap:
             Bad position, or a scan whose sensor count differs from the predictor's.
         """
         p = np.asarray(position, dtype=float).reshape(-1)
-        if p.shape != (3,) or not np.all(np.isfinite(p)):
+        if p.shape != (3,) or not all(map(math.isfinite, p.tolist())):
             raise InputError(f"LocalMap.update: position must be 3 finite numbers, got {p!r}")
         self._expire(scan.t)
         self._last_scan = None
@@ -231,7 +231,7 @@ class LocalMap:
         if by_target:
             sizes = [tg.shape[0] for tg in scan.targets]
             if sum(sizes):
-                tg = np.vstack([t for t in scan.targets if t.shape[0]])
+                tg = np.concatenate([t for t in scan.targets if t.shape[0]])
                 q = p + (tg[:, 1:4] @ rot.T) * tg[:, 0:1]
                 flags = self.unmapped(q, tg[:, 0])
                 self._last_unmapped = tuple(

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from safefly.constraints.rows import RowBlock
+from safefly.constraints.rows import RowBlock, check_row_outputs
 from safefly.errors import ConfigError, InputError
 from safefly.jit import jit, kernel_array
 from safefly.radar.scan import RadarScan
@@ -98,6 +98,7 @@ def one_sided(
             f"constraint {kind!r}: rows() gave A {A.shape}, lb {lb.shape}, ub {ub.shape}; "
             f"expected ({m}, 3), ({m},), ({m},)"
         )
+    check_row_outputs(A_out, ub_out, row, 2 * m, f"constraint {kind!r}:")
     if not _write_one_sided(A, lb, ub, A_out, ub_out, row):
         raise InputError(f"constraint {kind!r}: rows() gave a non-finite A or a NaN bound")
 

@@ -19,9 +19,9 @@ import numpy as np
 
 from safefly.constraints.cone import MAX_HALF_ANGLE, PyramidGrid, sensor_frame
 from safefly.constraints.readings import SensorReadings
-from safefly.constraints.rows import RowBlock
+from safefly.constraints.rows import RowBlock, check_row_outputs
 from safefly.errors import ConfigError, InputError
-from safefly.jit import is_kernel_output, jit, kernel_array
+from safefly.jit import jit, kernel_array
 from safefly.radar.scan import SensorSpec
 
 #: Default widening quantum [rad].
@@ -212,19 +212,7 @@ class BrakingCone:
                 f"readings have {widen.shape} widening ranges and {stop.shape} stopping "
                 f"speeds, expected ({n},) each"
             )
-        if not (
-            is_kernel_output(A, A.shape)
-            and is_kernel_output(ub, ub.shape)
-            and A.ndim == 2
-            and A.shape[1] >= 3
-            and ub.ndim == 1
-            and 0 <= row
-            and row + self.m <= min(A.shape[0], ub.shape[0])
-        ):
-            raise InputError(
-                f"braking rows need C-contiguous float64 outputs with {row + self.m} rows, "
-                f"got A {A.shape}, ub {ub.shape}"
-            )
+        check_row_outputs(A, ub, row, self.m, "braking")
         R = kernel_array(rotation)
         return _fill_rows(
             self._table, self._edges, self._offset, widen, stop, R, self.k, A, ub, row

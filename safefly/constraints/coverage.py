@@ -45,6 +45,7 @@ import math
 import numpy as np
 
 from safefly.constraints.cone import sensor_frame
+from safefly.constraints.rows import check_row_outputs
 from safefly.jit import jit, kernel_array
 from safefly.radar.scan import SensorSpec
 
@@ -213,6 +214,7 @@ class Coverage:
         home_att, home : int
             The new home's attitude index and sensor.
         """
+        check_row_outputs(A, ub, row, self.slots, "blind-zone")
         return _fill(
             kernel_array(d),
             attitudes,

@@ -6,9 +6,9 @@ import numpy as np
 
 from safefly.braking_law import root
 from safefly.constraints.cone import MAX_HALF_ANGLE
-from safefly.constraints.rows import RowBlock
+from safefly.constraints.rows import RowBlock, check_row_outputs
 from safefly.errors import InputError
-from safefly.jit import is_kernel_output, jit, jit_inline, kernel_array
+from safefly.jit import jit, jit_inline, kernel_array
 from safefly.radar.scan import RadarScan
 
 
@@ -286,19 +286,7 @@ class TargetCones:
         InputError
             Targets not of shape (k, 4), or outputs that cannot take the rows.
         """
-        if not (
-            is_kernel_output(A, A.shape)
-            and is_kernel_output(ub, ub.shape)
-            and A.ndim == 2
-            and A.shape[1] >= 3
-            and ub.ndim == 1
-            and 0 <= row
-            and row + self.m <= min(A.shape[0], ub.shape[0])
-        ):
-            raise InputError(
-                f"target rows need C-contiguous float64 outputs with {row + self.m} rows, "
-                f"got A {A.shape}, ub {ub.shape}"
-            )
+        check_row_outputs(A, ub, row, self.m, "target")
         arrays: list[np.ndarray] = []
         counts = [0] * self.n
         for i, u in enumerate(use.tolist()):

@@ -128,9 +128,9 @@ class _Geometry:
     """Per-array precomputation: body-frame planes and the grid columns within reach."""
 
     key: tuple[tuple[float, ...], ...]
-    normals: np.ndarray  # (S, 4, 3) body-frame outward unit normals of the pyramid faces
-    edges: np.ndarray  # (S, 4, 3) body-frame unit edge rays
-    both: np.ndarray  # (S, 8, 3) the normals, then the edges
+    # (S, 8, 3) body frame: the outward unit normals of the pyramid faces, then its unit
+    # edge rays
+    both: np.ndarray
     max_range: np.ndarray  # (S,) [m]
     col_x: np.ndarray  # (C,) int column offsets from the drone's cell
     col_y: np.ndarray  # (C,)
@@ -251,8 +251,6 @@ class FreeSpaceMemory:
         pyr = build_pyramids(sensors)
         geom = _Geometry(
             key=key,
-            normals=np.array(pyr.normals),
-            edges=np.array(pyr.edges),
             both=np.concatenate([pyr.normals, pyr.edges], axis=1),
             max_range=np.array([s.max_range for s in sensors], dtype=float),
             col_x=ox.astype(np.int64),

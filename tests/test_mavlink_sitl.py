@@ -50,11 +50,14 @@ def compiled_caches() -> None:
     to fire, or its shutdown to be killed)."""
     import tomllib
 
+    from safefly import SafetyFilter
     from safefly.scenarios import simulate
     from safefly.scenarios.loader import parse_scenario
 
-    # the whole push at the wall: every kernel the flight below needs runs once here
+    # the whole push at the wall: every kernel the flight below needs runs once here, and
+    # every kernel the bridge's own warm-up runs (all radar modes) is in the cache too
     simulate(parse_scenario(tomllib.loads(SCENARIO.format(y0=14.0)), "warm-up"), duration=6.0)
+    SafetyFilter().warm_up()
 
 
 def free_udp_port() -> int:

@@ -32,6 +32,16 @@ def root(two_a_room: Any, at: float) -> Any:
     return np.sqrt(at * at + two_a_room) - at
 
 
+@jit
+def stop_speed(d: float, standoff: float, two_a: float, at: float) -> float:
+    """The stopping speed at range ``d`` [m] of a law with stand-off ``d_safe + radius``,
+    ``2·a_brake`` and ``a_brake·t_delay`` (:meth:`BrakingLaw.speeds_at` of one range; the
+    compiled readings and the global layer's rows use it too): 0 at or inside the
+    stand-off and for NaN."""
+    # d > standoff: the root is >= a·t (sqrt is correctly rounded and sqrt(fl(x²)) = |x|)
+    return root(two_a * (d - standoff), at) if d > standoff else 0.0
+
+
 @dataclass(frozen=True)
 class BrakingLaw:
     """The stopping law ``v·t_delay + v²/(2·a_brake) = d − d_safe − radius``.
@@ -83,8 +93,7 @@ class BrakingLaw:
         """:meth:`speed` of each range [m] as Python floats [m/s] (no numpy arrays: for a
         handful of sensors several times cheaper; ``nan`` gives 0)."""
         off, two_a, at = self.d_safe + self.radius, 2.0 * self.a_brake, self.a_brake * self.t_delay
-        # d > off: the root is >= a·t (sqrt is correctly rounded and sqrt(fl(x²)) = |x|)
-        return [root(two_a * (d - off), at) if d > off else 0.0 for d in ranges]
+        return [stop_speed(float(d), off, two_a, at) for d in ranges]
 
     def speed_at(self, d: float) -> float:
         """:meth:`speeds_at` of one range ``d`` [m]."""

@@ -334,7 +334,7 @@ def test_warm_up_runs_every_kernel_of_the_tick_in_a_fresh_process() -> None:
     code = (
         "from safefly.filter.core import SafetyFilter, _hard_margins\n"
         "from safefly.constraints.base import _write_one_sided\n"
-        "from safefly.braking_law import root\n"
+        "from safefly.braking_law import stop_speed\n"
         "from safefly.constraints.coverage import _fill\n"
         "from safefly.constraints.targets import _point_rows, _nearest_targets, _target_rows\n"
         "from safefly.constraints.braking import _fill_rows, _time_to_collision\n"
@@ -342,7 +342,7 @@ def test_warm_up_runs_every_kernel_of_the_tick_in_a_fresh_process() -> None:
         "from safefly.radar.persistence import _nearest, _update\n"
         "from safefly.solvers.daqp_backend import _clip_bounds, _differs\n"
         "f = SafetyFilter()\n"
-        "kernels = (root, _fill, _point_rows, _update, _nearest, _nearest_targets,\n"
+        "kernels = (stop_speed, _fill, _point_rows, _update, _nearest, _nearest_targets,\n"
         "           _target_rows, _fill_rows, _time_to_collision, _plausible_targets,\n"
         "           _judge_sensors, _effective, _hard_margins, _write_one_sided, _clip_bounds,\n"
         "           _differs)\n"

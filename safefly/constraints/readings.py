@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from safefly.braking_law import BrakingLaw, root
+from safefly.braking_law import BrakingLaw, stop_speed
 from safefly.errors import InputError
 from safefly.jit import jit, kernel_array
 from safefly.radar.scan import RADAR_MODES, RadarScan, check_rotation
@@ -398,5 +398,4 @@ def _effective(
         r = ranges[i]
         d = standoff if fault[i] or not r >= 0.0 else r
         eff[i] = d
-        # d > standoff: the root is >= a·t (as in BrakingLaw.speeds_at)
-        stop[i] = root(two_a * (d - standoff), at) if d > standoff else 0.0
+        stop[i] = stop_speed(d, standoff, two_a, at)

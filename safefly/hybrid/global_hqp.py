@@ -39,7 +39,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from safefly.braking_law import BrakingLaw, root
+from safefly.braking_law import BrakingLaw, stop_speed
 from safefly.defaults import A_BRAKE, D_SAFE, MAP_A_BRAKE, RADIUS, T_DELAY, V_MAX
 from safefly.errors import ConfigError, InputError
 from safefly.hqp.cascade import Cascade
@@ -216,9 +216,9 @@ def _approach_limits(
             out[i] = max(k_clear * s, -recover)
             continue
         if i < m_map:
-            out[i] = min(max(root(map_two_a * s, map_at), 0.0), k_clear * s)
+            out[i] = min(stop_speed(s, 0.0, map_two_a, map_at), k_clear * s)
         else:
-            out[i] = max(root(point_two_a * s, point_at), 0.0)
+            out[i] = stop_speed(s, 0.0, point_two_a, point_at)
 
 
 @jit

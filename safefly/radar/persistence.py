@@ -607,6 +607,9 @@ def _compact(
     keeping the others' order, and their keys from ``sorted_keys``; returns how many
     stay."""
     m = len(gone)
+    removed = np.sort(keys[:m][gone])
+    if len(removed) == 0:
+        return m
     k = 0
     for j in range(m):
         if gone[j]:
@@ -614,9 +617,23 @@ def _compact(
         if k < j:
             _move_point(j, k, q, owner, clear, stamp, ang, keys)
         k += 1
-    if k < m:
-        sorted_keys[:k] = np.sort(keys[:k])
+    _remove_sorted(sorted_keys, m, removed)
     return k
+
+
+@jit_inline
+def _remove_sorted(sorted_keys: np.ndarray, m: int, removed: np.ndarray) -> None:
+    """Remove the keys ``removed`` (sorted, each one of the first ``m`` of
+    ``sorted_keys``, which are sorted and distinct) from those, in place, keeping the
+    rest in order at the front: one pass instead of a sort of what stays."""
+    i = w = 0
+    for j in range(m):
+        key = sorted_keys[j]
+        if i < len(removed) and removed[i] == key:
+            i += 1
+            continue
+        sorted_keys[w] = key
+        w += 1
 
 
 @jit
@@ -668,15 +685,13 @@ def _add_points(
             c += 1
     if c == 0:
         return n
-    drop = max(n + c - cap, 0)  # the oldest go first
+    first = max(c - cap, 0)  # more new points than room: the last ones of them
+    drop = min(max(n + c - cap, 0), n)  # the oldest go first
     if drop:
-        first = max(c - cap, 0)  # more new points than room: the last ones of them
-        keep = max(n - drop, 0)
-        for j in range(keep):
+        _remove_sorted(sorted_keys, n, np.sort(keys[:drop]))
+        for j in range(n - drop):
             _move_point(j + drop, j, points, owner, clear, stamp, ang, keys)
-        n = keep
-    else:
-        first = 0
+        n -= drop
     for f in range(first, c):
         i = fresh[f]
         points[n, 0], points[n, 1], points[n, 2] = q[i, 0], q[i, 1], q[i, 2]
@@ -684,18 +699,16 @@ def _add_points(
         owner[n], ang[n] = group_owner[g], group_ang[g]
         clear[n], stamp[n], keys[n] = 0, t, new_keys[i]
         n += 1
-    if drop:
-        sorted_keys[:n] = np.sort(keys[:n])
-    else:  # merge the new keys into the sorted ones, from the back
-        added = np.sort(keys[n - c : n])
-        a, b = n - c - 1, c - 1
-        for w in range(n - 1, -1, -1):
-            if b < 0:
-                break
-            if a >= 0 and sorted_keys[a] > added[b]:
-                sorted_keys[w] = sorted_keys[a]
-                a -= 1
-            else:
-                sorted_keys[w] = added[b]
-                b -= 1
+    c -= first  # merge the new keys into the sorted ones, from the back
+    added = np.sort(keys[n - c : n])
+    a, b = n - c - 1, c - 1
+    for w in range(n - 1, -1, -1):
+        if b < 0:
+            break
+        if a >= 0 and sorted_keys[a] > added[b]:
+            sorted_keys[w] = sorted_keys[a]
+            a -= 1
+        else:
+            sorted_keys[w] = added[b]
+            b -= 1
     return n

@@ -43,7 +43,41 @@ def point_rows(
         ``v_stop(d)`` with the margin of :mod:`safefly.constraints.cone` (one cell, so
         ``h = 1``: the corner rows are divided by ``|w|``) [m/s].
     """
-    return _point_rows(
+    k = len(d)
+    A, ub = np.empty((4 * k, 3)), np.empty(4 * k)
+    fill_point_rows(d, t, angle, radius, d_safe, a_brake, t_delay, A, ub, 0, k)
+    return A, ub
+
+
+def fill_point_rows(
+    d: np.ndarray,
+    t: np.ndarray,
+    angle: np.ndarray,
+    radius: float,
+    d_safe: float,
+    a_brake: float,
+    t_delay: float,
+    A: np.ndarray,
+    ub: np.ndarray,
+    row: int,
+    slots: int,
+) -> None:
+    """:func:`point_rows` of the first ``slots`` points written into ``A[row : row +
+    4·slots]`` and ``ub[...]``; the rows of slots without a point get ``ub = inf``.
+
+    Raises
+    ------
+    InputError
+        More points than ``slots``, or outputs that cannot take the rows.
+    """
+    k = len(d)
+    if k > slots or np.shape(t) != (k, 3) or np.shape(angle) != (k,):
+        raise InputError(
+            f"point rows: {k} distances, directions {np.shape(t)} and angles "
+            f"{np.shape(angle)} for {slots} slots"
+        )
+    check_row_outputs(A, ub, row, 4 * slots, "point")
+    _fill_point_rows(
         kernel_array(d),
         kernel_array(t),
         kernel_array(angle),
@@ -52,11 +86,15 @@ def point_rows(
         2.0 * a_brake,
         a_brake * t_delay,
         float(MAX_HALF_ANGLE),
+        A,
+        ub,
+        int(row),
+        int(slots),
     )
 
 
 @jit
-def _point_rows(
+def _fill_point_rows(
     d: np.ndarray,
     t: np.ndarray,
     angle: np.ndarray,
@@ -65,17 +103,20 @@ def _point_rows(
     two_a: float,
     at: float,
     max_half: float,
-) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`point_rows` compiled (:func:`_cone_rows` per point)."""
+    A: np.ndarray,
+    ub: np.ndarray,
+    row: int,
+    slots: int,
+) -> None:
+    """:func:`fill_point_rows` compiled (:func:`_cone_rows` per point)."""
     k = len(d)
-    A = np.empty((4 * k, 3))
-    ub = np.empty(4 * k)
     for i in range(k):
         _cone_rows(
-            A, ub, 4 * i, t[i, 0], t[i, 1], t[i, 2], d[i], angle[i], radius, standoff, two_a, at,
-            max_half,
+            A, ub, row + 4 * i, t[i, 0], t[i, 1], t[i, 2], d[i], angle[i], radius, standoff,
+            two_a, at, max_half,
         )  # fmt: skip
-    return A, ub
+    for i in range(row + 4 * k, row + 4 * slots):
+        ub[i] = np.inf
 
 
 @jit_inline

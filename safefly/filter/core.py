@@ -15,7 +15,7 @@ from safefly.constraints.coverage import Coverage, face_normals, sample_grid
 from safefly.constraints.limits import ReachableVelocity
 from safefly.constraints.readings import check_scan, read_scan
 from safefly.constraints.rows import RowBlock
-from safefly.constraints.targets import TargetCones, point_rows
+from safefly.constraints.targets import TargetCones, fill_point_rows
 from safefly.errors import InputError
 from safefly.filter.config import FilterConfig
 from safefly.filter.fallback import MinViolation
@@ -147,13 +147,19 @@ class _Layout:
         """Rows for the point memory's nearest points outside every sensor's view."""
         assert self.points is not None
         d, t, ang = self.points.blind_points(POINT_SLOTS)
-        rows = slice(self.r_points, self.r_user)
-        ub = self.ub[rows]
-        ub[:] = np.inf
-        if len(d):
-            A, b = point_rows(d, t, ang, cfg.radius, cfg.margin, cfg.a_brake, cfg.t_delay)
-            self.cascade.hard_A[rows][: len(b)] = A
-            ub[: len(b)] = b
+        fill_point_rows(
+            d,
+            t,
+            ang,
+            cfg.radius,
+            cfg.margin,
+            cfg.a_brake,
+            cfg.t_delay,
+            self.cascade.A,
+            self.ub,
+            self.r_points,
+            POINT_SLOTS,
+        )
 
     def remember_attitude(self, R: np.ndarray) -> None:
         """Keep ``R`` among the attitudes of the last :data:`ATTITUDE_MEMORY` scans."""

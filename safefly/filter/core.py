@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import functools
+import itertools
 import math
 import time
 from collections.abc import Callable, Sequence
@@ -446,9 +447,7 @@ class SafetyFilter:
             constrained = constrained or bool(readings.use_targets.any())
         soft_lb, soft_ub = _NEG_INF3, _POS_INF3
         if state is not None:
-            v_now = np.asarray(state.velocity, dtype=float)
-            if v_now.shape != (3,) or not np.isfinite(v_now).all():
-                raise InputError(f"state.velocity must be finite with shape (3,), got {v_now}")
+            v_now = _checked_vector(state.velocity, "state.velocity")
             if constrained:  # with nothing in range, accelerations are the reference's
                 reach = self._reach.reach
                 soft_lb, soft_ub = v_now - reach, v_now + reach
@@ -520,22 +519,10 @@ class SafetyFilter:
             if constrained
             else math.inf
         )
-        fault_l = readings.fault.tolist()
-        fault_names = fault_reasons = ()
-        if any(fault_l):
-            idx = [i for i, f in enumerate(fault_l) if f]
-            fault_names = tuple(lay.names[i] for i in idx)
-            fault_reasons = tuple(readings.reasons[i] for i in idx)
-        held_names = (
-            ()
-            if held is None or not held.any()
-            else tuple(lay.names[i] for i in np.flatnonzero(held))
-        )
-        folded_names = (
-            tuple(lay.names[i] for i in np.flatnonzero(readings.folded))
-            if radar.mode == "targets" and readings.folded.any()
-            else ()
-        )
+        fault_names = _flagged(lay.names, readings.fault)
+        fault_reasons = _flagged(readings.reasons, readings.fault) if fault_names else ()
+        held_names = () if held is None else _flagged(lay.names, held)
+        folded_names = _flagged(lay.names, readings.folded) if radar.mode == "targets" else ()
         return FilterResult(
             velocity=v,
             status=status,
@@ -699,10 +686,22 @@ def _task_velocity(rows: Sequence[TaskRow]) -> np.ndarray:
     return out
 
 
+def _flagged(names: tuple[str, ...], flags: np.ndarray) -> tuple[str, ...]:
+    """The ``names`` whose entry of ``flags`` (bool, one per name) is set."""
+    f = flags.tolist()
+    return tuple(itertools.compress(names, f)) if any(f) else ()
+
+
 def _checked_position(state: VehicleState) -> np.ndarray:
-    p = np.asarray(state.position, dtype=float)
+    return _checked_vector(state.position, "state.position")
+
+
+def _checked_vector(x: object, name: str) -> np.ndarray:
+    """``x`` as a float array, or :class:`InputError` naming ``name`` unless it is finite
+    with shape (3,)."""
+    p = np.asarray(x, dtype=float)
     if p.shape != (3,) or not math.isfinite(sum(p.tolist())):
-        raise InputError(f"state.position must be finite with shape (3,), got {p}")
+        raise InputError(f"{name} must be finite with shape (3,), got {p}")
     return p
 
 

@@ -239,7 +239,7 @@ class LocalMap:
                     for n, end in zip(sizes, itertools.accumulate(sizes), strict=True)
                 )
                 self._last_scan = scan
-                sel = flags & healthy[np.repeat(np.arange(scan.n), sizes)]
+                sel = flags & np.repeat(healthy, sizes)
                 count = int(sel.sum())
                 new = q[sel]
         elif pred is not None:
@@ -364,21 +364,16 @@ class LocalMap:
         -------
         ndarray of bool, shape (k,)
         """
-        q = np.asarray(points, dtype=float).reshape(-1, 3)
-        r = np.asarray(ranges, dtype=float).reshape(-1)
-        d = self._known_distance(q)
-        cfg = self.config
-        return np.isfinite(r) & (d > cfg.tolerance + cfg.angle_slope * r)
-
-    def _known_distance(self, q: np.ndarray) -> np.ndarray:
-        """Distance [m] of points (k, 3) to the known map: the tank faces (negative
-        outside the tank: beyond a wall counts as on it) and the known obstacles."""
-        size = self._size
-        d = np.minimum(q, size - q).min(axis=1)
+        q = kernel_array(np.reshape(points, (-1, 3)))
+        r = kernel_array(np.reshape(ranges, -1))
+        if r.shape != q.shape[:1]:
+            raise InputError(f"LocalMap.unmapped: {q.shape[0]} points but {r.shape[0]} ranges")
         if self._n_known and q.shape[0]:
-            obst = np.asarray(self.known_world.obstacle_distances(q), dtype=float)  # type: ignore[attr-defined]
-            d = np.minimum(d, obst[:, 1:].min(axis=1))
-        return d
+            obst = kernel_array(self.known_world.obstacle_distances(q))  # type: ignore[attr-defined]
+        else:
+            obst = np.zeros((q.shape[0], 1))  # the tank column only, which is not used
+        cfg = self.config
+        return _unmapped(q, r, self._size, obst, cfg.tolerance, cfg.angle_slope)
 
     def unmapped_of(self, scan: RadarScan) -> tuple[np.ndarray, ...] | None:
         """Per-sensor unmapped flags of the targets of ``scan`` if it was the last one
@@ -528,6 +523,35 @@ def mask_known(scan: RadarScan, local_map: LocalMap, position: np.ndarray) -> Ra
         new_ranges = np.where(unknown, ranges, np.inf)
     detected = np.asarray(scan.detected, dtype=bool) & np.isfinite(new_ranges)
     return dataclasses.replace(scan, ranges=new_ranges, detected=detected, targets=targets)
+
+
+@jit
+def _unmapped(
+    q: np.ndarray,
+    r: np.ndarray,
+    size: np.ndarray,
+    obst: np.ndarray,
+    tol: float,
+    slope: float,
+) -> np.ndarray:
+    """:meth:`LocalMap.unmapped`, compiled: whether each point ``q`` (k, 3) [m] seen at a
+    finite range ``r`` (k,) [m] lies farther than ``tol + slope·r`` from the known map: the
+    tank's faces (``size`` (3,) [m]; negative outside the tank, so beyond a wall counts as
+    on it) and the known obstacles, ``obst[:, 1:]`` (k, 1 + n) [m] (column 0, the tank's
+    own, is not used); a NaN distance is never farther. Shape (k,) bool."""
+    k = q.shape[0]
+    out = np.zeros(k, dtype=np.bool_)
+    for i in range(k):
+        d, nan = np.inf, False
+        for c in range(3):
+            lo, hi = q[i, c], size[c] - q[i, c]
+            d = min(d, lo, hi)
+            nan = nan or lo != lo or hi != hi
+        for j in range(1, obst.shape[1]):
+            d = min(d, obst[i, j])
+            nan = nan or obst[i, j] != obst[i, j]
+        out[i] = not nan and np.isfinite(r[i]) and d > tol + slope * r[i]
+    return out
 
 
 @jit

@@ -131,6 +131,25 @@ def test_normals_match_finite_differences_of_clearance():
         assert abs((c2[i] - c[i]) / h - 1.0) < 1e-4
 
 
+def test_point_rows_are_the_nearest_points_nearest_first():
+    """The point slots hold the ``n_points`` nearest local points in order of distance,
+    ties in the order given, with away-normals; unused slots stay free."""
+    hqp = GlobalHQP(valve_world())
+    k, r = hqp.config.n_points, hqp.config.radius
+    p = np.array([5.0, 15.0, 10.0])
+    rng = np.random.default_rng(5)
+    q = p + rng.normal(size=(3 * k, 3)) * 2.0
+    q[1] = q[0] + 0.0  # a tie: the first given comes first
+    c, n = hqp.clearances(p, q)
+    dist = np.linalg.norm(p - q, axis=1)
+    order = np.argsort(dist, kind="stable")[:k]
+    j0 = 6 + hqp.n_obs
+    np.testing.assert_allclose(c[j0:], dist[order] - r, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(n[j0:], (p - q[order]) / dist[order, None], rtol=0, atol=1e-12)
+    c_few, _ = hqp.clearances(p, q[:1])
+    assert c_few[j0] == pytest.approx(dist[0] - r) and np.isinf(c_few[j0 + 1 :]).all()
+
+
 @pytest.mark.parametrize("backend", ["osqp", "daqp"])
 def test_set_task_binds_only_the_normal_and_slides(backend):
     hqp = GlobalHQP(valve_world(), GlobalHQPConfig(backend=backend))

@@ -43,11 +43,13 @@ from safefly.braking_law import BrakingLaw, stop_speed
 from safefly.defaults import A_BRAKE, D_SAFE, MAP_A_BRAKE, RADIUS, T_DELAY, V_MAX
 from safefly.errors import ConfigError, InputError
 from safefly.hqp.cascade import Cascade
-from safefly.jit import jit
+from safefly.jit import jit, kernel_array
 from safefly.solvers.registry import make_solver
 from safefly.validation import check_numbers
 
 _FD_STEP = 1e-4
+#: No mapped primitives' distances; no local points. Writeable, as the kernels take them.
+_NO_DIST, _NO_POINTS = np.zeros((7, 1)), np.zeros((0, 3))
 _FACE_NAMES = ("wall_x0", "wall_x1", "wall_y0", "wall_y1", "floor", "roof")
 
 
@@ -194,6 +196,62 @@ def _limits(c: np.ndarray, m_map: int, cfg: GlobalHQPConfig) -> np.ndarray:
 
 
 @jit
+def _fill_clearances(
+    p: np.ndarray,
+    size: np.ndarray,
+    radius: float,
+    d: np.ndarray,
+    two_step: float,
+    q: np.ndarray,
+    k: int,
+    c: np.ndarray,
+    n: np.ndarray,
+) -> None:
+    """:meth:`GlobalHQP.clearances`, compiled, into ``c`` (m_obst,) and ``n`` (m_obst, 3)
+    (the face normals already in ``n[0:6]``, the rest zero, ``c`` all ``inf``).
+
+    The six tank faces' clearances at ``p`` (3,) in a tank of ``size`` (3,) [m]; per mapped
+    primitive ``j`` (columns ``1 …`` of ``d`` (7, 1 + n_obs), its distances at ``p``, then
+    at ``p`` plus and minus a step along x, y, z, ``two_step`` apart) the clearance and
+    the central-difference gradient, normalised (left as it is when shorter than 1e-9);
+    then the ``k`` nearest of the points ``q`` (m, 3) [m], nearest first (the first of
+    equal ones first), each at least 1e-9 m away. Clearances less ``radius`` [m].
+    """
+    px, py, pz = p[0], p[1], p[2]
+    sx, sy, sz = size[0], size[1], size[2]
+    c[0], c[1] = px - radius, (sx - px) - radius
+    c[2], c[3] = py - radius, (sy - py) - radius
+    c[4], c[5] = pz - radius, (sz - pz) - radius
+    n_obs = d.shape[1] - 1
+    for j in range(n_obs):
+        g0 = (d[1, j + 1] - d[4, j + 1]) / two_step
+        g1 = (d[2, j + 1] - d[5, j + 1]) / two_step
+        g2 = (d[3, j + 1] - d[6, j + 1]) / two_step
+        norm = np.sqrt((g0 * g0 + g1 * g1) + g2 * g2)
+        if not norm > 1e-9:
+            norm = 1.0
+        c[6 + j] = d[0, j + 1] - radius
+        n[6 + j, 0], n[6 + j, 1], n[6 + j, 2] = g0 / norm, g1 / norm, g2 / norm
+    m = q.shape[0]
+    dist = np.empty(m)
+    for i in range(m):
+        dx, dy, dz = px - q[i, 0], py - q[i, 1], pz - q[i, 2]
+        dist[i] = np.sqrt((dx * dx + dy * dy) + dz * dz)
+    taken = np.zeros(m, dtype=np.bool_)
+    j0 = 6 + n_obs
+    for s in range(min(k, m)):  # selection: k is a handful
+        best = -1
+        for i in range(m):
+            if not taken[i] and (best < 0 or dist[i] < dist[best] or dist[best] != dist[best]):
+                best = i  # (a NaN distance last, as np.argsort puts it)
+        taken[best] = True
+        dd = max(dist[best], 1e-9)
+        c[j0 + s] = dd - radius
+        for a in range(3):
+            n[j0 + s, a] = (p[a] - q[best, a]) / dd
+
+
+@jit
 def _approach_limits(
     c: np.ndarray,
     m_map: int,
@@ -307,31 +365,15 @@ class GlobalHQP:
         normal : ndarray, shape (m_obst, 3)
             Unit vector pointing away from the obstacle.
         """
-        p = np.asarray(position, dtype=float).reshape(3)
-        r = self.config.radius
+        p = kernel_array(np.reshape(position, 3))
         c = np.full(self.m_obst, np.inf)
         n = np.zeros((self.m_obst, 3))
-        (px, py, pz), (sx, sy, sz) = p.tolist(), self.size.tolist()
-        c[0:6] = (px - r, (sx - px) - r, py - r, (sy - py) - r, pz - r, (sz - pz) - r)
         n[0:6] = self._face_n
-        if self.n_obs:
-            d = np.asarray(self.world.obstacle_distances(p + self._fd), dtype=float)[:, 1:]  # type: ignore[attr-defined]
-            grad = (d[1:4] - d[4:7]) / (2.0 * _FD_STEP)
-            norm = np.sqrt((grad[0] * grad[0] + grad[1] * grad[1]) + grad[2] * grad[2])
-            norm = np.where(norm > 1e-9, norm, 1.0)
-            c[6 : 6 + self.n_obs] = d[0] - r
-            n[6 : 6 + self.n_obs] = (grad / norm).T
+        # the mapped primitives' distances at p and at p ± _FD_STEP along each axis
+        d = kernel_array(self.world.obstacle_distances(p + self._fd)) if self.n_obs else _NO_DIST  # type: ignore[attr-defined]
         k = self.config.n_points
-        if points is not None and k:
-            q = np.asarray(points, dtype=float).reshape(-1, 3)
-            if q.shape[0]:
-                diff = p - q
-                dist = np.linalg.norm(diff, axis=1)
-                order = np.argsort(dist)[:k]
-                j0 = 6 + self.n_obs
-                dd = np.maximum(dist[order], 1e-9)
-                c[j0 : j0 + order.size] = dd - r
-                n[j0 : j0 + order.size] = diff[order] / dd[:, None]
+        q = kernel_array(np.reshape(points, (-1, 3))) if points is not None and k else _NO_POINTS
+        _fill_clearances(p, self.size, self.config.radius, d, 2.0 * _FD_STEP, q, k, c, n)
         return c, n
 
     def solve(

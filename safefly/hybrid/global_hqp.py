@@ -429,9 +429,9 @@ class GlobalHQP:
             res = self.cascade.solve(self.lb, self.ub, soft_lb, soft_ub, vg, v_now, 0.0)
             status = "relaxed"
         us = float(sum(lv.solve_us for lv in res.levels))
-        if not res.ok or not np.isfinite(res.v).all():
+        if not res.ok or not all(map(math.isfinite, res.v.tolist())):
             return self._step(None, False, "stop", c, use, ignore_floor, us)
-        v = np.clip(res.v, -cfg.v_max, cfg.v_max)
+        v = np.minimum(np.maximum(res.v, -cfg.v_max), cfg.v_max)
         return self._step(v, ok, status, c, use, ignore_floor, us)
 
     @property
@@ -463,17 +463,13 @@ class GlobalHQP:
         us: float,
     ) -> GlobalStep:
         """The :class:`GlobalStep` of answer ``v`` (None: stop) given this tick's rows."""
-        cmin = float(np.min(np.where(use | np.isfinite(c), c, np.inf)))
-        if ignore_floor:
-            cmin = float(np.min(np.delete(c, 4)))
+        c_l, use_l = c.tolist(), use.tolist()  # (finite or +inf: the position is checked)
+        cmin = min(c_l[:4] + c_l[5:]) if ignore_floor else min(c_l)
         if v is None:
             return GlobalStep(np.zeros(3), False, "stop", (), cmin, us)
         slack = self.ub[: self.m_obst] - self.cascade.hard_A[: self.m_obst] @ v
-        binding = tuple(
-            name
-            for name, u, s in zip(self.names, use.tolist(), slack.tolist(), strict=True)
-            if u and s < 1e-4
-        )
+        rows = zip(self.names, use_l, slack.tolist(), strict=True)
+        binding = tuple(name for name, u, s in rows if u and s < 1e-4)
         if binding and status == "free":
             status = "sliding"
         return GlobalStep(v, ok, status, binding, cmin, us)

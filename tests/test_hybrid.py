@@ -196,6 +196,30 @@ def radar(world: World, mode: str) -> RadarArray:
     return RadarArray(RadarConfig(mode=mode, up_down=True), RadarFaults(), world)
 
 
+def test_unmapped_targets_are_those_far_from_every_known_surface():
+    """``LocalMap.unmapped`` against its vectorised formulation: the known distance is the
+    least of the tank faces' (negative outside) and the known primitives'; a target is
+    unmapped when its range is finite and that distance exceeds ``tolerance + slope·r``."""
+    known = World(
+        Tank((20.0, 20.0, 20.0)),
+        (Cylinder((10.0, 10.0), 1.0, (0.0, 20.0)), Segment((3.0, 3.0, 2.0), (8.0, 4.0, 9.0), 0.2)),
+    )
+    lm = LocalMap(radar(known, "targets"), known)
+    rng = np.random.default_rng(8)
+    q = rng.uniform(-1.0, 21.0, (400, 3))
+    q[:40] = known.nearest(q[:40])[1] + rng.normal(0.0, 0.2, (40, 3))  # near the surfaces
+    r = rng.uniform(0.0, 5.0, 400)
+    r[rng.random(400) < 0.1] = np.inf
+    r[rng.random(400) < 0.05] = np.nan
+    d = np.minimum(np.minimum(q, 20.0 - q).min(axis=1), known.obstacle_distances(q)[:, 1:].min(1))
+    cfg = lm.config
+    expect = np.isfinite(r) & (d > cfg.tolerance + cfg.angle_slope * r)
+    np.testing.assert_array_equal(lm.unmapped(q, r), expect)
+    assert 0 < expect.sum() < 400
+    with pytest.raises(InputError, match="ranges"):
+        lm.unmapped(q, r[:-1])
+
+
 def test_local_map_holds_only_unmapped_surfaces_targets_mode():
     truth = valve_world(known=False)
     known = truth.known_only()

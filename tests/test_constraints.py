@@ -239,6 +239,30 @@ def test_point_rows_are_the_four_corners_of_each_cone() -> None:
     np.testing.assert_allclose(ub.reshape(k, 4), (stop * cos_off)[:, None] * np.ones(4), rtol=1e-12)
 
 
+def test_fill_point_rows_writes_its_slots_only() -> None:
+    """``fill_point_rows`` from a first row of a wider matrix: the points' rows as
+    ``point_rows`` gives them, the slots without a point free (``ub = inf``), every other
+    row and column untouched; more points than slots or a short output raise."""
+    from safefly.constraints.targets import fill_point_rows, point_rows
+
+    rng = np.random.default_rng(9)
+    t = rng.normal(size=(3, 3))
+    t /= np.linalg.norm(t, axis=1, keepdims=True)
+    d, angle = rng.uniform(0.5, 5.0, 3), np.full(3, 0.05)
+    A, ub = np.full((30, 6), 7.0), np.full(30, 7.0)
+    fill_point_rows(d, t, angle, RADIUS, D_SAFE, A_BRAKE, T_DELAY, A, ub, 5, 4)
+    A_ref, ub_ref = point_rows(d, t, angle, RADIUS, D_SAFE, A_BRAKE, T_DELAY)
+    np.testing.assert_array_equal(A[5:17, :3], A_ref)
+    np.testing.assert_array_equal(ub[5:17], ub_ref)
+    assert np.isinf(ub[17:21]).all() and (A[17:21] == 7.0).all()
+    assert (A[:5] == 7.0).all() and (A[21:] == 7.0).all() and (A[:, 3:] == 7.0).all()
+    assert (ub[:5] == 7.0).all() and (ub[21:] == 7.0).all()
+    with pytest.raises(InputError, match="slots"):
+        fill_point_rows(d, t, angle, RADIUS, D_SAFE, A_BRAKE, T_DELAY, A, ub, 0, 2)
+    with pytest.raises(InputError, match="point rows need"):
+        fill_point_rows(d, t, angle, RADIUS, D_SAFE, A_BRAKE, T_DELAY, A, ub, 20, 4)
+
+
 def _target_rows_by_numpy(tc, scan, use):
     """TargetCones' rows written out in numpy: each used sensor's targets sorted by
     ``np.argsort``, the nearest ``slots``, normalised, rotated, then ``point_rows``."""

@@ -132,17 +132,19 @@ def test_normals_match_finite_differences_of_clearance():
 
 
 def test_point_rows_are_the_nearest_points_nearest_first():
-    """The point slots hold the ``n_points`` nearest local points in order of distance,
-    ties in the order given, with away-normals; unused slots stay free."""
+    """The point slots hold the ``n_points`` nearest local points in order of distance
+    (``np.argsort``'s, also among equal distances), with away-normals; unused slots stay
+    free."""
     hqp = GlobalHQP(valve_world())
     k, r = hqp.config.n_points, hqp.config.radius
     p = np.array([5.0, 15.0, 10.0])
     rng = np.random.default_rng(5)
     q = p + rng.normal(size=(3 * k, 3)) * 2.0
-    q[1] = q[0] + 0.0  # a tie: the first given comes first
+    u = q[3 : 3 + k] - p
+    q[3 : 3 + k] = p + 1.5 * u / np.linalg.norm(u, axis=1)[:, None]  # (nearly) equal distances
     c, n = hqp.clearances(p, q)
     dist = np.linalg.norm(p - q, axis=1)
-    order = np.argsort(dist, kind="stable")[:k]
+    order = np.argsort(dist)[:k]
     j0 = 6 + hqp.n_obs
     np.testing.assert_allclose(c[j0:], dist[order] - r, rtol=0, atol=1e-12)
     np.testing.assert_allclose(n[j0:], (p - q[order]) / dist[order, None], rtol=0, atol=1e-12)

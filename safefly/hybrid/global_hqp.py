@@ -203,7 +203,6 @@ def _fill_clearances(
     d: np.ndarray,
     two_step: float,
     q: np.ndarray,
-    k: int,
     c: np.ndarray,
     n: np.ndarray,
 ) -> None:
@@ -214,8 +213,8 @@ def _fill_clearances(
     primitive ``j`` (columns ``1 …`` of ``d`` (7, 1 + n_obs), its distances at ``p``, then
     at ``p`` plus and minus a step along x, y, z, ``two_step`` apart) the clearance and
     the central-difference gradient, normalised (left as it is when shorter than 1e-9);
-    then the ``k`` nearest of the points ``q`` (m, 3) [m], nearest first (the first of
-    equal ones first), each at least 1e-9 m away. Clearances less ``radius`` [m].
+    then the points ``q`` (j, 3) [m] in the slots after them, in the order given, each at
+    least 1e-9 m away. Clearances less ``radius`` [m].
     """
     px, py, pz = p[0], p[1], p[2]
     sx, sy, sz = size[0], size[1], size[2]
@@ -232,23 +231,12 @@ def _fill_clearances(
             norm = 1.0
         c[6 + j] = d[0, j + 1] - radius
         n[6 + j, 0], n[6 + j, 1], n[6 + j, 2] = g0 / norm, g1 / norm, g2 / norm
-    m = q.shape[0]
-    dist = np.empty(m)
-    for i in range(m):
-        dx, dy, dz = px - q[i, 0], py - q[i, 1], pz - q[i, 2]
-        dist[i] = np.sqrt((dx * dx + dy * dy) + dz * dz)
-    taken = np.zeros(m, dtype=np.bool_)
     j0 = 6 + n_obs
-    for s in range(min(k, m)):  # selection: k is a handful
-        best = -1
-        for i in range(m):
-            if not taken[i] and (best < 0 or dist[i] < dist[best] or dist[best] != dist[best]):
-                best = i  # (a NaN distance last, as np.argsort puts it)
-        taken[best] = True
-        dd = max(dist[best], 1e-9)
+    for s in range(q.shape[0]):
+        dx, dy, dz = px - q[s, 0], py - q[s, 1], pz - q[s, 2]
+        dd = max(np.sqrt((dx * dx + dy * dy) + dz * dz), 1e-9)
         c[j0 + s] = dd - radius
-        for a in range(3):
-            n[j0 + s, a] = (p[a] - q[best, a]) / dd
+        n[j0 + s, 0], n[j0 + s, 1], n[j0 + s, 2] = dx / dd, dy / dd, dz / dd
 
 
 @jit
@@ -372,8 +360,14 @@ class GlobalHQP:
         # the mapped primitives' distances at p and at p ± _FD_STEP along each axis
         d = kernel_array(self.world.obstacle_distances(p + self._fd)) if self.n_obs else _NO_DIST  # type: ignore[attr-defined]
         k = self.config.n_points
-        q = kernel_array(np.reshape(points, (-1, 3))) if points is not None and k else _NO_POINTS
-        _fill_clearances(p, self.size, self.config.radius, d, 2.0 * _FD_STEP, q, k, c, n)
+        q = _NO_POINTS
+        if points is not None and k:
+            pts = np.asarray(points, dtype=float).reshape(-1, 3)
+            # the k nearest, nearest first in np.argsort's order: points at equal distances
+            # are common (a range arc is at one distance from the pose that read it), and
+            # which of them get a slot changes the flight
+            q = kernel_array(pts[np.argsort(np.linalg.norm(p - pts, axis=1))[:k]])
+        _fill_clearances(p, self.size, self.config.radius, d, 2.0 * _FD_STEP, q, c, n)
         return c, n
 
     def solve(

@@ -280,6 +280,32 @@ def test_memory_points_take_their_groups_radius_and_owner() -> None:
     assert mem._t[:6].tolist() == [0.5] * 6
 
 
+def test_memory_enclosing_cones_hold_their_pyramids() -> None:
+    """The cone that spares a point the face tests of a pyramid it is not in holds every
+    direction of that pyramid (corners and random directions inside, for the default
+    arrays and random sensors), and is no wider than its widest corner."""
+    from safefly.constraints.coverage import face_normals
+    from safefly.radar import RadarConfig, sensor_specs
+    from safefly.radar.persistence import _enclosing_cones
+    from safefly.radar.scan import SensorSpec
+
+    rng = np.random.default_rng(4)
+    sensors = list(sensor_specs(RadarConfig(up_down=True)))
+    sensors += [
+        SensorSpec(f"r{k}", rng.normal(size=3), *rng.uniform(0.1, 1.5, 2), 5.0) for k in range(40)
+    ]
+    normals = np.array([face_normals(s) for s in sensors])
+    cones = _enclosing_cones(normals)
+    for nf, (ax, ay, az, cos) in zip(normals, cones, strict=True):
+        x = rng.normal(size=(20000, 3))
+        x = x[(x @ nf.T <= 0.0).all(axis=1)]  # inside the pyramid
+        assert len(x) > 0
+        np.testing.assert_allclose(np.linalg.norm([ax, ay, az]), 1.0, atol=1e-12)
+        assert (x @ np.array([ax, ay, az]) >= cos * np.linalg.norm(x, axis=1)).all()
+        widest = (x @ np.array([ax, ay, az]) / np.linalg.norm(x, axis=1)).min()
+        assert cos <= widest and cos > widest - 0.2
+
+
 def test_memory_voxel_lookup_matches_a_list_of_keys() -> None:
     """Batches of points (repeats within and across batches) with drops in between, a
     small ``max_points``: the memory keeps exactly the voxels a plain insertion-ordered

@@ -287,20 +287,16 @@ def _enclosing_cones(normals: np.ndarray) -> np.ndarray:
     ``[axis (3), cos]``, shape (n, 4), the axis the mean of the pyramid's edge directions
     and ``cos`` that of the widest of them from it, less 1e-9 (so rounding cannot put a
     direction of the pyramid outside); every direction ``x`` of the pyramid has
-    ``axis·x ≥ cos·|x|``."""
+    ``axis·x ≥ cos·|x|``. The edges are the unit crossings of two faces' planes on no
+    face's outer side."""
+    i, j = np.triu_indices(4, k=1)
     out = np.empty((len(normals), 4))
     for s, nf in enumerate(normals):
-        edges = []
-        for i in range(4):
-            for j in range(i + 1, 4):
-                e = np.cross(nf[i], nf[j])
-                norm = np.linalg.norm(e)
-                if norm < 1e-12:
-                    continue
-                for cand in (e / norm, -e / norm):
-                    if (nf @ cand <= 1e-9).all():
-                        edges.append(cand)
-        edges = np.array(edges)
+        e = np.cross(nf[i], nf[j])  # (6, 3): every pair of faces
+        norm = np.linalg.norm(e, axis=1, keepdims=True)
+        cand = e[norm[:, 0] >= 1e-12] / norm[norm[:, 0] >= 1e-12]
+        cand = np.concatenate([cand, -cand])
+        edges = cand[(cand @ nf.T <= 1e-9).all(axis=1)]
         axis = edges.mean(axis=0)
         axis /= np.linalg.norm(axis)
         out[s, :3] = axis

@@ -80,6 +80,22 @@ def test_segment_and_box_outside_the_tank(tmp_path):
         load_scenario(write(tmp_path, box))
 
 
+def test_a_segment_reaches_in_by_an_end_its_middle_or_its_radius() -> None:
+    """``reaches_into`` for segments: an end inside; both ends outside and the middle
+    through the tank; passing a corner outside, in by its radius or not."""
+    import numpy as np
+
+    from safefly.scenarios.checks import reaches_into
+    from safefly.world import Segment
+
+    size = np.array([20.0, 20.0, 20.0])
+    assert reaches_into(Segment((10.0, 10.0, 10.0), (25.0, 10.0, 10.0), 0.1), size)
+    assert reaches_into(Segment((-5.0, 10.0, 10.0), (25.0, 10.0, 10.0), 0.1), size)
+    # the line x + y = -1 in the plane z = 5 passes the corner (0, 0) at 1/sqrt(2) m
+    assert reaches_into(Segment((-6.0, 5.0, 5.0), (5.0, -6.0, 5.0), 0.72), size)
+    assert not reaches_into(Segment((-6.0, 5.0, 5.0), (5.0, -6.0, 5.0), 0.70), size)
+
+
 def test_legal_edge_cases_load(tmp_path):
     # on the floor (take-off), a wall-to-wall wire, a pipe through a wall, a box and a
     # column half in a wall, a goal beyond the wall when asked for

@@ -77,6 +77,9 @@ def reaches_into(obstacle: Any, size: np.ndarray) -> bool:
         near = _box_distance(c, flat) <= obstacle.radius + EPS
         return bool(near and z0 <= size[2] + EPS and z1 >= -EPS)
     a, b = np.asarray(obstacle.a), np.asarray(obstacle.b)
+    reach = obstacle.radius + EPS
+    if _box_distance(a, size) <= reach or _box_distance(b, size) <= reach:
+        return True  # an end reaches in (the common case: no search needed)
     lo, hi = 0.0, 1.0  # distance to the box along the segment is convex: ternary search
     for _ in range(100):
         m1, m2 = lo + (hi - lo) / 3, hi - (hi - lo) / 3
@@ -85,8 +88,7 @@ def reaches_into(obstacle: Any, size: np.ndarray) -> bool:
         else:
             lo = m1
     t = 0.5 * (lo + hi)
-    best = min(_box_distance(q, size) for q in (a, b, a + t * (b - a)))
-    return bool(best <= obstacle.radius + EPS)
+    return bool(_box_distance(a + t * (b - a), size) <= reach)
 
 
 def check_geometry(

@@ -408,7 +408,7 @@ class SafetyFilter:
         chk = check_scan(radar, cfg.stale_timeout, lay.prev_stamps)
         R = chk.rotation
         ranges, held = chk.ranges, None
-        position = _checked_position(state) if state is not None else None
+        position = None if state is None else _checked_vector(state.position, "state.position")
         if lay.points is not None and position is not None:
             ranges, held = lay.points.update(
                 float(radar.t),
@@ -690,10 +690,6 @@ def _flagged(names: tuple[str, ...], flags: np.ndarray) -> tuple[str, ...]:
     """The ``names`` whose entry of ``flags`` (bool, one per name) is set."""
     f = flags.tolist()
     return tuple(itertools.compress(names, f)) if any(f) else ()
-
-
-def _checked_position(state: VehicleState) -> np.ndarray:
-    return _checked_vector(state.position, "state.position")
 
 
 def _checked_vector(x: object, name: str) -> np.ndarray:

@@ -379,34 +379,30 @@ class Cascade:
         answer above is frozen there without a QP (:meth:`_met`). A failed level keeps
         the previous answer and ends the cascade.
         """
-        groups = []
-        for lev in sorted({t.level for t in tasks}):
-            rows = [t for t in tasks if t.level == lev]
-            groups.append(
-                (lev, rows, [t for t in rows if not t.is_band], [t for t in rows if t.is_band])
-            )
-        if all(self._met(eq, band, v) for _, _, eq, band in groups):
+        groups = _level_groups(tasks)
+        met = [self._met(eq, band, v) for _, _, eq, band in groups]  # at level 1's answer
+        if all(met):
             return CascadeResult(True, v, slack, tuple(levels))
         l, u, A = self.l, self.u, self.A  # noqa: E741
         self._lower_dirty = True
         l[self.r_slack : self.r_task] = slack - self.freeze_tol
         u[self.r_slack : self.r_task] = slack + self.freeze_tol
         P, q = self.P, self.q
+        x_above = np.concatenate([v, slack])
         used = 0
-        for lev, rows, eq, band in groups:
+        solved = False  # a level moved v away from level 1's answer
+        for (lev, rows, eq, band), met_above in zip(groups, met, strict=True):
             k0 = self.r_task + used
             kb = k0 + len(eq)
-            if self._met(eq, band, v):
+            used += len(rows)
+            if self._met(eq, band, v) if solved else met_above:
                 self._freeze(eq, band, v, k0, kb)
-                used += len(rows)
                 continue
             for i, t in enumerate(band):
                 A[kb + i, 0:3] = t.J
                 l[kb + i], u[kb + i] = t.lower, t.upper
             sol = None
-            x_above = np.concatenate([v, slack])
-            for objective in ((eq, True), (rows, False)) if band else ((eq, False),):
-                obj_rows, keep_band = objective
+            for obj_rows, keep_band in ((eq, True), (rows, False)) if band else ((eq, False),):
                 if not keep_band:
                     l[kb : kb + len(band)] = -np.inf
                     u[kb : kb + len(band)] = np.inf
@@ -422,22 +418,18 @@ class Cascade:
                 if sol.ok:
                     break
             assert sol is not None
-            res = math.nan
-            if sol.ok:
-                vx = sol.x[0:3]
-                res = math.sqrt(
-                    sum((float(t.J @ vx) - t.target) ** 2 for t in eq)
-                    + sum(
-                        max(t.lower - float(t.J @ vx), float(t.J @ vx) - t.upper, 0.0) ** 2
-                        for t in band
-                    )
-                )
-            levels.append(LevelInfo(f"tasks:{lev}", sol.ok, sol.status, sol.solve_us, res))
             if not sol.ok:
+                levels.append(LevelInfo(f"tasks:{lev}", False, sol.status, sol.solve_us, math.nan))
                 return CascadeResult(True, v, slack.copy(), tuple(levels))
             v = sol.x[0:3].copy()
+            x_above[0:3] = v
+            solved = True
+            levels.append(
+                LevelInfo(
+                    f"tasks:{lev}", True, sol.status, sol.solve_us, _level_residual(eq, band, v)
+                )
+            )
             self._freeze(eq, band, v, k0, kb)
-            used += len(rows)
         return self._pilot_level(v, slack, levels, v_pilot, v_prev, smoothing)
 
     def _met(self, eq: Sequence[TaskRow], band: Sequence[TaskRow], v: np.ndarray) -> bool:
@@ -447,8 +439,7 @@ class Cascade:
         if eq and not max(_residuals(eq, v)) <= self.met_tol:
             return False
         tol = self.freeze_tol
-        for t in band:
-            jv = float(t.J @ v)
+        for t, jv in zip(band, _dots(band, v), strict=True):
             if not t.lower - tol <= jv <= t.upper + tol:
                 return False
         return True
@@ -460,12 +451,10 @@ class Cascade:
         task rows from ``k0``, bands at ``[min(lower, J v), max(upper, J v)] ± freeze_tol``
         from ``kb``."""
         A, l, u, tol = self.A, self.l, self.u, self.freeze_tol  # noqa: E741
-        for i, t in enumerate(eq):
-            jv = float(t.J @ v)
+        for i, (t, jv) in enumerate(zip(eq, _dots(eq, v), strict=True)):
             A[k0 + i, 0:3] = t.J
             l[k0 + i], u[k0 + i] = jv - tol, jv + tol
-        for i, t in enumerate(band):
-            jv = float(t.J @ v)
+        for i, (t, jv) in enumerate(zip(band, _dots(band, v), strict=True)):
             A[kb + i, 0:3] = t.J
             l[kb + i] = min(t.lower, jv) - tol
             u[kb + i] = max(t.upper, jv) + tol
@@ -490,13 +479,41 @@ class Cascade:
         return CascadeResult(True, v, slack.copy(), tuple(levels))
 
 
-def _residuals(tasks: Sequence[TaskRow], x: np.ndarray) -> list[float]:
-    """``|J·v − target|`` of each row at ``v = x[:3]`` [m/s] (Python floats: for a few
-    rows cheaper than numpy)."""
+def _level_groups(
+    tasks: Sequence[TaskRow],
+) -> list[tuple[int, list[TaskRow], list[TaskRow], list[TaskRow]]]:
+    """``(level, rows, equality rows, band rows)`` per priority level, ascending; the rows
+    of each in the order given."""
+    by_level: dict[int, tuple[list[TaskRow], list[TaskRow], list[TaskRow]]] = {}
+    for t in tasks:
+        rows, eq, band = by_level.setdefault(t.level, ([], [], []))
+        rows.append(t)
+        (band if t.is_band else eq).append(t)
+    return [(lev, *by_level[lev]) for lev in sorted(by_level)]
+
+
+def _dots(tasks: Sequence[TaskRow], x: np.ndarray) -> list[float]:
+    """``J·v`` of each row at ``v = x[:3]`` [m/s], summed left to right in Python floats
+    (for a few rows cheaper than numpy, and equal to its 3-element dot)."""
     vx, vy, vz = x[:3].tolist()
     out = []
     for t in tasks:
         J = t.J if type(t.J) is np.ndarray else np.asarray(t.J, dtype=float)
         jx, jy, jz = J.tolist()
-        out.append(abs(jx * vx + jy * vy + jz * vz - t.target))
+        out.append(jx * vx + jy * vy + jz * vz)
     return out
+
+
+def _residuals(tasks: Sequence[TaskRow], x: np.ndarray) -> list[float]:
+    """``|J·v − target|`` of each row at ``v = x[:3]`` [m/s]."""
+    return [abs(jv - t.target) for t, jv in zip(tasks, _dots(tasks, x), strict=True)]
+
+
+def _level_residual(eq: Sequence[TaskRow], band: Sequence[TaskRow], v: np.ndarray) -> float:
+    """A level's residual at ``v`` (3,): the equality rows' errors and the bands'
+    distances outside, in quadrature [m/s]."""
+    outside = zip(band, _dots(band, v), strict=True)
+    return math.sqrt(
+        sum(r**2 for r in _residuals(eq, v))
+        + sum(max(t.lower - jv, jv - t.upper, 0.0) ** 2 for t, jv in outside)
+    )

@@ -13,6 +13,7 @@ layer's rows, the PID wall override and the braking-model fit all use :class:`Br
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterable
 from dataclasses import dataclass
 from functools import lru_cache
@@ -21,6 +22,7 @@ from typing import Any
 import numpy as np
 
 from safefly.defaults import A_BRAKE, D_SAFE, RADIUS, T_DELAY
+from safefly.errors import InputError
 from safefly.jit import jit
 from safefly.validation import check_numbers
 
@@ -152,3 +154,43 @@ def stopping_speed(
     """``BrakingLaw(d_safe, radius, a_brake, t_delay).speed(d)``: the stopping speed [m/s]
     for ranges ``d`` [m] (see :meth:`BrakingLaw.speed`)."""
     return BrakingLaw.shared(d_safe, radius, a_brake, t_delay).speed(d)
+
+
+@jit
+def lagged_range(d: float, rate: float, t_lag: float) -> float:
+    """The range [m] whose stopping speed bounds an approach at ``rate`` [m/s] to ``d``
+    [m] under the lag ``t_lag`` [s] (:class:`Lag`): ``d − t_lag·rate`` when ``rate > 0``,
+    else ``d`` (compiled, so the compiled row builders share it)."""
+    return d - t_lag * rate if rate > 0.0 else d
+
+
+@dataclass(frozen=True)
+class Lag:
+    """The velocity loop's lag that braking rows compensate.
+
+    The vehicle's actual velocity lags the command: while a lowered command takes hold,
+    the drone still approaches at its actual speed. A row group approached at
+    ``ρ̇ = max u·v > 0`` (``u`` over its directions, ``v`` the actual velocity) therefore
+    gets the stopping speed of range ``d − t_lag·ρ̇`` instead of ``d``: the approach is
+    damped (a velocity feedback on the distance loop), which lets ``t_delay`` stay near
+    what the stops alone need (``docs/filter.md``, "Lag compensation").
+
+    Attributes
+    ----------
+    velocity : ndarray, shape (3,)
+        The vehicle's actual velocity, world frame [m/s].
+    t_lag : float
+        Time over which the actual velocity's approach is counted [s], ≥ 0.
+    """
+
+    velocity: np.ndarray
+    t_lag: float
+
+    def __post_init__(self) -> None:
+        t = self.t_lag
+        if isinstance(t, bool) or not isinstance(t, int | float) or not 0.0 <= t < math.inf:
+            raise InputError(f"lag t_lag must be a finite number >= 0 [s], got {t!r}")
+        v = np.array(self.velocity, dtype=float)  # a C-contiguous copy for the kernels
+        if v.shape != (3,) or not np.isfinite(v).all():
+            raise InputError(f"lag velocity must be 3 finite numbers [m/s], got {self.velocity!r}")
+        object.__setattr__(self, "velocity", v)

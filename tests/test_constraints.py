@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from scipy.optimize import linprog
 
+from safefly.braking_law import BrakingLaw
 from safefly.constraints import (
     BrakingCone,
     ReachableVelocity,
@@ -342,7 +343,9 @@ def test_braking_rows_are_the_table_rows_bit_for_bit(ring) -> None:
         stop = rng.uniform(0.0, 3.0, n)
         stop[rng.random(n) < 0.3] = np.inf
         fault = np.zeros(n, dtype=bool)
-        rd = SensorReadings("range", widen, widen, stop, fault, fault, fault, ("",) * n)
+        rd = SensorReadings(
+            "range", widen, widen, stop, fault, fault, fault, ("",) * n, BrakingLaw()
+        )
         R = rotation_zxy(rng.uniform(-1.0, 1.0, 3))
         A, ub = np.zeros((cone.m, 3)), np.zeros(cone.m)
         rows = cone.fill(rd, R, A, ub)

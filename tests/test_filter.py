@@ -327,7 +327,8 @@ def test_safety_controller_velocity_goal_and_wall_follow(scan_of):
 
 def test_warm_up_runs_every_kernel_of_the_tick_in_a_fresh_process() -> None:
     """A fresh process that calls warm_up has a compiled specialisation of each kernel
-    the tick uses (numba lists one only once the function ran in this process)."""
+    the tick uses (numba lists one only once the function ran in this process); with
+    ``t_lag`` the lag's kernel too."""
     import subprocess
     import sys
 
@@ -337,18 +338,19 @@ def test_warm_up_runs_every_kernel_of_the_tick_in_a_fresh_process() -> None:
         "from safefly.braking_law import stop_speed\n"
         "from safefly.constraints.coverage import _fill\n"
         "from safefly.constraints.targets import _fill_point_rows, _nearest_targets, _target_rows\n"
-        "from safefly.constraints.braking import _fill_rows, _time_to_collision\n"
+        "from safefly.constraints.braking import _fill_rows, _lag_rows, _time_to_collision\n"
         "from safefly.constraints.readings import _effective, _judge_sensors, _plausible_targets\n"
         "from safefly.radar.persistence import _nearest, _update\n"
         "from safefly.solvers.daqp_backend import _clip_bounds, _differs\n"
-        "f = SafetyFilter()\n"
+        "from safefly import FilterConfig\n"
+        "f = SafetyFilter(FilterConfig(t_lag=0.25))\n"
         "kernels = (stop_speed, _fill, _fill_point_rows, _update, _nearest, _nearest_targets,\n"
         "           _target_rows, _fill_rows, _time_to_collision, _plausible_targets,\n"
         "           _judge_sensors, _effective, _hard_margins, _write_one_sided, _clip_bounds,\n"
-        "           _differs)\n"
+        "           _differs, _lag_rows)\n"
         "assert not any(k.signatures for k in kernels)\n"
         "f.warm_up()\n"
         "print(*[len(k.signatures) for k in kernels])\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.split() == ["1"] * 16, out.stdout
+    assert out.stdout.split() == ["1"] * 17, out.stdout

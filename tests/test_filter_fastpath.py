@@ -14,6 +14,7 @@ import pytest
 from scipy.optimize import linprog
 
 from safefly import FilterConfig, SafetyFilter
+from safefly.braking_law import BrakingLaw
 from safefly.constraints import BrakingCone, PyramidGrid, read_scan, sensor_frame, stopping_speed
 from safefly.constraints.readings import SensorReadings
 from safefly.errors import InputError, SolverError
@@ -32,7 +33,7 @@ def readings_of(d: np.ndarray, stop: np.ndarray | None = None) -> SensorReadings
     d = np.asarray(d, dtype=float)
     s = np.ones(len(d)) if stop is None else stop
     z = np.zeros(len(d), dtype=bool)
-    return SensorReadings("range", d, d, s, z, z, z, ("",) * len(d))
+    return SensorReadings("range", d, d, s, z, z, z, ("",) * len(d), BrakingLaw())
 
 
 def lp_max(A, ub, u, box=50.0):

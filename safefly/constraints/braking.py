@@ -17,11 +17,12 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from safefly.braking_law import Lag, lagged_range, stop_speed
 from safefly.constraints.cone import MAX_HALF_ANGLE, PyramidGrid, sensor_frame
 from safefly.constraints.readings import SensorReadings
 from safefly.constraints.rows import RowBlock, check_row_outputs
 from safefly.errors import ConfigError, InputError
-from safefly.jit import jit, kernel_array
+from safefly.jit import jit, jit_inline, kernel_array
 from safefly.radar.scan import SensorSpec
 
 #: Default widening quantum [rad].
@@ -177,6 +178,7 @@ class BrakingCone:
         A: np.ndarray,
         ub: np.ndarray,
         row: int = 0,
+        lag: Lag | None = None,
     ) -> np.ndarray:
         """Write the world-frame rows into preallocated arrays (the per-tick hot path).
 
@@ -194,6 +196,11 @@ class BrakingCone:
             ``ub[row : row + m]`` (``+inf`` for sensors with nothing in range).
         row : int
             First row written.
+        lag : Lag, optional
+            The velocity loop's lag to compensate (:class:`~safefly.braking_law.Lag`):
+            a sensor's stopping speed is then the law's at ``range − t_lag·ρ̇``, ``ρ̇``
+            the largest approach speed ``u·v`` of the actual velocity over its cone grid
+            (when positive), from the law of ``readings``.
 
         Returns
         -------
@@ -214,9 +221,29 @@ class BrakingCone:
             )
         check_row_outputs(A, ub, row, self.m, "braking")
         R = kernel_array(rotation)
-        return _fill_rows(
+        rows = _fill_rows(
             self._table, self._edges, self._offset, widen, stop, R, self.k, A, ub, row
         )
+        if lag is not None and lag.t_lag > 0.0:
+            law = readings.law
+            _lag_rows(
+                self._table,
+                rows,
+                kernel_array(readings.ranges),
+                stop,
+                R,
+                lag.velocity,
+                lag.t_lag,
+                law.standoff,
+                2.0 * law.a_brake,
+                law.a_brake * law.t_delay,
+                self._c_full,
+                self.k_grid,
+                self.k,
+                ub,
+                row,
+            )
+        return rows
 
     def time_to_collision(
         self,
@@ -365,11 +392,58 @@ def _time_to_collision(
         d = ranges[s]
         if not d < np.inf:
             continue
-        rate = -np.inf
-        t = rows[s]
-        for j in range(k_grid):
-            c = c_full + 3 * j
-            rate = max(rate, table[t, c] * bx + table[t, c + 1] * by + table[t, c + 2] * bz)
+        rate = _approach_rate(table, rows[s], c_full, k_grid, bx, by, bz)
         if rate > 1e-9:
             best = min(best, max(d - radius, 0.0) / rate)
     return best
+
+
+@jit_inline
+def _approach_rate(
+    table: np.ndarray, t: int, c_full: int, k_grid: int, bx: float, by: float, bz: float
+) -> float:
+    """The largest ``u·v`` over the ``k_grid`` grid directions ``u`` of table row ``t``
+    (from column ``c_full``), ``v = (bx, by, bz)`` in the body frame."""
+    rate = -np.inf
+    for j in range(k_grid):
+        c = c_full + 3 * j
+        rate = max(rate, table[t, c] * bx + table[t, c + 1] * by + table[t, c + 2] * bz)
+    return rate
+
+
+@jit
+def _lag_rows(
+    table: np.ndarray,
+    rows: np.ndarray,
+    ranges: np.ndarray,
+    stop: np.ndarray,
+    R: np.ndarray,
+    v: np.ndarray,
+    t_lag: float,
+    standoff: float,
+    two_a: float,
+    at: float,
+    c_full: int,
+    k_grid: int,
+    k: int,
+    ub: np.ndarray,
+    row: int,
+) -> None:
+    """Lower the bounds :func:`_fill_rows` wrote for the lag (:meth:`BrakingCone.fill`):
+    a sensor with a finite stopping speed approached at ``ρ̇ > 0`` (:func:`_approach_rate`
+    of the world velocity ``v`` taken to the body frame) gets the speed at
+    ``ranges[s] − t_lag·ρ̇``, its rows' bounds that speed times their factors (never raised)."""
+    bx = R[0, 0] * v[0] + R[1, 0] * v[1] + R[2, 0] * v[2]
+    by = R[0, 1] * v[0] + R[1, 1] * v[1] + R[2, 1] * v[2]
+    bz = R[0, 2] * v[0] + R[1, 2] * v[1] + R[2, 2] * v[2]
+    for s in range(len(stop)):
+        full = stop[s]
+        if not (0.0 < full < np.inf):
+            continue
+        rate = _approach_rate(table, rows[s], c_full, k_grid, bx, by, bz)
+        d = lagged_range(ranges[s], rate, t_lag)
+        lagged = stop_speed(d, standoff, two_a, at)
+        if lagged < full:
+            t = rows[s]
+            for j in range(k):
+                ub[row + s * k + j] = lagged * table[t, 3 * k + j]

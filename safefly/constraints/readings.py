@@ -80,6 +80,8 @@ class SensorReadings:
         ranges.
     reasons : tuple of str
         Per sensor ``""`` or why it is faulty.
+    law : BrakingLaw
+        The law the stopping speeds come from.
     """
 
     mode: str
@@ -90,6 +92,7 @@ class SensorReadings:
     use_targets: np.ndarray
     folded: np.ndarray
     reasons: tuple[str, ...]
+    law: BrakingLaw
 
 
 def _shape(arr: object) -> tuple[int, ...]:
@@ -370,7 +373,7 @@ def read_scan(
         folded = np.array(folded_l, dtype=bool)
     else:
         use_targets, folded = np.zeros(n, dtype=bool), np.zeros(n, dtype=bool)
-    return SensorReadings(mode, eff, eff, stop, fault, use_targets, folded, chk.reasons)
+    return SensorReadings(mode, eff, eff, stop, fault, use_targets, folded, chk.reasons, law)
 
 
 @jit

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from safefly.braking_law import root
+from safefly.braking_law import Lag, lagged_range, root
 from safefly.constraints.cone import MAX_HALF_ANGLE
 from safefly.constraints.rows import RowBlock, check_row_outputs
 from safefly.errors import InputError
@@ -61,9 +61,12 @@ def fill_point_rows(
     ub: np.ndarray,
     row: int,
     slots: int,
+    lag: Lag | None = None,
 ) -> None:
     """:func:`point_rows` of the first ``slots`` points written into ``A[row : row +
-    4·slots]`` and ``ub[...]``; the rows of slots without a point get ``ub = inf``.
+    4·slots]`` and ``ub[...]``; the rows of slots without a point get ``ub = inf``. With
+    ``lag`` each point's ``v_stop`` is taken at ``d − t_lag·ρ̇``, ``ρ̇`` the largest
+    approach speed of the actual velocity over its cone's corners (when positive).
 
     Raises
     ------
@@ -90,7 +93,16 @@ def fill_point_rows(
         ub,
         int(row),
         int(slots),
+        *_lag_args(lag),
     )
+
+
+def _lag_args(lag: Lag | None) -> tuple[np.ndarray, float]:
+    """The kernels' ``(v, t_lag)`` of ``lag`` (no lag: zero velocity, 0 s)."""
+    return (_NO_VELOCITY, 0.0) if lag is None else (lag.velocity, float(lag.t_lag))
+
+
+_NO_VELOCITY = np.zeros(3)
 
 
 @jit
@@ -107,13 +119,15 @@ def _fill_point_rows(
     ub: np.ndarray,
     row: int,
     slots: int,
+    v: np.ndarray,
+    t_lag: float,
 ) -> None:
     """:func:`fill_point_rows` compiled (:func:`_cone_rows` per point)."""
     k = len(d)
     for i in range(k):
         _cone_rows(
             A, ub, row + 4 * i, t[i, 0], t[i, 1], t[i, 2], d[i], angle[i], radius, standoff,
-            two_a, at, max_half,
+            two_a, at, max_half, v[0], v[1], v[2], t_lag,
         )  # fmt: skip
     for i in range(row + 4 * k, row + 4 * slots):
         ub[i] = np.inf
@@ -134,11 +148,17 @@ def _cone_rows(
     two_a: float,
     at: float,
     max_half: float,
+    vx: float,
+    vy: float,
+    vz: float,
+    t_lag: float,
 ) -> None:
     """The four rows of one point into ``A[row : row + 4]``, ``ub[row : row + 4]``: the
     frame ``(e1, e2)`` ⟂ ``t`` (``e1`` from the vertical, or from ``x`` for a near-vertical
     ``t``), the corners ``t + tan(α)·(±e1 ± e2)`` normalised, and
-    ``v_stop(d)/sqrt(1 + 2·tan²α)``."""
+    ``v_stop(d)/sqrt(1 + 2·tan²α)``, ``d`` lowered to ``d − t_lag·ρ̇`` when ``t_lag > 0``
+    and the corners' largest approach speed ``ρ̇ = max u·v`` (``v = (vx, vy, vz)``, the
+    actual velocity) is positive (:class:`~safefly.braking_law.Lag`)."""
     if abs(tz) < 0.9:  # e1 = z × t
         ax, ay, az = -ty, tx, 0.0
     else:  # e1 = x × t
@@ -149,9 +169,7 @@ def _cone_rows(
     ratio = radius / max(d, 1e-12)
     alpha = angle + np.arcsin(min(max(ratio, 0.0), 1.0))
     ta = np.tan(min(alpha, max_half))
-    room = d - standoff
-    stop = max(root(two_a * max(room, 0.0), at), 0.0)
-    bound = stop * (1.0 / np.sqrt(1.0 + 2.0 * ta * ta))
+    rate = -np.inf
     for c in range(4):
         s1 = 1.0 if c < 2 else -1.0
         s2 = 1.0 if c % 2 == 0 else -1.0
@@ -162,6 +180,11 @@ def _cone_rows(
         A[row + c, 0] = cx / cn
         A[row + c, 1] = cy / cn
         A[row + c, 2] = cz / cn
+        rate = max(rate, A[row + c, 0] * vx + A[row + c, 1] * vy + A[row + c, 2] * vz)
+    room = (lagged_range(d, rate, t_lag) if t_lag > 0.0 else d) - standoff
+    stop = max(root(two_a * max(room, 0.0), at), 0.0)
+    bound = stop * (1.0 / np.sqrt(1.0 + 2.0 * ta * ta))
+    for c in range(4):
         ub[row + c] = bound
 
 
@@ -240,6 +263,8 @@ def _target_rows(
     two_a: float,
     at: float,
     max_half: float,
+    v: np.ndarray,
+    t_lag: float,
 ) -> None:
     """:meth:`TargetCones.fill` compiled: the rows of point ``i`` (:func:`_cone_rows` of
     its body-frame bearing ``t[i]`` turned to the world, ``R·t``) at rows
@@ -255,7 +280,7 @@ def _target_rows(
         wz = R[2, 0] * bx + R[2, 1] * by + R[2, 2] * bz
         _cone_rows(
             A, ub, row + 4 * slot[i], wx, wy, wz, d[i], angle, radius, standoff, two_a, at,
-            max_half,
+            max_half, v[0], v[1], v[2], t_lag,
         )  # fmt: skip
 
 
@@ -313,14 +338,20 @@ class TargetCones:
         return RowBlock(self.kind, A, np.full(self.m, -np.inf), ub, self.sensor_index)
 
     def fill(
-        self, scan: RadarScan, use: np.ndarray, A: np.ndarray, ub: np.ndarray, row: int = 0
+        self,
+        scan: RadarScan,
+        use: np.ndarray,
+        A: np.ndarray,
+        ub: np.ndarray,
+        row: int = 0,
+        lag: Lag | None = None,
     ) -> None:
         """:meth:`rows` written into preallocated arrays (the per-tick hot path).
 
         ``A`` (≥ row + m, ≥ 3) receives the unit row directions in
         ``A[row : row + m, :3]`` (unused slots ``[1, 0, 0]``), ``ub`` (≥ row + m,) their
         bounds [m/s] at ``ub[row : row + m]`` (unused slots ``+inf``); both C-contiguous
-        float64.
+        float64. With ``lag``, as :func:`fill_point_rows`.
 
         Raises
         ------
@@ -362,6 +393,7 @@ class TargetCones:
             2.0 * self.a_brake,
             self.a_brake * self.t_delay,
             float(MAX_HALF_ANGLE),
+            *_lag_args(lag),
         )
 
     def _nearest_by_numpy(

@@ -40,6 +40,14 @@ class FilterConfig:
         real poles need ``t_delay ≥ 9.5/ω_v`` = 0.95 s for ω_v = 10 rad/s; the full
         loop needs 1.0 s). ``tests/test_braking_model.py`` re-measures the vehicle and
         fails if these defaults stop being conservative. Re-measure for your vehicle.
+    t_lag : float
+        Lag compensation [s] (≥ 0; 0, the default, turns it off): given the vehicle
+        state, each row group (a sensor's cone, a target's, a remembered point's) that
+        the actual velocity approaches at ``ρ̇ = max u·v > 0`` gets the stopping speed
+        of ``d − t_lag·ρ̇`` (:class:`~safefly.braking_law.Lag`). This damps the approach,
+        so ``t_delay`` can come down towards what the stops need: ``t_delay = 0.5``,
+        ``t_lag = 0.2`` stop the simulated vehicle at ``d_safe`` 15 % sooner
+        (``docs/filter.md``, "Lag compensation").
     v_max : float
         Speed box per world axis [m/s] (thesis: 3 m/s).
     a_max : float
@@ -125,6 +133,7 @@ class FilterConfig:
     radius: float = RADIUS
     a_brake: float = A_BRAKE
     t_delay: float = T_DELAY
+    t_lag: float = 0.0
     v_max: float = V_MAX
     a_max: float = 10.0
     dt: float = 0.05
@@ -180,7 +189,8 @@ class FilterConfig:
         positive = ("radius", "a_brake", "v_max", "a_max", "dt", "slack_weight")
         positive += ("stale_timeout", "t_safe", "eps", "hold_gain", "hold_rate", "persist_age")
         positive += ("recovery_gain", "recovery_speed")
-        nonneg = ("d_safe", "t_delay", "smoothing", "target_angle_noise", "hold_deadband")
+        nonneg = ("d_safe", "t_delay", "t_lag", "smoothing", "target_angle_noise")
+        nonneg += ("hold_deadband",)
         nonneg += ("noise_std", "persist_tolerance", "blind_margin")
         check_numbers(self, "filter", positive, nonneg)
         if len(self.weights) != 3 or not all(

@@ -10,6 +10,7 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
+from safefly.braking_law import Lag
 from safefly.constraints.base import Constraint, FilterTick, check_constraint, one_sided
 from safefly.constraints.braking import BrakingCone
 from safefly.constraints.coverage import Coverage, face_normals, sample_grid
@@ -144,7 +145,7 @@ class _Layout:
         self.attitudes = np.zeros((ATTITUDE_MEMORY, 3, 3))
         self.att_k = self.att_n = self.home_att = 0
 
-    def point_rows(self, cfg: FilterConfig) -> None:
+    def point_rows(self, cfg: FilterConfig, lag: Lag | None) -> None:
         """Rows for the point memory's nearest points outside every sensor's view."""
         assert self.points is not None
         d, t, ang = self.points.blind_points(POINT_SLOTS)
@@ -160,6 +161,7 @@ class _Layout:
             self.ub,
             self.r_points,
             POINT_SLOTS,
+            lag,
         )
 
     def remember_attitude(self, R: np.ndarray) -> None:
@@ -440,14 +442,15 @@ class SafetyFilter:
         )
         hard_A = lay.cascade.hard_A
         ub = lay.ub
-        table_rows = lay.braking.fill(readings, R, lay.cascade.A, ub)
+        v_now = None if state is None else _checked_vector(state.velocity, "state.velocity")
+        lag = None if v_now is None or cfg.t_lag == 0.0 else Lag(v_now, cfg.t_lag)
+        table_rows = lay.braking.fill(readings, R, lay.cascade.A, ub, lag=lag)
         constrained = min(readings.stop.tolist()) < math.inf
         if lay.targets is not None:
-            lay.targets.fill(radar, readings.use_targets, lay.cascade.A, ub, lay.mb)
+            lay.targets.fill(radar, readings.use_targets, lay.cascade.A, ub, lay.mb, lag)
             constrained = constrained or bool(readings.use_targets.any())
         soft_lb, soft_ub = _NEG_INF3, _POS_INF3
-        if state is not None:
-            v_now = _checked_vector(state.velocity, "state.velocity")
+        if v_now is not None:
             if constrained:  # with nothing in range, accelerations are the reference's
                 reach = self._reach.reach
                 soft_lb, soft_ub = v_now - reach, v_now + reach
@@ -463,7 +466,7 @@ class SafetyFilter:
             self._user_rows(lay, FilterTick(float(radar.t), radar, R, state, v_p))
         if lay.mp:
             if position is not None:
-                lay.point_rows(cfg)
+                lay.point_rows(cfg, lag)
             else:
                 ub[lay.r_points : lay.r_user] = np.inf
         if lay.mz:

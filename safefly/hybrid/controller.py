@@ -40,7 +40,7 @@ from typing import Any
 
 import numpy as np
 
-from safefly.braking_law import BrakingLaw
+from safefly.braking_law import BrakingLaw, lagged_range
 from safefly.controller import Command, Observation, TickDiagnostics
 from safefly.errors import ConfigError
 from safefly.filter.config import FilterConfig
@@ -291,14 +291,21 @@ class HybridController:
         return goal if self._target is None else self._target
 
     def _goal_velocity(
-        self, p: np.ndarray, target: np.ndarray, goal: np.ndarray, ground: bool = False
+        self,
+        p: np.ndarray,
+        v_now: np.ndarray,
+        target: np.ndarray,
+        goal: np.ndarray,
+        ground: bool = False,
     ) -> np.ndarray:
         """The reach-goal velocity ``sat(Λ2·remaining, v_cruise)`` towards ``target`` [m/s].
 
         In the take-off or landing phase (``ground``: the floor's row and the radar filter
         are off) the speed is also at most the filter's braking law's stopping speed for
-        the distance to the goal, with no stand-off: the vehicle's lag then ends the
-        descent at the landing height instead of below it.
+        the distance to the goal, with no stand-off and the filter's ``t_lag``
+        (:func:`~safefly.braking_law.lagged_range` of the actual velocity ``v_now``
+        towards it): the vehicle's lag then ends the descent at the landing height
+        instead of below it.
         """
         err = target - p
         dist = float(np.linalg.norm(err))
@@ -308,7 +315,9 @@ class HybridController:
         speed = min(self.options.v_cruise, self.options.goal_gain * remaining)
         if ground:
             fc = self.filter_config
-            speed = min(speed, BrakingLaw.shared(0.0, 0.0, fc.a_brake, fc.t_delay).speed_at(dist))
+            law = BrakingLaw.shared(0.0, 0.0, fc.a_brake, fc.t_delay)
+            rate = float(v_now @ err) / dist
+            speed = min(speed, law.speed_at(lagged_range(dist, rate, fc.t_lag)))
         return err * (speed / dist)
 
     def _ground_phase(self, p: np.ndarray, goal: np.ndarray) -> bool:
@@ -332,7 +341,7 @@ class HybridController:
             self.local_map.update(scan_in, p, bounds=derived)
         target = self._waypoint(obs.t, p, goal, v_now)
         ground = self._ground_phase(p, goal)
-        v_goal = self._goal_velocity(p, target, goal, ground)
+        v_goal = self._goal_velocity(p, v_now, target, goal, ground)
         pts = None
         if self.local_map is not None:
             pts = self.local_map.near(p, self.options.point_influence)

@@ -81,6 +81,9 @@ def test_default_spec_loads_and_covers_every_kind_and_fault_class():
             "radar[0].p_miss",
             "uniform",
         ),
+        ("[filter]\nt_lag = -1.0", "filter", "t_lag"),
+        ("[filter]\nbrakes = 1.0", "filter", "unknown filter key"),
+        ("[filter]\nd_safe = 0.5", "filter.d_safe", "top-level d_safe"),
     ],
 )
 def test_bad_spec_names_file_and_key(tmp_path, text, key, words):
@@ -140,6 +143,21 @@ def test_wide_fov_example_flies_the_default_flights_with_another_array():
         assert radar_b.pop("up_down") is True
         radar_a.pop("up_down")
         assert radar_a == radar_b
+
+
+def test_a_filter_table_reaches_every_flight():
+    """A spec's ``[filter]`` keys (examples/campaign_lag.toml) go into each flight's
+    ``[filter]`` beside ``d_safe``; everything else about flight i stays the default's."""
+    spec = load_spec(Path(__file__).parents[1] / "examples" / "campaign_lag.toml")
+    assert spec.filter == (("t_delay", 0.5), ("t_lag", 0.25))
+    for i in range(0, 30, 7):
+        a = tomllib.loads(generate_flight(load_spec(), i).toml)
+        b = tomllib.loads(generate_flight(spec, i).toml)
+        assert b.pop("filter") == {"d_safe": 1.0, "t_delay": 0.5, "t_lag": 0.25}
+        assert a.pop("filter") == {"d_safe": 1.0}
+        a.pop("description"), b.pop("description")
+        assert a == b
+        assert generate_flight(spec, i).scenario().filter["t_lag"] == 0.25
 
 
 def test_obstacles_have_every_orientation():

@@ -369,7 +369,8 @@ def _attempt(spec: CampaignSpec, index: int, attempt: int, radius: float) -> Fli
         "obstacles": d.obstacles,
         "drone": {"start": [float(v) for v in d.start], "yaw": d.yaw, "preset": spec.preset},
         "radar": radar,
-        "filter": {"d_safe": spec.d_safe},
+        "filter": {"d_safe": spec.d_safe}
+        | {k: list(v) if isinstance(v, tuple) else v for k, v in spec.filter},
         "pilot": pilot,
     }
     header = (

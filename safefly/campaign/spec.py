@@ -17,7 +17,8 @@ from typing import Any
 
 import numpy as np
 
-from safefly.errors import CampaignError
+from safefly.errors import CampaignError, ConfigError
+from safefly.filter.config import FilterConfig
 
 OBSTACLE_KINDS = (
     "vertical_pipe",
@@ -132,6 +133,9 @@ class CampaignSpec:
         Pilot kind weights.
     radar : tuple of RadarProfile
         The radar profiles.
+    filter : tuple of (str, object)
+        ``[filter]`` keys every flight gets besides ``d_safe`` (e.g. ``t_lag``), sorted
+        by name; empty by default.
     """
 
     source: str
@@ -151,6 +155,7 @@ class CampaignSpec:
     aim_changes: tuple[int, int]
     pilot_kinds: tuple[tuple[str, float], ...]
     radar: tuple[RadarProfile, ...]
+    filter: tuple[tuple[str, Any], ...] = ()
 
     def radar_keys(self) -> tuple[str, ...]:
         """Every ``[radar]`` key any profile sets, sorted, plus ``seed`` (result columns)."""
@@ -297,6 +302,7 @@ def parse_spec(data: dict[str, Any], source: str) -> CampaignSpec:
             "obstacles",
             "pilot",
             "radar",
+            "filter",
         }
     )
     tank = _Table(source, merged["tank"], "tank")
@@ -314,13 +320,14 @@ def parse_spec(data: dict[str, Any], source: str) -> CampaignSpec:
     speed = pil.range("speed")
     if speed[0] <= 0:
         pil.fail("speed", f"expected speeds > 0 m/s, got {list(speed)}")
+    d_safe = top.number("d_safe", low=0.0)
     return CampaignSpec(
         source=source,
         seed=top.integer("seed"),
         flights=top.integer("flights", low=1),
         duration=top.range("duration", low=0.05),
         algorithm=top.string("algorithm"),
-        d_safe=top.number("d_safe", low=0.0),
+        d_safe=d_safe,
         fail_tolerance=top.number("fail_tolerance", low=0.0),
         preset=top.string("preset"),
         tank=(tank.range("x", low=4.0), tank.range("y", low=4.0), tank.range("z", low=3.0)),
@@ -332,7 +339,21 @@ def parse_spec(data: dict[str, Any], source: str) -> CampaignSpec:
         aim_changes=pil.range("aim_changes", integer=True),
         pilot_kinds=pil.weights("kinds", PILOT_KINDS),
         radar=profiles,
+        filter=_filter_keys(source, merged.get("filter", {}), d_safe),
     )
+
+
+def _filter_keys(source: str, raw: Any, d_safe: float) -> tuple[tuple[str, Any], ...]:
+    """The spec's ``[filter]`` table as sorted pairs, checked as a flight's ``[filter]``
+    table (with the spec's ``d_safe``) would be."""
+    t = _Table(source, raw, "filter")
+    if "d_safe" in t.table:
+        t.fail("d_safe", "set the clearance with the top-level d_safe")
+    try:
+        FilterConfig.from_mapping({**t.table, "d_safe": d_safe})
+    except ConfigError as exc:
+        t.fail("", str(exc))
+    return tuple(sorted((k, tuple(v) if isinstance(v, list) else v) for k, v in t.table.items()))
 
 
 def load_spec(path: str | Path | None = None) -> CampaignSpec:

@@ -5,7 +5,7 @@ term the delay can come down to 0.5 s (the vehicle's stops need 0.38 s): full st
 wall, a valve and a 5 mm wire still stops at ``d_safe`` (1.000 m, the world's distances),
 and the drone gets within ``d_safe + 0.05 m`` at least 0.4 s sooner. Without the lag term
 the same 0.5 s delay passes ``d_safe`` by 4 cm. The hybrid mission's landing (whose speed
-law carries the same term) ends on the floor, not below it.
+law carries the same term) ends on the floor, not 4 cm below it as with ``t_lag = 0.2``.
 """
 
 from __future__ import annotations
@@ -49,8 +49,14 @@ def test_the_short_delay_alone_overshoots():
     assert m["min_clearance"] == pytest.approx(D_SAFE - 0.04, abs=0.01)
 
 
+def lowest(log) -> float:
+    """The body's lowest point over the flight [m] (the floor is z = 0)."""
+    return float((np.asarray(log.position)[:, 2] - log.radius).min())
+
+
 def test_the_landing_ends_on_the_floor():
     log, _ = fly("mission-short", **LAG)
-    z = np.asarray(log.position)[:, 2] - log.radius  # the body's lowest point
-    assert z.min() >= -1e-3
+    assert lowest(log) >= -1e-3
     assert np.linalg.norm(log.position[-1] - np.array([2.0, 2.0, 0.3])) < 0.05
+    sinks, _ = fly("mission-short", t_delay=0.5, t_lag=0.2)  # too little lag for it
+    assert lowest(sinks) == pytest.approx(-0.04, abs=0.01)

@@ -51,3 +51,13 @@ def test_the_slower_vehicles_own_model_stops_it_at_d_safe(slow):
     for name in SCENARIOS:
         got = clearance(name, slow, a_brake=fit.a_brake, t_delay=fit.t_delay)
         assert D_SAFE - 0.01 <= got <= D_SAFE + 0.1, (name, got)
+
+
+def test_the_lag_term_removes_the_slower_vehicles_overshoot(slow):
+    # docs/filter.md, "Lag compensation": its own t_delay plus a lag term keeps d_safe
+    fit = vehicle_braking_model(slow)
+    for name in SCENARIOS:
+        got = clearance(name, slow, a_brake=fit.a_brake, t_delay=fit.t_delay, t_lag=0.2)
+        assert D_SAFE + 0.005 <= got <= D_SAFE + 0.02, (name, got)
+        short = clearance(name, slow, t_delay=0.5, t_lag=0.5)
+        assert D_SAFE <= round(short, 3) <= D_SAFE + 0.002, (name, short)

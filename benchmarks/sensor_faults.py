@@ -5,22 +5,26 @@ with the detection memory on (the default) and off, and prints one markdown row 
 fault class: the worst clearance over wall / valve / wire × range / targets, and where
 the drone came to rest (its final clearance). Usage::
 
-    python benchmarks/sensor_faults.py [--jobs 2]
+    python benchmarks/sensor_faults.py [--jobs 2] [--filter t_delay=0.5 --filter t_lag=0.25]
+
+``--filter KEY=VALUE`` (repeatable, TOML values) adds a ``[filter]`` key to every flight.
 """
 
 from __future__ import annotations
 
 import argparse
+import tomllib
 from concurrent.futures import ProcessPoolExecutor
+from typing import Any
 
 from safefly.scenarios import simulate
 from safefly.scenarios.faults import FAULT_CLASSES, PUSH_OBSTACLES, push_scenario
 from safefly.sim.metrics import metrics
 
 
-def fly(case: tuple[str, str, str, bool]) -> tuple[str, bool, float, float]:
-    fault, obstacle, mode, memory = case
-    sc = push_scenario(fault, obstacle, mode, {"persistence": memory})
+def fly(case: tuple[str, str, str, bool, dict[str, Any]]) -> tuple[str, bool, float, float]:
+    fault, obstacle, mode, memory, extra = case
+    sc = push_scenario(fault, obstacle, mode, {**extra, "persistence": memory})
     log = simulate(sc)
     return fault, memory, metrics(log, sc)["min_clearance"], float(log.clearance[-1])
 
@@ -28,9 +32,14 @@ def fly(case: tuple[str, str, str, bool]) -> tuple[str, bool, float, float]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--filter", action="append", default=[], metavar="KEY=VALUE")
     args = ap.parse_args()
+    extra = {}
+    for item in args.filter:
+        key, _, value = item.partition("=")
+        extra[key] = tomllib.loads(f"v = {value}")["v"]
     cases = [
-        (f, o, m, mem)
+        (f, o, m, mem, extra)
         for f in FAULT_CLASSES
         for o in sorted(PUSH_OBSTACLES)
         for m in ("range", "targets")

@@ -36,8 +36,12 @@ REACH = {"noise 0.1 m (declared)": D_SAFE + 0.5 + 0.3}
 REACH_OUTLIERS = 3.0
 
 
-def fly_push(fault: str, obstacle: str, mode: str) -> None:
-    sc = push_scenario(fault, obstacle, mode)
+#: The lag-compensated law of docs/filter.md ("Lag compensation").
+LAG = {"t_delay": 0.5, "t_lag": 0.25}
+
+
+def fly_push(fault: str, obstacle: str, mode: str, filter_keys: dict | None = None) -> None:
+    sc = push_scenario(fault, obstacle, mode, filter_keys)
     log = simulate(sc)
     m = metrics(log, sc)
     assert not m["collided"]
@@ -64,6 +68,20 @@ def test_full_stick_with_each_fault_class_keeps_d_safe(fault, obstacle, mode) ->
 @pytest.mark.parametrize("fault", sorted(FAULT_CLASSES))
 def test_full_stick_with_faults_keeps_d_safe(fault: str, obstacle: str, mode: str) -> None:
     fly_push(fault, obstacle, mode)
+
+
+@pytest.mark.parametrize("obstacle", sorted(PUSH_OBSTACLES))
+def test_the_lag_law_keeps_d_safe_with_misses(obstacle: str) -> None:
+    # the tightest class with the lag law (docs/safety.md): 0.995-0.996 m in range mode
+    fly_push("misses 60 %", obstacle, "range", LAG)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("mode", ["range", "targets"])
+@pytest.mark.parametrize("obstacle", sorted(PUSH_OBSTACLES))
+@pytest.mark.parametrize("fault", sorted(FAULT_CLASSES))
+def test_the_lag_law_keeps_d_safe_with_faults(fault: str, obstacle: str, mode: str) -> None:
+    fly_push(fault, obstacle, mode, LAG)
 
 
 def test_without_the_memory_misses_break_the_margin() -> None:

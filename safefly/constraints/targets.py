@@ -102,6 +102,8 @@ def _lag_args(lag: Lag | None) -> tuple[np.ndarray, float]:
     return (_NO_VELOCITY, 0.0) if lag is None else (lag.velocity, float(lag.t_lag))
 
 
+#: The kernels' velocity without a lag: writeable like every array they take (one compiled
+#: signature with or without a lag); no kernel writes it.
 _NO_VELOCITY = np.zeros(3)
 
 

@@ -191,6 +191,6 @@ class Lag:
         if isinstance(t, bool) or not isinstance(t, int | float) or not 0.0 <= t < math.inf:
             raise InputError(f"lag t_lag must be a finite number >= 0 [s], got {t!r}")
         v = np.array(self.velocity, dtype=float)  # a C-contiguous copy for the kernels
-        if v.shape != (3,) or not np.isfinite(v).all():
+        if v.shape != (3,) or not all(map(math.isfinite, v.tolist())):
             raise InputError(f"lag velocity must be 3 finite numbers [m/s], got {self.velocity!r}")
         object.__setattr__(self, "velocity", v)

@@ -15,6 +15,9 @@ import dataclasses
 import numpy as np
 import pytest
 
+from safefly.calibrate.braking import min_approach_lag
+from safefly.control import LowLevelStack
+from safefly.model import QuadParams
 from safefly.scenarios import load_scenario, simulate
 from safefly.sim.metrics import metrics
 
@@ -47,6 +50,17 @@ def test_the_lag_term_stops_at_d_safe_sooner(name):
 def test_the_short_delay_alone_overshoots():
     _, m = fly("filter-valve", t_delay=0.5)
     assert m["min_clearance"] == pytest.approx(D_SAFE - 0.04, abs=0.01)
+
+
+def test_the_one_dimensional_calibration_is_enough_for_the_stops():
+    # min_approach_lag's 1-D loop picks 0.14 s: full stick keeps d_safe within 1 mm and
+    # reaches the margin 1 s sooner than the defaults (the landing needs 0.25 s, below)
+    t_lag = min_approach_lag(LowLevelStack(QuadParams.preset("meam620")), 3.0, 0.5)
+    assert t_lag == pytest.approx(0.14, abs=0.01)
+    log, m = fly("filter-valve", t_delay=0.5, t_lag=t_lag)
+    assert D_SAFE - 0.001 <= m["min_clearance"] <= D_SAFE
+    base, _ = fly("filter-valve")
+    assert reach_time(log) <= reach_time(base) - 0.9
 
 
 def lowest(log) -> float:

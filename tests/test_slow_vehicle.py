@@ -4,16 +4,18 @@ The low-level stack with the velocity path's bandwidth halved (``velocity_omega0
 instead of 10) lags its command about twice as long. With the default ``[filter]``
 values (``t_delay`` 1 s, fitted to our vehicle) full stick at a wall, a valve and a 5 mm
 wire passes ``d_safe`` by ≈ 0.17 m; with ``vehicle_braking_model`` of that stack (``t_delay``
-≈ 1.6 s) the drone stops within 1 cm of it. Distances are the world's.
+≈ 1.6 s) the drone stops within 1 cm of it; with ``t_delay`` 0.5 s and the lag term that
+``min_approach_lag`` picks for it, at it and sooner. Distances are the world's.
 """
 
 from __future__ import annotations
 
 import dataclasses
 
+import numpy as np
 import pytest
 
-from safefly.calibrate.braking import vehicle_braking_model
+from safefly.calibrate.braking import min_approach_lag, vehicle_braking_model
 from safefly.control import LowLevelStack
 from safefly.model import QuadParams
 from safefly.reference.config import ReferenceConfig
@@ -31,13 +33,23 @@ def slow() -> LowLevelStack:
     return LowLevelStack(QuadParams.preset("meam620"), reference=ref)
 
 
-def clearance(name: str, stack: LowLevelStack, **filter_values: float) -> float:
+def fly(name: str, stack: LowLevelStack, **filter_values: float):
     sc = load_scenario(name)
     assert sc.d_safe == D_SAFE
     sc = dataclasses.replace(sc, filter={**sc.filter, **filter_values})
-    m = metrics(simulate(sc, stack=stack), sc)
+    return simulate(sc, stack=stack), sc
+
+
+def clearance(name: str, stack: LowLevelStack, **filter_values: float) -> float:
+    log, sc = fly(name, stack, **filter_values)
+    m = metrics(log, sc)
     assert not m["collided"]
     return m["min_clearance"]
+
+
+def reach_time(log) -> float:
+    """First time the body is within ``d_safe + 0.05 m`` of a surface [s]."""
+    return float(log.t[np.flatnonzero(np.asarray(log.clearance) < D_SAFE + 0.05)[0]])
 
 
 def test_the_default_braking_model_overshoots_on_a_slower_vehicle(slow):
@@ -53,11 +65,15 @@ def test_the_slower_vehicles_own_model_stops_it_at_d_safe(slow):
         assert D_SAFE - 0.01 <= got <= D_SAFE + 0.1, (name, got)
 
 
-def test_the_lag_term_removes_the_slower_vehicles_overshoot(slow):
-    # docs/filter.md, "Lag compensation": its own t_delay plus a lag term keeps d_safe
+def test_the_lag_term_calibrated_for_it_stops_it_at_d_safe_sooner(slow):
+    # docs/filter.md, "Lag compensation": the 1-D loop picks t_lag for t_delay 0.5 s
+    t_lag = min_approach_lag(slow, 3.0, 0.5)
+    assert t_lag == pytest.approx(0.375, abs=0.01)
     fit = vehicle_braking_model(slow)
     for name in SCENARIOS:
-        got = clearance(name, slow, a_brake=fit.a_brake, t_delay=fit.t_delay, t_lag=0.2)
-        assert D_SAFE + 0.005 <= got <= D_SAFE + 0.02, (name, got)
-        short = clearance(name, slow, t_delay=0.5, t_lag=0.5)
-        assert D_SAFE <= round(short, 3) <= D_SAFE + 0.002, (name, short)
+        lagged, sc = fly(name, slow, t_delay=0.5, t_lag=t_lag)
+        m = metrics(lagged, sc)
+        assert not m["collided"]
+        assert D_SAFE <= round(m["min_clearance"], 3) <= D_SAFE + 0.002, (name, m)
+        fitted, _ = fly(name, slow, a_brake=fit.a_brake, t_delay=fit.t_delay)
+        assert reach_time(lagged) <= reach_time(fitted) - 0.8

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from safefly.braking_law import BrakingLaw
+from safefly.braking_law import BrakingLaw, lagged_range
 from safefly.errors import InputError
 
 DEFAULT_SPEEDS: tuple[float, ...] = tuple(np.round(np.arange(0.2, 3.0001, 0.2), 10))
@@ -232,13 +232,16 @@ def approach_overshoot(
     gap: float = 4.0,
     direction: Sequence[float] = (0.0, 1.0, 0.0),
     duration: float = 8.0,
+    t_lag: float = 0.0,
 ) -> float:
     """How far the vehicle passes a margin when approached with the braking law.
 
     The vehicle flies at steady ``speed`` towards a margin ``gap`` ahead.  Each tick the
     remaining distance ``D`` is measured at the start of the tick (as the radar does) and
     the command is ``min(speed, v_stop(D))`` with ``v·t_delay + v²/(2·a_brake) = D``: the
-    one-dimensional closed loop of the filter's braking row, without radar or QP.
+    one-dimensional closed loop of the filter's braking row, without radar or QP. With
+    ``t_lag`` the row's lag term too: ``v_stop`` of ``D − t_lag·w`` while the actual
+    velocity approaches at ``w > 0`` (:class:`~safefly.braking_law.Lag`).
 
     Returns
     -------
@@ -247,8 +250,10 @@ def approach_overshoot(
     """
     from safefly.model import hover_trim
 
-    if not (a_brake > 0 and t_delay >= 0 and speed > 0 and gap > 0 and duration > 0):
-        raise InputError("approach_overshoot: a_brake, speed, gap, duration > 0, t_delay >= 0")
+    if not (a_brake > 0 and t_delay >= 0 and t_lag >= 0 and speed > 0 and gap > 0 and duration > 0):
+        raise InputError(
+            "approach_overshoot: a_brake, speed, gap, duration > 0, t_delay, t_lag >= 0"
+        )
     law = BrakingLaw(0.0, 0.0, float(a_brake), float(t_delay))
     u = np.asarray(direction, dtype=float).reshape(-1)
     u = u / np.linalg.norm(u)
@@ -262,7 +267,7 @@ def approach_overshoot(
     worst = 0.0
     for _ in range(round(duration / stack.dt)):
         remaining = gap - float((x[0:3] - p0) @ u)
-        v_cmd = min(speed, law.speed_at(remaining))
+        v_cmd = min(speed, law.speed_at(lagged_range(remaining, float(x[3:6] @ u), t_lag)))
         res = stack.tick(x, xr, "velocity", v_cmd * u, yaw)
         x, xr = res.x, res.xr
         worst = max(worst, float(np.max((res.xs[0:3].T - p0) @ u)))
@@ -297,6 +302,47 @@ def min_approach_delay(
     if not ok(t_hi):
         raise InputError(f"braking approach overshoots by > {tolerance} m even at {t_hi} s")
     lo, hi = 0.0, float(t_hi)
+    for _ in range(int(iterations)):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (lo, mid) if ok(mid) else (mid, hi)
+    return hi
+
+
+def min_approach_lag(
+    stack: Any,
+    a_brake: float,
+    t_delay: float,
+    tolerance: float = 0.001,
+    speeds: Sequence[float] = (1.0, 2.0, 3.0),
+    directions: Sequence[Sequence[float]] = ((0.0, 1.0, 0.0), (0.0, 0.0, -1.0)),
+    lag_hi: float = 1.0,
+    iterations: int = 7,
+) -> float:
+    """Smallest ``t_lag`` [s] whose lag-compensated approach with ``t_delay`` passes the
+    margin by at most ``tolerance`` [m], over the entry ``speeds`` and ``directions``.
+
+    Bisection on :func:`approach_overshoot`; returns the upper end of the final bracket.
+    The one-dimensional loop leaves out the radar and the QP, so check the result in
+    closed loop (``docs/filter.md``, "Lag compensation": for ours it gives 0.14 s with
+    ``t_delay`` 0.5 s, enough for full stick at an obstacle; the mission's landing needs
+    0.25 s).
+
+    Raises
+    ------
+    InputError
+        If even ``lag_hi`` overshoots more than ``tolerance``.
+    """
+
+    def ok(t_lag: float) -> bool:
+        return all(
+            approach_overshoot(stack, a_brake, t_delay, v, direction=d, t_lag=t_lag) <= tolerance
+            for d in directions
+            for v in speeds
+        )
+
+    if not ok(lag_hi):
+        raise InputError(f"braking approach overshoots by > {tolerance} m even at t_lag {lag_hi} s")
+    lo, hi = 0.0, float(lag_hi)
     for _ in range(int(iterations)):
         mid = 0.5 * (lo + hi)
         lo, hi = (lo, mid) if ok(mid) else (mid, hi)

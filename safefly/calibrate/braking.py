@@ -12,7 +12,7 @@ whose model distance covers every sample plus a stated margin.
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -301,11 +301,7 @@ def min_approach_delay(
 
     if not ok(t_hi):
         raise InputError(f"braking approach overshoots by > {tolerance} m even at {t_hi} s")
-    lo, hi = 0.0, float(t_hi)
-    for _ in range(int(iterations)):
-        mid = 0.5 * (lo + hi)
-        lo, hi = (lo, mid) if ok(mid) else (mid, hi)
-    return hi
+    return _smallest(ok, float(t_hi), int(iterations))
 
 
 def min_approach_lag(
@@ -342,8 +338,14 @@ def min_approach_lag(
 
     if not ok(lag_hi):
         raise InputError(f"braking approach overshoots by > {tolerance} m even at t_lag {lag_hi} s")
-    lo, hi = 0.0, float(lag_hi)
-    for _ in range(int(iterations)):
+    return _smallest(ok, float(lag_hi), int(iterations))
+
+
+def _smallest(ok: Callable[[float], bool], hi: float, iterations: int) -> float:
+    """Bisection on ``[0, hi]`` (``ok(hi)`` holds) for the smallest value that is ``ok``:
+    the upper end of the final bracket."""
+    lo = 0.0
+    for _ in range(iterations):
         mid = 0.5 * (lo + hi)
         lo, hi = (lo, mid) if ok(mid) else (mid, hi)
     return hi

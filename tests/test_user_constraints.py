@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
 from safefly import FilterConfig, SafetyFilter
+from safefly.braking_law import lagged_range
 from safefly.constraints import Constraint, FilterTick, RowBlock, stopping_speed
 from safefly.errors import ConfigError, InputError
 from safefly.filter.controller import SafetyController
@@ -24,8 +27,11 @@ class NoGoBox(Constraint):
     kind = "no_go"
     m = 1
 
-    def __init__(self, lo: np.ndarray, hi: np.ndarray, config: FilterConfig) -> None:
+    def __init__(
+        self, lo: np.ndarray, hi: np.ndarray, config: FilterConfig, lag: bool = True
+    ) -> None:
         self.lo, self.hi, self.cfg = np.asarray(lo, float), np.asarray(hi, float), config
+        self.lag = lag  # the lag term of the config's law (docs/extending.md)
 
     def distance(self, p: np.ndarray) -> np.ndarray:
         """Centre-to-box distance of points ``p`` (k, 3) [m]."""
@@ -39,6 +45,8 @@ class NoGoBox(Constraint):
             D = float(np.linalg.norm(gap))
             c = self.cfg
             A[0] = gap / D
+            t_lag = c.t_lag if self.lag else 0.0
+            D = lagged_range(D, float(A[0] @ tick.state.velocity), t_lag)
             ub[0] = stopping_speed(D, c.d_safe, c.radius, c.a_brake, c.t_delay)
         return RowBlock(self.kind, A, np.array([-np.inf]), ub, np.array([-1]))
 
@@ -61,17 +69,31 @@ def _row(A, lb, ub) -> RowBlock:
     )
 
 
-def test_no_go_box_is_kept_d_safe_away_under_full_stick_in_flight() -> None:
-    """valve-push (3 m/s at a valve 10 m ahead) with a no-go box 4 m ahead of the start."""
+def fly_box(filter_values: dict, lag: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """valve-push (3 m/s at a valve 10 m ahead) with a no-go box 4 m ahead of the start:
+    the body's clearance to the box and to the world [m] over the flight."""
     scenario = load_scenario("valve-push")
+    scenario = dataclasses.replace(scenario, filter={**scenario.filter, **filter_values})
     ctl = SafetyController(scenario)
-    box = NoGoBox(np.array([8.0, 6.0, 0.0]), np.array([12.0, 7.0, 20.0]), ctl.config)
+    box = NoGoBox(np.array([8.0, 6.0, 0.0]), np.array([12.0, 7.0, 20.0]), ctl.config, lag)
     ctl = SafetyController(scenario, constraints=[box])
     log = simulate(scenario, controller=ctl, duration=8.0)
     clearance = box.distance(np.asarray(log.position)) - ctl.config.radius  # true body gap
+    return clearance, np.asarray(log.clearance)
+
+
+@pytest.mark.parametrize("law", [{}, {"t_delay": 0.5, "t_lag": 0.25}])
+def test_no_go_box_is_kept_d_safe_away_under_full_stick_in_flight(law: dict) -> None:
+    clearance, world = fly_box(law)
     assert clearance.min() >= D_SAFE - 0.02
     assert clearance[-1] <= D_SAFE + 0.1  # it flew up to the margin: not frozen far away
-    assert not np.asarray(log.clearance).min() < D_SAFE - 0.02  # nor into anything else
+    assert not world.min() < D_SAFE - 0.02  # nor into anything else
+
+
+def test_a_box_row_without_the_lag_term_overshoots_with_the_lag_law() -> None:
+    # docs/extending.md: a user's braking row should carry the lag term too
+    clearance, _ = fly_box({"t_delay": 0.5, "t_lag": 0.25}, lag=False)
+    assert clearance.min() == pytest.approx(D_SAFE - 0.066, abs=0.005)
 
 
 def test_user_rows_change_the_answer_and_name_their_kind() -> None:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -9,9 +10,12 @@ import numpy as np
 import pytest
 
 from safefly.calibrate import calibrate, fit_response, recommend
+from safefly.calibrate.pipeline import report
 from safefly.calibrate.recommend import approach_overshoot, stop_distance
 from safefly.calibrate.synthetic import synthetic_axis, write_dataflash
 from safefly.cli import main
+from safefly.scenarios import load_scenario, simulate
+from safefly.sim.metrics import metrics
 
 pytest.importorskip("pymavlink")
 pytest.importorskip("pyulog")
@@ -87,8 +91,6 @@ def test_px4_log_prints_vertical_fit_and_filter_values(tmp_path, capsys):
 
 def test_own_simulated_log(tmp_path):
     """The simulator's vehicle: a ≈ 0.3 s lag; the values land near the measured defaults."""
-    from safefly.scenarios import simulate
-
     path = simulate("filter-wall").save(tmp_path / "wall.npz")
     result = calibrate(path)
     y = result.fits["y"]
@@ -97,6 +99,14 @@ def test_own_simulated_log(tmp_path):
     rec = result.recommendation
     assert 2.5 <= rec.a_brake <= 3.2
     assert 0.6 <= rec.t_delay <= 1.0  # the stack's own approach check: 0.70 s; default 1.0
+    # the lag-compensated law from the same log: the stops' delay and a lag term, which
+    # stop full stick at the valve within 2 mm of d_safe (docs/filter.md)
+    lag = rec.as_lag_values()
+    assert 0.3 <= lag["t_delay"] <= 0.45 and 0.1 <= lag["t_lag"] <= 0.2
+    assert f"t_lag = {lag['t_lag']:.2f}" in report(result)
+    sc = load_scenario("filter-valve")
+    sc = dataclasses.replace(sc, filter={**sc.filter, **lag})
+    assert metrics(simulate(sc), sc)["min_clearance"] >= 1.0 - 0.002
 
 
 def test_fit_refuses_a_flat_setpoint():

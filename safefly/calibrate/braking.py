@@ -301,7 +301,7 @@ def min_approach_delay(
 
     if not ok(t_hi):
         raise InputError(f"braking approach overshoots by > {tolerance} m even at {t_hi} s")
-    return _smallest(ok, float(t_hi), int(iterations))
+    return smallest_ok(ok, float(t_hi), float(t_hi) / 2 ** int(iterations))
 
 
 def min_approach_lag(
@@ -338,14 +338,14 @@ def min_approach_lag(
 
     if not ok(lag_hi):
         raise InputError(f"braking approach overshoots by > {tolerance} m even at t_lag {lag_hi} s")
-    return _smallest(ok, float(lag_hi), int(iterations))
+    return smallest_ok(ok, float(lag_hi), float(lag_hi) / 2 ** int(iterations))
 
 
-def _smallest(ok: Callable[[float], bool], hi: float, iterations: int) -> float:
-    """Bisection on ``[0, hi]`` (``ok(hi)`` holds) for the smallest value that is ``ok``:
-    the upper end of the final bracket."""
+def smallest_ok(ok: Callable[[float], bool], hi: float, step: float) -> float:
+    """Bisection on ``[0, hi]`` (``ok(hi)`` holds) for the smallest value that is ``ok``,
+    to within ``step``: the upper end of the final bracket (so it is ``ok``)."""
     lo = 0.0
-    for _ in range(iterations):
+    while hi - lo > step:
         mid = 0.5 * (lo + hi)
         lo, hi = (lo, mid) if ok(mid) else (mid, hi)
     return hi

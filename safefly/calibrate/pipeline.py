@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -114,4 +115,13 @@ def report(result: Calibration) -> str:
         f"t_delay = {vals['t_delay']:.2f}    # s, covers the stops and a damped approach "
         f"(approach alone needs {rec.approach_delay:.2f} s)",
     ]
+    if math.isfinite(rec.t_lag):
+        lag = rec.as_lag_values()
+        lines += [
+            "or the lag-compensated law (docs/filter.md; check it in closed loop first):",
+            "[filter]",
+            f"a_brake = {lag['a_brake']:.2f}",
+            f"t_delay = {lag['t_delay']:.2f}    # s, covers the stops",
+            f"t_lag = {lag['t_lag']:.2f}      # s, damps the approach",
+        ]
     return "\n".join(lines)

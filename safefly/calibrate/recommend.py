@@ -24,8 +24,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from safefly.braking_law import BrakingLaw
-from safefly.calibrate.braking import BrakingSample, fit_braking
+from safefly.braking_law import BrakingLaw, lagged_range
+from safefly.calibrate.braking import BrakingSample, fit_braking, smallest_ok
 from safefly.calibrate.response import ResponseFit, integrate
 from safefly.defaults import V_MAX
 from safefly.errors import InputError
@@ -46,6 +46,12 @@ class Recommendation:
         Reaction time [s] (covers the stops and the approach).
     approach_delay : float
         Smallest ``t_delay`` whose approach passes the margin by ≤ ``tolerance`` [s].
+    stop_delay : float
+        The ``t_delay`` the stops alone need [s]: the delay of the lag-compensated law.
+    t_lag : float
+        Smallest ``t_lag`` whose approach with ``stop_delay`` (rounded up to 0.01 s)
+        passes the margin by ≤ ``lag_tolerance`` [s] (``docs/filter.md``, "Lag
+        compensation"; check it in closed loop).
     axis : str
         The slowest fitted axis (largest ``delay + tau``), the one simulated.
     a_basis : str
@@ -61,13 +67,29 @@ class Recommendation:
     axis: str
     a_basis: str
     rate: float
+    stop_delay: float = math.nan
+    t_lag: float = math.nan
 
     def as_filter_values(self) -> dict[str, float]:
         """``{"a_brake": ..., "t_delay": ...}`` rounded up to 0.01 for a ``[filter]`` table."""
         return {
             "a_brake": math.floor(self.a_brake * 100.0) / 100.0,
-            "t_delay": math.ceil(self.t_delay * 100.0) / 100.0,
+            "t_delay": _ceil_cs(self.t_delay),
         }
+
+    def as_lag_values(self) -> dict[str, float]:
+        """``{"a_brake", "t_delay", "t_lag"}`` of the lag-compensated law, rounded as
+        :meth:`as_filter_values` (``t_lag`` up to 0.01)."""
+        return {
+            "a_brake": math.floor(self.a_brake * 100.0) / 100.0,
+            "t_delay": _ceil_cs(self.stop_delay),
+            "t_lag": _ceil_cs(self.t_lag),
+        }
+
+
+def _ceil_cs(x: float) -> float:
+    """``x`` rounded up to 0.01 (a hundredth, so that a recommendation stays covering)."""
+    return math.ceil(x * 100.0) / 100.0
 
 
 class _Vehicle:
@@ -100,8 +122,10 @@ def approach_overshoot(
     rate: float,
     gap: float = 4.0,
     duration: float = 8.0,
+    t_lag: float = 0.0,
 ) -> float:
-    """``max travel − gap`` [m] of the braking-row approach (see the module doc)."""
+    """``max travel − gap`` [m] of the braking-row approach (see the module doc); with
+    ``t_lag`` the row's lag term on the fitted vehicle's speed."""
     veh = _Vehicle(fit, accel)
     law = BrakingLaw(0.0, 0.0, a_brake, t_delay)
     per_tick = max(1, round(1.0 / (rate * DT_SIM)))
@@ -111,7 +135,7 @@ def approach_overshoot(
     for i in range(n):
         if i % per_tick == 0:
             d = max(gap - x, 0.0)
-            cmd = min(speed, law.speed_at(d))
+            cmd = min(speed, law.speed_at(lagged_range(d, v, t_lag)))
         queue.append(cmd)
         u = queue.pop(0)
         dv = veh.k * (u - v)
@@ -127,6 +151,7 @@ def recommend(
     rate: float = 20.0,
     v_max: float = V_MAX,
     tolerance: float = 0.01,
+    lag_tolerance: float = 0.001,
 ) -> Recommendation:
     """``a_brake`` and ``t_delay`` for the vehicle of ``fits`` (see the module doc).
 
@@ -140,6 +165,8 @@ def recommend(
         Fastest approach to cover [m/s].
     tolerance : float
         Largest accepted pass of the margin in the approach [m].
+    lag_tolerance : float
+        The same for the lag-compensated law's approach [m].
 
     Raises
     ------
@@ -161,22 +188,29 @@ def recommend(
     speeds = np.round(np.arange(0.2, v_max + 1e-9, 0.2), 10)
     entry = [s for s in (1.0, 2.0, v_max) if s <= v_max]
 
-    def ok(t_delay: float) -> bool:
+    def ok(t_delay: float, t_lag: float = 0.0, tol: float = tolerance) -> bool:
         return all(
-            approach_overshoot(slow, accel, a_brake, t_delay, s, rate) <= tolerance for s in entry
+            approach_overshoot(slow, accel, a_brake, t_delay, s, rate, t_lag=t_lag) <= tol
+            for s in entry
         )
 
-    lo, hi = 0.0, 5.0
-    if not ok(hi):
+    if not ok(5.0):
         raise InputError(f"recommend: the approach overshoots by > {tolerance} m even at 5 s")
-    if ok(lo):
-        hi = lo
-    while hi - lo > 0.005:
-        mid = 0.5 * (lo + hi)
-        lo, hi = (lo, mid) if ok(mid) else (mid, hi)
+    approach = 0.0 if ok(0.0) else smallest_ok(ok, 5.0, 0.005)
     samples = [
         BrakingSample(float(s), stop_distance(slow, accel, float(s), rate), math.nan)
         for s in speeds
     ]
-    fit = fit_braking(samples, a_grid=[a_brake], min_t_delay=hi)
-    return Recommendation(a_brake, fit.t_delay, hi, slow.axis, basis, float(rate))
+    fit = fit_braking(samples, a_grid=[a_brake], min_t_delay=approach)
+    stops = fit_braking(samples, a_grid=[a_brake]).t_delay
+
+    def lag_ok(t_lag: float) -> bool:
+        return ok(_ceil_cs(stops), t_lag, lag_tolerance)
+
+    if lag_ok(0.0):
+        lag = 0.0
+    elif lag_ok(5.0):
+        lag = smallest_ok(lag_ok, 5.0, 0.005)
+    else:  # no lag term up to 5 s damps it: no such recommendation
+        lag = math.nan
+    return Recommendation(a_brake, fit.t_delay, approach, slow.axis, basis, float(rate), stops, lag)

@@ -104,9 +104,13 @@ def test_own_simulated_log(tmp_path):
     lag = rec.as_lag_values()
     assert 0.3 <= lag["t_delay"] <= 0.45 and 0.1 <= lag["t_lag"] <= 0.2
     assert f"t_lag = {lag['t_lag']:.2f}" in report(result)
-    sc = load_scenario("filter-valve")
-    sc = dataclasses.replace(sc, filter={**sc.filter, **lag})
-    assert metrics(simulate(sc), sc)["min_clearance"] >= 1.0 - 0.002
+    for name in ("filter-wall", "filter-valve", "filter-wire"):
+        sc = load_scenario(name)
+        log = simulate(dataclasses.replace(sc, filter={**sc.filter, **lag}))
+        assert metrics(log, sc)["min_clearance"] >= 1.0 - 0.002
+        near = np.flatnonzero(np.asarray(log.clearance) < 1.05)[0]
+        base = simulate(sc)
+        assert log.t[near] <= base.t[np.flatnonzero(np.asarray(base.clearance) < 1.05)[0]] - 1.2
 
 
 def test_fit_refuses_a_flat_setpoint():

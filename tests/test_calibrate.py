@@ -86,6 +86,9 @@ def test_px4_log_prints_vertical_fit_and_filter_values(tmp_path, capsys):
     assert z["accel_seen"] > 1.0
     vals = data["filter"]
     assert 0.5 < vals["a_brake"] <= z["accel_seen"] and 0.1 < vals["t_delay"] < 1.5
+    lag = data["filter_lag"]  # the lag-compensated law: a shorter delay plus the lag term
+    assert lag["a_brake"] == vals["a_brake"] and 0.0 < lag["t_delay"] <= vals["t_delay"]
+    assert 0.0 <= lag["t_lag"] < 1.0 and f"t_lag = {lag['t_lag']:.2f}" in text
     assert png.stat().st_size > 10_000
 
 

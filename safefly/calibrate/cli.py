@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 from pathlib import Path
 from typing import Any
 
@@ -32,6 +33,7 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
             },
             "skipped": dict(result.skipped),
             "filter": None if rec is None else rec.as_filter_values(),
+            "filter_lag": rec.as_lag_values() if rec and math.isfinite(rec.t_lag) else None,
         }  # fmt: skip
         try:
             Path(args.json).parent.mkdir(parents=True, exist_ok=True)

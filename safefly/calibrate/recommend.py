@@ -10,7 +10,10 @@ checks :mod:`safefly.calibrate.braking` runs on the simulated stack:
   the tightest covering ``t_delay`` for the chosen ``a_brake``;
 * **approach** — the one-dimensional closed loop of a braking row: each filter tick the
   remaining distance ``D`` gives the command ``min(v, v_stop(D))``; the smallest
-  ``t_delay`` whose approach passes the margin by at most ``tolerance`` (bisection).
+  ``t_delay`` whose approach passes the margin by at most ``tolerance`` (bisection);
+* **lag-compensated law** — ``t_delay`` for the stops alone, and the smallest ``t_lag``
+  whose approach with it (``v_stop(D − t_lag·v)``) passes the margin by at most
+  ``lag_tolerance`` (``docs/filter.md``, "Lag compensation").
 
 ``a_brake`` is the smallest acceleration limit among the fitted axes, or, where a log never
 reached the limit, the largest acceleration it shows (what the vehicle is known to do).

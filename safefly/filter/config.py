@@ -46,8 +46,8 @@ class FilterConfig:
         the actual velocity approaches at ``ρ̇ = max u·v > 0`` gets the stopping speed
         of ``d − t_lag·ρ̇`` (:class:`~safefly.braking_law.Lag`). This damps the approach,
         so ``t_delay`` can come down towards what the stops need: ``t_delay = 0.5``,
-        ``t_lag = 0.2`` stop the simulated vehicle at ``d_safe`` 15 % sooner
-        (``docs/filter.md``, "Lag compensation").
+        ``t_lag = 0.25`` stop the simulated vehicle at ``d_safe`` about 0.5 s sooner
+        (``docs/filter.md``, "Lag compensation"; ``safefly calibrate`` suggests values).
     v_max : float
         Speed box per world axis [m/s] (thesis: 3 m/s).
     a_max : float

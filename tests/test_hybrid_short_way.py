@@ -117,8 +117,8 @@ def test_reference_is_the_straight_line_in_free_space_and_detours_around_a_pipe(
     assert got > 16.0 + 0.1
 
 
-def fly(name: str, mode: str):
-    """Fly built-in ``name`` with the radar in ``mode``.
+def fly(name: str, mode: str, **filter_values: float):
+    """Fly built-in ``name`` with the radar in ``mode`` (and ``[filter]`` values added).
 
     Returns the scenario, the log, the closed loop's CPU time and the hybrid layer's own
     share of it (controller ticks without the radar safety filter underneath) [s]. CPU
@@ -129,6 +129,7 @@ def fly(name: str, mode: str):
     if mode == "targets":  # the files opt out of the detection memory for range readings
         table = {k: v for k, v in sc.filter.items() if k != "persistence"}
         sc = dataclasses.replace(sc, filter=table)
+    sc = dataclasses.replace(sc, filter={**sc.filter, **filter_values})
     sim = simulator(sc)
     ctl = sim.controller
     spent = {"update": 0.0, "filter": 0.0}
@@ -184,3 +185,12 @@ def test_hybrid_takes_the_short_level_way_and_settles(name, mode, ratio, at_goal
     # loop; the whole loop, radar simulation and radar filter included, ≥ 15x
     assert log.t[-1] / own >= 30.0, f"hybrid layer {log.t[-1] / own:.1f}x real time"
     assert log.t[-1] / cpu >= 15.0, f"closed loop {log.t[-1] / cpu:.1f}x real time"
+
+
+def test_the_lag_law_lengthens_the_range_detours():
+    # docs/filter.md, "Lag compensation": why t_lag is not the default yet
+    sc, log, _, _ = fly("hybrid-pipes", "range", t_delay=0.5, t_lag=0.25)
+    m = metrics(log, sc)
+    assert not m["collided"] and m["time_to_goal"] is not None
+    flown = length(log.position[log.t <= m["time_to_goal"]])
+    assert round(flown / reference_length("hybrid-pipes"), 2) == 1.27 > PATH_BOUND

@@ -3,7 +3,7 @@
 The default law (``t_delay`` 1 s, no lag term) is damped by its long delay. With the lag
 term the delay can come down to 0.5 s (the vehicle's stops need 0.38 s): full stick at a
 wall, a valve and a 5 mm wire still stops at ``d_safe`` (1.000 m, the world's distances),
-and the drone gets within ``d_safe + 0.05 m`` at least 0.4 s sooner. Without the lag term
+and the drone gets within ``d_safe + 0.05 m`` 0.47–0.60 s sooner. Without the lag term
 the same 0.5 s delay passes ``d_safe`` by 4 cm. The hybrid mission's landing (whose speed
 law carries the same term) ends on the floor, not 4 cm below it as with ``t_lag = 0.2``.
 """
@@ -44,7 +44,7 @@ def test_the_lag_term_stops_at_d_safe_sooner(name):
     assert not m["collided"]
     assert round(m["min_clearance"], 3) >= D_SAFE
     base, _ = fly(name)
-    assert reach_time(log) <= reach_time(base) - 0.4
+    assert 0.45 <= reach_time(base) - reach_time(log) <= 0.62  # README: 0.47-0.60 s
 
 
 def test_the_short_delay_alone_overshoots():

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from scipy.spatial import cKDTree
 
 from safefly.errors import ConfigError, InputError
 from safefly.hybrid.planner import GridPlanner, PlannerConfig
@@ -159,6 +160,24 @@ def test_smoothed_plans_never_go_below_the_minimum_clearance(x0, x1, gap):
                       for s in np.linspace(0, 1, 6)[:, None]])  # fmt: skip
     assert pl.clearance(fine).min() >= 1.15 - 0.02
     assert not pl.blocked(plan.path[0], plan.waypoint)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.sampled_from([math.inf, 2.6, 0.7]), st.booleans())
+def test_clearance_to_local_points_is_the_nearest_within_reach_as_a_kd_tree_finds_it(
+    seed, reach, on_grid
+):
+    # the planner's search of its x-sorted points against scipy's k-d tree query with the
+    # same distance bound, bit for bit (points and positions on a grid give ties)
+    rng = np.random.default_rng(seed)
+    points = rng.uniform(0.0, 30.0, (int(rng.integers(1, 150)), 3))
+    x = rng.uniform(0.0, 30.0, (int(rng.integers(1, 200)), 3))
+    if on_grid:
+        points, x = np.round(points * 4.0) / 4.0, np.round(x * 2.0) / 2.0
+    pl = GridPlanner(World(Tank((30.0, 30.0, 30.0)), ()), PlannerConfig(radius=R))
+    walls = np.minimum.reduce([x[:, 0], x[:, 1], 30.0 - x[:, 0], 30.0 - x[:, 1], 30.0 - x[:, 2]])
+    want = np.minimum(walls, cKDTree(points).query(x, distance_upper_bound=reach)[0]) - R
+    np.testing.assert_array_equal(pl._clearance(x, pl.index(points), reach), want)
 
 
 def _keeps(pl: GridPlanner, a, b, need: float, points) -> bool:

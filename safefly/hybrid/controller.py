@@ -256,8 +256,8 @@ class HybridController:
         self._next_check = t + self.options.replan_period
         pts = self._points()
         planner = self.planner
-        tree = planner.index(pts)
-        if not planner.blocked(p, goal, pts, tree=tree):
+        index = planner.index(pts)
+        if not planner.blocked(p, goal, pts, index=index):
             self._path = None
             self._target = None
             return goal
@@ -266,7 +266,7 @@ class HybridController:
             rest = path[np.argmin(np.sum((path - p) ** 2, axis=1)) :]
             clear = rest.shape[0] > 0 and bool(
                 np.all(
-                    planner.clearance(rest[1:-1], pts, tree=tree)
+                    planner.clearance(rest[1:-1], pts, index=index)
                     >= planner.config.node_clearance - 1e-6
                 )
             )
@@ -277,17 +277,17 @@ class HybridController:
                 remaining = float(
                     np.linalg.norm(np.diff(np.vstack([p, rest]), axis=0), axis=1).sum()
                 )
-                plan = planner.plan(p, goal, pts, v, tree=tree)
+                plan = planner.plan(p, goal, pts, v, index=index)
                 self.replans += 1
                 if plan.ok and plan.length < 0.9 * remaining:
                     path = plan.path
         if path is None:
-            plan = planner.plan(p, goal, pts, v, tree=tree)
+            plan = planner.plan(p, goal, pts, v, index=index)
             self.replans += 1
             self._next_improve = t + 4.0 * self.options.replan_period
             path = plan.path if plan.ok else None
         self._path = path
-        self._target = None if path is None else planner.lookahead(p, path, pts, tree=tree)
+        self._target = None if path is None else planner.lookahead(p, path, pts, index=index)
         return goal if self._target is None else self._target
 
     def _goal_velocity(

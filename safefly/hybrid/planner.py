@@ -30,10 +30,10 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.sparse import csr_matrix
 from scipy.sparse.csgraph import dijkstra
-from scipy.spatial import cKDTree
 
 from safefly.defaults import RADIUS
 from safefly.errors import InputError
+from safefly.jit import jit
 from safefly.validation import check_numbers
 
 _OFFSETS = np.array(
@@ -193,15 +193,17 @@ class GridPlanner:
 
     # ------------------------------------------------------------ clearance
     @staticmethod
-    def index(points: np.ndarray | None) -> cKDTree | None:
-        """A k-d tree of the local points ``points`` (k, 3) [m] (None when there are none),
-        to pass as ``tree`` to several calls on the same points."""
+    def index(points: np.ndarray | None) -> np.ndarray | None:
+        """The local points ``points`` (k, 3) [m] sorted by x, as the clearance queries
+        search them (None when there are none), to pass as ``index`` to several calls on
+        the same points."""
         if points is None or len(points) == 0:
             return None
-        return cKDTree(np.asarray(points, dtype=float).reshape(-1, 3))
+        pts = np.asarray(points, dtype=float).reshape(-1, 3)
+        return np.ascontiguousarray(pts[np.argsort(pts[:, 0], kind="stable")])
 
     def _clearance(
-        self, pts: np.ndarray, tree: cKDTree | None, reach: float = math.inf
+        self, pts: np.ndarray, index: np.ndarray | None, reach: float = math.inf
     ) -> np.ndarray:
         """Body clearances [m] of ``pts`` (N, 3), shape (N,); local points farther than
         ``reach`` [m] from a position are not looked for."""
@@ -218,8 +220,9 @@ class GridPlanner:
         if self._n_obs and x.shape[0]:
             d = np.asarray(self.world.obstacle_distances(x), dtype=float)[:, 1:]  # type: ignore[attr-defined]
             c = np.minimum(c, d.min(axis=1))
-        if tree is not None and x.shape[0]:
-            dq, _ = tree.query(x, distance_upper_bound=reach)
+        if index is not None and x.shape[0]:
+            dq = np.empty(x.shape[0])
+            _nearest_distances(np.ascontiguousarray(x), index, float(reach), dq)
             c = np.minimum(c, dq)
         return c - self.config.radius
 
@@ -228,15 +231,15 @@ class GridPlanner:
         pts: np.ndarray,
         points: np.ndarray | None = None,
         *,
-        tree: cKDTree | None = None,
+        index: np.ndarray | None = None,
     ) -> np.ndarray:
         """Body clearance [m] of positions ``pts`` (N, 3) to walls, roof, known obstacles
-        and the local points ``points`` (k, 3) (or their :meth:`index` ``tree``); the floor
+        and the local points ``points`` (k, 3) (or their :meth:`index`); the floor
         is ignored. Shape (N,)."""
-        return self._clearance(pts, self.index(points) if tree is None else tree)
+        return self._clearance(pts, self.index(points) if index is None else index)
 
     def _segments_ok(
-        self, a: np.ndarray, ends: np.ndarray, needs: np.ndarray, tree: cKDTree | None
+        self, a: np.ndarray, ends: np.ndarray, needs: np.ndarray, index: np.ndarray | None
     ) -> np.ndarray:
         """Whether each segment ``a``–``ends[k]`` keeps ``needs[k]`` [m]; shape (m,).
 
@@ -244,26 +247,28 @@ class GridPlanner:
         all segments in one clearance query. From a start inside ``needs[k]`` a segment
         may only not get closer than it starts.
         """
-        step = self.config.step
         d = ends - a
-        n = [max(2, math.ceil(float(np.linalg.norm(e)) / step) + 1) for e in d]
-        s = np.concatenate([np.linspace(0.0, 1.0, k) for k in n])
-        cuts = np.concatenate([[0], np.cumsum(n)])
-        c = self._clearance(a + s[:, None] * np.repeat(d, n, axis=0), tree, self._decisive)
-        first = cuts[:-1]
+        n = np.maximum(2, np.ceil(np.sqrt(np.einsum("ij,ij->i", d, d)) / self.config.step) + 1)
+        n = n.astype(np.int64)
+        ends_at = np.cumsum(n)
+        first = ends_at - n
+        # each segment's np.linspace(0, 1, n_k), all in one pass
+        s = (np.arange(ends_at[-1]) - np.repeat(first, n)) * np.repeat(1.0 / (n - 1), n)
+        s[ends_at - 1] = 1.0
+        c = self._clearance(a + s[:, None] * np.repeat(d, n, axis=0), index, self._decisive)
         floor = np.repeat(np.minimum(c[first], needs) - _EPS, n)
         short = c < floor
         short[first] = False
         return np.add.reduceat(short, first) == 0
 
     def _farthest_ok(
-        self, a: np.ndarray, ends: np.ndarray, needs: np.ndarray, tree: cKDTree | None
+        self, a: np.ndarray, ends: np.ndarray, needs: np.ndarray, index: np.ndarray | None
     ) -> int:
         """Index of the first segment ``a``–``ends[k]`` that keeps ``needs[k]`` (see
         :meth:`_segments_ok`), trying them in order in growing batches; -1 if none."""
         k, size = 0, 4
         while k < ends.shape[0]:
-            ok = self._segments_ok(a, ends[k : k + size], needs[k : k + size], tree)
+            ok = self._segments_ok(a, ends[k : k + size], needs[k : k + size], index)
             if ok.any():
                 return k + int(np.argmax(ok))
             k += size
@@ -276,10 +281,10 @@ class GridPlanner:
         b: np.ndarray,
         points: np.ndarray | None = None,
         *,
-        tree: cKDTree | None = None,
+        index: np.ndarray | None = None,
     ) -> bool:
         """Whether the segment ``a``–``b`` (3,) comes closer than ``clearance`` to anything
-        (the local points ``points`` or their :meth:`index` ``tree``).
+        (the local points ``points``, or their :meth:`index`).
 
         When ``a`` itself is inside that margin, the segment is blocked only if it gets
         closer still (leaving the margin is always allowed).
@@ -287,8 +292,8 @@ class GridPlanner:
         a = np.asarray(a, dtype=float)
         b = np.asarray(b, dtype=float)
         need = np.array([self.config.clearance])
-        tree = self.index(points) if tree is None else tree
-        return not self._segments_ok(a, b[None, :], need, tree)[0]
+        index = self.index(points) if index is None else index
+        return not self._segments_ok(a, b[None, :], need, index)[0]
 
     def _need(self, kept: np.ndarray) -> np.ndarray:
         """Clearances [m] shortcuts must keep when the vertices they replace kept ``kept``
@@ -304,7 +309,7 @@ class GridPlanner:
         points: np.ndarray | None = None,
         velocity: np.ndarray | None = None,
         *,
-        tree: cKDTree | None = None,
+        index: np.ndarray | None = None,
     ) -> Plan:
         """Clearance-weighted shortest path from ``start`` to ``goal`` (3,) [m].
 
@@ -319,7 +324,7 @@ class GridPlanner:
             ``|v|²/turn_accel`` [m] more (braking to a stop and coming back), so a drone
             that has committed to one way around does not turn back for a marginally
             shorter other way; the path may leave through any free node within ``entry``.
-        tree : cKDTree, optional
+        index : ndarray, optional
             :meth:`index` of ``points``, when the caller already has it.
 
         Returns
@@ -344,11 +349,11 @@ class GridPlanner:
                 f"got {start!r}, {goal!r}"
             )
         cfg = self.config
-        if tree is None:
-            tree = self.index(points)
+        if index is None:
+            index = self.index(points)
         if abs(float(g[2] - p0[2])) <= cfg.level_band:
             # a level leg: search the goal's height alone first (no vertical detour)
-            plan = self._search(p0, g, points, tree, np.array([float(g[2])]), velocity)
+            plan = self._search(p0, g, points, index, np.array([float(g[2])]), velocity)
             if plan.ok:
                 return plan
         h = cfg.cell
@@ -356,14 +361,14 @@ class GridPlanner:
         z_hi = min(self.size[2], max(p0[2], g[2]) + cfg.slab)
         nz = max(1, math.ceil((z_hi - z_lo) / h))
         zs = np.clip(z_lo + (np.arange(nz) + 0.5) * h, 0.0, self.size[2])
-        return self._search(p0, g, points, tree, zs, velocity)
+        return self._search(p0, g, points, index, zs, velocity)
 
     def _search(
         self,
         p0: np.ndarray,
         g: np.ndarray,
         points: np.ndarray | None,
-        tree: cKDTree | None,
+        index: np.ndarray | None,
         zs: np.ndarray,
         velocity: np.ndarray | None = None,
     ) -> Plan:
@@ -375,7 +380,7 @@ class GridPlanner:
         xs = (np.arange(nx) + 0.5) * h
         ys = (np.arange(ny) + 0.5) * h
         grid = np.stack(np.meshgrid(xs, ys, zs, indexing="ij"), axis=-1).reshape(-1, 3)
-        c_grid = self._clearance(grid, tree, self._decisive)
+        c_grid = self._clearance(grid, index, self._decisive)
         free = c_grid >= cfg.node_clearance
         factor = cfg.cost_factor(c_grid)
         shape = (nx, ny, nz)
@@ -415,10 +420,10 @@ class GridPlanner:
         while pred[chain[-1]] != n:
             chain.append(int(pred[chain[-1]]))
         raw = np.vstack([p0, grid[chain[::-1]], g])
-        path = self.smooth(raw, points, tree=tree)
+        path = self.smooth(raw, points, index=index)
         length = float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
         return Plan(
-            True, self.lookahead(p0, path, points, tree=tree), path, length, float(dist[i_goal])
+            True, self.lookahead(p0, path, points, index=index), path, length, float(dist[i_goal])
         )
 
     def _entries(
@@ -458,7 +463,7 @@ class GridPlanner:
         path: np.ndarray,
         points: np.ndarray | None = None,
         *,
-        tree: cKDTree | None = None,
+        index: np.ndarray | None = None,
     ) -> np.ndarray:
         """Clearance-preserving shortcuts of ``path`` (k, 3) [m], resampled at ``cell``.
 
@@ -476,16 +481,16 @@ class GridPlanner:
         path = np.asarray(path, dtype=float).reshape(-1, 3)
         if path.shape[0] <= 2:
             return self._resample(path)
-        if tree is None:
-            tree = self.index(points)
-        c = self._clearance(path, tree, self._decisive)
+        if index is None:
+            index = self.index(points)
+        c = self._clearance(path, index, self._decisive)
         keep = [0]
         i = 0
         last = path.shape[0] - 1
         while i < last - 1:
             # shortcuts i → j for j = last … i + 2, each keeping what c[i+1 : j] kept
             kept = np.minimum.accumulate(c[i + 1 : last])[::-1]
-            k = self._farthest_ok(path[i], path[last : i + 1 : -1], self._need(kept), tree)
+            k = self._farthest_ok(path[i], path[last : i + 1 : -1], self._need(kept), index)
             i = i + 1 if k < 0 else last - k
             keep.append(i)
         if i < last:
@@ -507,7 +512,7 @@ class GridPlanner:
         path: np.ndarray,
         points: np.ndarray | None = None,
         *,
-        tree: cKDTree | None = None,
+        index: np.ndarray | None = None,
     ) -> np.ndarray:
         """Farthest vertex of ``path`` (k, 3) the drone can fly straight to [m].
 
@@ -528,8 +533,8 @@ class GridPlanner:
             raise InputError("GridPlanner.lookahead: empty path")
         if path.shape[0] == 1:
             return path[0].copy()
-        if tree is None:
-            tree = self.index(points)
+        if index is None:
+            index = self.index(points)
         a, b = path[:-1], path[1:]
         ab = b - a
         t = np.clip(np.sum((p0 - a) * ab, axis=1) / np.maximum(np.sum(ab**2, axis=1), 1e-12), 0, 1)
@@ -539,10 +544,36 @@ class GridPlanner:
         near = later[d2 <= self.config.horizon**2]
         if near.size == 0:
             return path[later[0]].copy()
-        c = self._clearance(path[seg + 1 : near[-1] + 1], tree, self._decisive)
+        c = self._clearance(path[seg + 1 : near[-1] + 1], index, self._decisive)
         run = np.minimum.accumulate(c)
         far = near[::-1]
-        k = self._farthest_ok(p0, path[far], self._need(run[far - seg - 1]), tree)
+        k = self._farthest_ok(p0, path[far], self._need(run[far - seg - 1]), index)
         if k >= 0:
             return path[far[k]].copy()
         return path[later[0]].copy()
+
+
+@jit
+def _nearest_distances(x: np.ndarray, pts: np.ndarray, reach: float, out: np.ndarray) -> None:
+    """Distance [m] from each position ``x`` (N, 3) to the nearest of the points ``pts``
+    (k, 3) [m], sorted by their x coordinate (:meth:`GridPlanner.index`), into ``out``
+    (N,): ``inf`` where none is nearer than ``reach`` [m]. Compiled; the points are
+    searched in the window ``x ± reach`` of the sorted x coordinates."""
+    k = pts.shape[0]
+    reach2 = reach * reach
+    for i in range(x.shape[0]):
+        a0, a1, a2 = x[i, 0], x[i, 1], x[i, 2]
+        lo, hi = 0, k  # the first point with an x coordinate >= a0 - reach
+        while lo < hi:
+            mid = (lo + hi) // 2
+            if pts[mid, 0] < a0 - reach:
+                lo = mid + 1
+            else:
+                hi = mid
+        best = np.inf
+        j = lo
+        while j < k and pts[j, 0] <= a0 + reach:
+            d0, d1, d2 = a0 - pts[j, 0], a1 - pts[j, 1], a2 - pts[j, 2]
+            best = min(best, (d0 * d0 + d1 * d1) + d2 * d2)
+            j += 1
+        out[i] = math.sqrt(best) if best < reach2 else np.inf

@@ -38,6 +38,7 @@ from safefly.radar.scan import RadarScan, SensorSpec
 from safefly.validation import check_numbers
 
 _ANGLE_BAND = 0.02  # a point carves only this far [rad] inside a pyramid face
+_FRESH = 0.3  # a reading older than this [s] is no evidence of free space
 _KEY_OFFSET = 1 << 20  # cell indices are shifted by this to pack (i, j, k) in one int64
 
 
@@ -266,9 +267,16 @@ class LocalMap:
     @staticmethod
     def _seen(scan: RadarScan, geom: _SensorGeometry) -> np.ndarray:
         """Range up to which each sensor saw free space (S,) [m]; ``-inf`` = no evidence."""
-        ranges = np.asarray(scan.ranges, dtype=float)
-        ok = np.asarray(scan.healthy, dtype=bool) & (scan.ages() <= 0.3) & ~np.isnan(ranges)
-        return np.where(ok, np.minimum(ranges, geom.max_range), -np.inf)
+        out = np.empty(scan.n)
+        _free_ranges(
+            float(scan.t),
+            kernel_array(scan.stamps),
+            kernel_array(scan.ranges),
+            kernel_array(scan.healthy, np.bool_),
+            geom.max_range,
+            out,
+        )
+        return out
 
     def _seen_through(
         self,
@@ -319,9 +327,10 @@ class LocalMap:
         cfg = self.config
         if self._kf_pos.shape[0] == 0:
             return True
-        moved = float(np.linalg.norm(p - self._kf_pos[-1]))
-        cos = float(rot[:, 0] @ self._kf_rot[-1][:, 0])
-        turned = float(np.arccos(min(max(cos, -1.0), 1.0)))
+        dx, dy, dz = (p - self._kf_pos[-1]).tolist()
+        moved = math.sqrt(dx * dx + dy * dy + dz * dz)  # np.linalg.norm's sum, in order
+        (a, b, c), (ka, kb, kc) = rot[:, 0].tolist(), self._kf_rot[-1][:, 0].tolist()
+        turned = math.acos(min(max(a * ka + b * kb + c * kc, -1.0), 1.0))
         waited = float(t) - float(self._kf_t[-1])
         return bool(
             moved >= cfg.keyframe_step
@@ -350,7 +359,7 @@ class LocalMap:
         """Drop stored points that this scan sees through (free space up to its range)."""
         if not self._keys.shape[0]:
             return
-        reach = float(np.max(seen, initial=-np.inf))
+        reach = max(seen.tolist(), default=-math.inf)
         if reach <= self.config.tolerance:
             return
         drop = self._seen_through(self._pts, p[None], rot[None], seen[None], geom, reach * reach)
@@ -523,6 +532,24 @@ def mask_known(scan: RadarScan, local_map: LocalMap, position: np.ndarray) -> Ra
         new_ranges = np.where(unknown, ranges, np.inf)
     detected = np.asarray(scan.detected, dtype=bool) & np.isfinite(new_ranges)
     return dataclasses.replace(scan, ranges=new_ranges, detected=detected, targets=targets)
+
+
+@jit
+def _free_ranges(
+    t: float,
+    stamps: np.ndarray,
+    ranges: np.ndarray,
+    healthy: np.ndarray,
+    max_range: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """:meth:`LocalMap._seen`, compiled: per sensor the range [m] (at most ``max_range``)
+    up to which a healthy sensor with a range and a reading at most :data:`_FRESH` old at
+    scan time ``t`` [s] (``stamps`` [s]) saw free space, else ``-inf``; into ``out`` (S,)."""
+    for i in range(out.shape[0]):
+        r = ranges[i]
+        fresh = t - stamps[i] <= _FRESH
+        out[i] = min(r, max_range[i]) if healthy[i] and fresh and r == r else -np.inf
 
 
 @jit

@@ -3,7 +3,7 @@
 Usage::
 
     python benchmarks/sim_speed.py [--repeat 5] [--scenario pid-step]
-    python benchmarks/sim_speed.py --all
+    python benchmarks/sim_speed.py --all [--repeat 3]
 
 The default flies the thesis' PID y-step with the radar on (``pid-step``) and prints
 the per-run real-time factor (simulated seconds / wall seconds of the loop), the
@@ -12,8 +12,9 @@ stack, the rest of the loop), and, when ``rotorpy`` is installed (``pip install
 rotorpy``; not a dependency of safefly), RotorPy's bare loop on the same step in the
 same run: its ``Multirotor`` with the ``SE3Control`` controller and a hover target at
 the goal, stepped at 100 Hz with nothing else (no sensors, estimator or logging), and
-the ratio of the two real-time factors. ``--all`` flies every built-in scenario once
-and prints the same for each.
+the ratio of the two real-time factors. ``--all`` flies every built-in scenario
+``--repeat`` times after a warm-up run and prints the median, the range and the median
+shares for each (single runs of one scenario swing by ±20 % on a shared machine).
 """
 
 from __future__ import annotations
@@ -97,16 +98,29 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--scenario", default="pid-step")
-    ap.add_argument("--all", action="store_true", help="every built-in scenario, once each")
+    ap.add_argument(
+        "--all", action="store_true", help="every built-in scenario, --repeat times each"
+    )
     args = ap.parse_args()
     if args.all:
-        print(f"{'scenario':24s} {'algorithm':9s} {'x real time':>11s}  share of the loop [%]")
+        print(
+            f"{'scenario':24s} {'algorithm':9s} {'x real time':>11s} {'min-max':>9s}  "
+            f"share of the loop [%] (median of {args.repeat} runs)"
+        )
         for name in SCENARIOS:
             sim = simulator(name)
             sim.run()  # warm-up (casadi functions, caches)
-            factor, share = fly(sim)
-            parts = "  ".join(f"{k} {v:3.0f}" for k, v in share.items())
-            print(f"{name:24s} {sim.algorithm:9s} {factor:10.0f}x  {parts}", flush=True)
+            runs = [fly(sim) for _ in range(args.repeat)]
+            factors = [f for f, _ in runs]
+            parts = "  ".join(
+                f"{k} {statistics.median(s[k] for _, s in runs):3.0f}" for k in runs[0][1]
+            )
+            spread = f"{min(factors):.0f}-{max(factors):.0f}"
+            print(
+                f"{name:24s} {sim.algorithm:9s} {statistics.median(factors):10.0f}x "
+                f"{spread:>9s}  {parts}",
+                flush=True,
+            )
         return
     sc = load_scenario(args.scenario)
     sim = simulator(sc)

@@ -248,8 +248,8 @@ class GridPlanner:
         may only not get closer than it starts.
         """
         d = ends - a
-        n = np.maximum(2, np.ceil(np.sqrt(np.einsum("ij,ij->i", d, d)) / self.config.step) + 1)
-        n = n.astype(np.int64)
+        steps = np.ceil(np.sqrt(np.einsum("ij,ij->i", d, d)) / self.config.step)
+        n = np.maximum(2, steps.astype(np.int64) + 1)
         ends_at = np.cumsum(n)
         first = ends_at - n
         # each segment's np.linspace(0, 1, n_k), all in one pass

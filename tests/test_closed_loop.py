@@ -10,6 +10,8 @@ They assert distances kept, not signs. Tolerances (no radar noise):
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -96,12 +98,28 @@ def test_slide_along_wall_at_45_degrees(flights: dict) -> None:
     wall_clear = 20.0 - log.position[first:, 1] - log.radius
     assert wall_clear.max() < D_SAFE + 1.2  # stays along the wall, not pushed off it
     # the slide speed docs/filter.md quotes ("Slides in targets mode"): within d_safe +
-    # 0.5 m of the wall and 2.5 m of the end wall, 1.32 m/s along it (62 % of 2.12 m/s)
+    # 0.5 m of the wall and 2.5 m of the end wall, 1.79 m/s along it (84 % of 2.12 m/s,
+    # braking for the end wall included) with the memory's planes; 1.32 m/s (62 %) with
+    # the cones alone
+    _check_slide(log, seconds=3.3, speed=1.79)
+
+
+def test_slide_with_the_cones_alone() -> None:
+    """``[filter] surfaces = false``: the slide docs/filter.md quotes for the cones."""
+    sc = load_scenario("filter-slide")
+    log = simulate(dataclasses.replace(sc, filter={**sc.filter, "surfaces": False}))
+    assert log.clearance.min() >= D_SAFE - TOL
+    _check_slide(log, seconds=5.4, speed=1.32)
+
+
+def _check_slide(log: FlightLog, seconds: float, speed: float) -> None:
+    """Within d_safe + 0.5 m of the wall and 2.5 m of the end wall: that long [s], at that
+    mean speed along the wall [m/s], at 1.2 m of clearance or more, mean below 1.5 m."""
     wall = 20.0 - log.position[:, 1] - log.radius
     end = 20.0 - log.position[:, 0] - log.radius
     sliding = (wall <= D_SAFE + 0.5) & (end >= D_SAFE + 1.5)
-    assert round(sliding.sum() * log.dt_att, 1) == 5.4
-    assert round(float(log.velocity[sliding, 0].mean()), 2) == 1.32
+    assert round(sliding.sum() * log.dt_att, 1) == seconds
+    assert round(float(log.velocity[sliding, 0].mean()), 2) == speed
     assert 1.2 <= float(log.clearance[sliding].min()) and float(wall[sliding].mean()) < 1.5
 
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 from safefly.braking_law import Lag, lagged_range, root
@@ -62,11 +64,14 @@ def fill_point_rows(
     row: int,
     slots: int,
     lag: Lag | None = None,
+    planes: PlaneQuery | None = None,
 ) -> None:
     """:func:`point_rows` of the first ``slots`` points written into ``A[row : row +
     4·slots]`` and ``ub[...]``; the rows of slots without a point get ``ub = inf``. With
     ``lag`` each point's ``v_stop`` is taken at ``d − t_lag·ρ̇``, ``ρ̇`` the largest
-    approach speed of the actual velocity over its cone's corners (when positive).
+    approach speed of the actual velocity over its cone's corners (when positive). With
+    ``planes``, a point that lies on a plane it finds gets the plane's rows
+    (:func:`_plane_rows`) instead of its cone's.
 
     Raises
     ------
@@ -94,6 +99,7 @@ def fill_point_rows(
         int(row),
         int(slots),
         *_lag_args(lag),
+        _NO_PLANES if planes is None or k == 0 else planes(d, t, False),
     )
 
 
@@ -105,6 +111,15 @@ def _lag_args(lag: Lag | None) -> tuple[np.ndarray, float]:
 #: The kernels' velocity without a lag: writeable like every array they take (one compiled
 #: signature with or without a lag); no kernel writes it.
 _NO_VELOCITY = np.zeros(3)
+#: No planes (:data:`PlaneQuery` not given): every point gets its cone.
+_NO_PLANES = np.zeros((0, 10))
+
+#: ``planes(d, u, targets)``: for points at distances ``d`` (k,) [m] in world directions
+#: ``u`` (k, 3) from the drone, their plane frames (k, 10), the rows of
+#: :meth:`~safefly.radar.persistence.PointMemory.planes`; ``targets`` True when the points
+#: are this scan's targets (:meth:`TargetCones.fill` asks first), which the planes of
+#: the tick's later queries need as their feet.
+PlaneQuery = Callable[[np.ndarray, np.ndarray, bool], np.ndarray]
 
 
 @jit
@@ -123,10 +138,16 @@ def _fill_point_rows(
     slots: int,
     v: np.ndarray,
     t_lag: float,
+    planes: np.ndarray,
 ) -> None:
-    """:func:`fill_point_rows` compiled (:func:`_cone_rows` per point)."""
+    """:func:`fill_point_rows` compiled (:func:`_cone_rows` per point, :func:`_plane_rows`
+    for a point with a plane: a row ``i`` of ``planes`` (k, 10) whose first column is
+    1; ``planes`` may be empty)."""
     k = len(d)
     for i in range(k):
+        if i < len(planes) and planes[i, 0] == 1.0:
+            _plane_rows(A, ub, row + 4 * i, planes[i], standoff, two_a, at, v[0], v[1], v[2], t_lag)
+            continue
         _cone_rows(
             A, ub, row + 4 * i, t[i, 0], t[i, 1], t[i, 2], d[i], angle[i], radius, standoff,
             two_a, at, max_half, v[0], v[1], v[2], t_lag,
@@ -186,6 +207,52 @@ def _cone_rows(
     room = (lagged_range(d, rate, t_lag) if t_lag > 0.0 else d) - standoff
     stop = max(root(two_a * max(room, 0.0), at), 0.0)
     bound = stop * (1.0 / np.sqrt(1.0 + 2.0 * ta * ta))
+    for c in range(4):
+        ub[row + c] = bound
+
+
+@jit_inline
+def _plane_rows(
+    A: np.ndarray,
+    ub: np.ndarray,
+    row: int,
+    frame: np.ndarray,
+    standoff: float,
+    two_a: float,
+    at: float,
+    vx: float,
+    vy: float,
+    vz: float,
+    t_lag: float,
+) -> None:
+    """The four rows of a point on a plane (a row of
+    :meth:`~safefly.radar.persistence.PointMemory.planes`) into ``A[row : row + 4]``,
+    ``ub[row : row + 4]``: the corners ``n ± tan_a·a ± tan_b·(n × a)`` of the normal's
+    uncertainty, normalised, and ``v_stop(distance)/|corner|``, the distance lowered to
+    ``distance − t_lag·ρ̇`` as in :func:`_cone_rows`. Every direction of that cone is a
+    combination of the corners with weights summing to at least 1, so it moves towards
+    the plane at most at ``v_stop``; the body's points all approach a plane along its
+    normal, so the cone is not widened for the radius."""
+    nx, ny, nz = frame[1], frame[2], frame[3]
+    ax, ay, az = frame[4], frame[5], frame[6]
+    bx, by, bz = ny * az - nz * ay, nz * ax - nx * az, nx * ay - ny * ax
+    ta, tb = frame[7], frame[8]
+    rate = -np.inf
+    for c in range(4):
+        s1 = 1.0 if c < 2 else -1.0
+        s2 = 1.0 if c % 2 == 0 else -1.0
+        cx = nx + ta * s1 * ax + tb * s2 * bx
+        cy = ny + ta * s1 * ay + tb * s2 * by
+        cz = nz + ta * s1 * az + tb * s2 * bz
+        cn = np.sqrt(cx * cx + cy * cy + cz * cz)
+        A[row + c, 0] = cx / cn
+        A[row + c, 1] = cy / cn
+        A[row + c, 2] = cz / cn
+        rate = max(rate, A[row + c, 0] * vx + A[row + c, 1] * vy + A[row + c, 2] * vz)
+    d = frame[9]
+    room = (lagged_range(d, rate, t_lag) if t_lag > 0.0 else d) - standoff
+    stop = max(root(two_a * max(room, 0.0), at), 0.0)
+    bound = stop * (1.0 / np.sqrt(1.0 + ta * ta + tb * tb))
     for c in range(4):
         ub[row + c] = bound
 
@@ -267,15 +334,22 @@ def _target_rows(
     max_half: float,
     v: np.ndarray,
     t_lag: float,
+    planes: np.ndarray,
 ) -> None:
     """:meth:`TargetCones.fill` compiled: the rows of point ``i`` (:func:`_cone_rows` of
-    its body-frame bearing ``t[i]`` turned to the world, ``R·t``) at rows
+    its body-frame bearing ``t[i]`` turned to the world, ``R·t``, or :func:`_plane_rows`
+    when row ``i`` of ``planes`` (k, 10; may be empty) has a plane) at rows
     ``row + 4·slot[i]`` of ``A`` and ``ub``, every other of the ``m`` rows from ``row``
     ``[1, 0, 0] ≤ inf``."""
     for r in range(row, row + m):
         A[r, 0], A[r, 1], A[r, 2] = 1.0, 0.0, 0.0
         ub[r] = np.inf
     for i in range(len(d)):
+        if i < len(planes) and planes[i, 0] == 1.0:
+            _plane_rows(
+                A, ub, row + 4 * slot[i], planes[i], standoff, two_a, at, v[0], v[1], v[2], t_lag
+            )
+            continue
         bx, by, bz = t[i, 0], t[i, 1], t[i, 2]
         wx = R[0, 0] * bx + R[0, 1] * by + R[0, 2] * bz
         wy = R[1, 0] * bx + R[1, 1] * by + R[1, 2] * bz
@@ -347,13 +421,14 @@ class TargetCones:
         ub: np.ndarray,
         row: int = 0,
         lag: Lag | None = None,
+        planes: PlaneQuery | None = None,
     ) -> None:
         """:meth:`rows` written into preallocated arrays (the per-tick hot path).
 
         ``A`` (≥ row + m, ≥ 3) receives the unit row directions in
         ``A[row : row + m, :3]`` (unused slots ``[1, 0, 0]``), ``ub`` (≥ row + m,) their
         bounds [m/s] at ``ub[row : row + m]`` (unused slots ``+inf``); both C-contiguous
-        float64. With ``lag``, as :func:`fill_point_rows`.
+        float64. With ``lag`` and ``planes``, as :func:`fill_point_rows`.
 
         Raises
         ------
@@ -380,11 +455,15 @@ class TargetCones:
                 d, t, slot = self._nearest_by_numpy(arrays, counts)
         else:
             d, t, slot = _NO_TARGETS
+        R = kernel_array(scan.rotation)
+        frames = _NO_PLANES
+        if planes is not None and len(d):
+            frames = planes(d, t @ R.T, True)
         _target_rows(
             d,
             t,
             slot,
-            kernel_array(scan.rotation),
+            R,
             A,
             ub,
             row,
@@ -396,6 +475,7 @@ class TargetCones:
             self.a_brake * self.t_delay,
             float(MAX_HALF_ANGLE),
             *_lag_args(lag),
+            frames,
         )
 
     def _nearest_by_numpy(

@@ -113,6 +113,20 @@ class FilterConfig:
     persist_tolerance : float
         A reading more than this beyond a remembered point is not believed; one within
         it sees the point again [m].
+    surfaces : bool
+        With ``persistence``, a detection (or a remembered point out of view) that lies
+        on a plane of remembered target points gets that plane's rows instead of its
+        bearing cone (:meth:`~safefly.radar.persistence.PointMemory.planes`; see
+        ``docs/filter.md``, "Slides in targets mode"). On by default.
+    surface_radius : float
+        Neighbourhood of a point for its plane [m].
+    surface_points : int
+        Target points a plane needs in the neighbourhood (>= 3).
+    surface_extent : float
+        Their extent along both axes of the plane [m].
+    surface_tolerance : float
+        The points and the detection lie within this of the plane [m]: at least the
+        radar's position noise (3σ) at the ranges it reports.
     blind_zones : bool
         Keep the command out of directions no sensor covers
         (:mod:`safefly.constraints.coverage`).
@@ -158,6 +172,11 @@ class FilterConfig:
     persist_scans: int = 20
     persist_age: float = 30.0
     persist_tolerance: float = 0.3
+    surfaces: bool = True
+    surface_radius: float = 4.0
+    surface_points: int = 6
+    surface_extent: float = 1.0
+    surface_tolerance: float = 0.05
     blind_zones: bool = True
     blind_margin: float = 0.0
     recovery: bool = True
@@ -189,6 +208,7 @@ class FilterConfig:
         positive = ("radius", "a_brake", "v_max", "a_max", "dt", "slack_weight")
         positive += ("stale_timeout", "t_safe", "eps", "hold_gain", "hold_rate", "persist_age")
         positive += ("recovery_gain", "recovery_speed")
+        positive += ("surface_radius", "surface_extent", "surface_tolerance")
         nonneg = ("d_safe", "t_delay", "t_lag", "smoothing", "target_angle_noise")
         nonneg += ("hold_deadband",)
         nonneg += ("noise_std", "persist_tolerance", "blind_margin")
@@ -206,6 +226,9 @@ class FilterConfig:
             val = getattr(self, name)
             if not isinstance(val, int) or isinstance(val, bool) or not 0 <= val <= 16:
                 raise ConfigError(f"filter.{name} must be an integer in [0, 16], got {val!r}")
+        w = self.surface_points
+        if not isinstance(w, int) or isinstance(w, bool) or not 3 <= w <= 1000:
+            raise ConfigError(f"filter.surface_points must be an integer in [3, 1000], got {w!r}")
         w = self.persist_scans
         if not isinstance(w, int) or isinstance(w, bool) or not 1 <= w <= 200:
             raise ConfigError(f"filter.persist_scans must be an integer in [1, 200], got {w!r}")
@@ -213,7 +236,8 @@ class FilterConfig:
             raise ConfigError(
                 f"filter.target_angle_noise must be < 30° (0.52 rad), got {self.target_angle_noise}"
             )
-        for name in ("boolean_memory", "hold_altitude", "persistence", "blind_zones", "recovery"):
+        flags = ("boolean_memory", "hold_altitude", "persistence", "blind_zones", "recovery")
+        for name in (*flags, "surfaces"):
             flag = getattr(self, name)
             if not isinstance(flag, bool):
                 raise ConfigError(f"filter.{name} must be true or false, got {flag!r}")

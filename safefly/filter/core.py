@@ -17,14 +17,19 @@ from safefly.constraints.coverage import Coverage, face_normals, sample_grid
 from safefly.constraints.limits import ReachableVelocity
 from safefly.constraints.readings import check_scan, read_scan
 from safefly.constraints.rows import RowBlock
-from safefly.constraints.targets import TargetCones, fill_point_rows
+from safefly.constraints.targets import PlaneQuery, TargetCones, fill_point_rows
 from safefly.errors import InputError
 from safefly.filter.config import FilterConfig
 from safefly.filter.fallback import MinViolation
 from safefly.filter.result import FilterResult, FilterStatus, HardRows
 from safefly.hqp.cascade import Cascade, LevelInfo
 from safefly.jit import jit
-from safefly.radar.persistence import PointMemory, PointMemoryConfig
+from safefly.radar.persistence import (
+    PLANE_COLUMNS,
+    PlaneFitConfig,
+    PointMemory,
+    PointMemoryConfig,
+)
 from safefly.radar.scan import RADAR_MODES, RadarScan, SensorSpec, default_sensors
 from safefly.solvers.base import QPSolver
 from safefly.solvers.registry import make_solver
@@ -44,9 +49,10 @@ _AXES = ("x", "y", "z")
 #: ``(v clipped to the box, max hard violation, binding row indices)``
 _Checked = tuple[np.ndarray, float, list[int]]
 _ZERO3 = np.zeros(3)
+_NO_FEET = np.zeros((0, 3))
 _NEG_INF3 = np.full(3, -np.inf)
 _POS_INF3 = np.full(3, np.inf)
-for _a in (_ZERO3, _NEG_INF3, _POS_INF3):
+for _a in (_ZERO3, _NEG_INF3, _POS_INF3, _NO_FEET):
     _a.flags.writeable = False
 
 
@@ -99,6 +105,14 @@ class _Layout:
                     tolerance=cfg.persist_tolerance,
                 ),
             )
+        self.plane_fit = None
+        if cfg.surfaces and self.points is not None:
+            self.plane_fit = PlaneFitConfig(
+                radius=cfg.surface_radius,
+                min_points=cfg.surface_points,
+                min_extent=cfg.surface_extent,
+                tolerance=cfg.surface_tolerance,
+            )
         self.mp = 4 * POINT_SLOTS if self.points is not None and self.mz else 0
         self.mu = 2 * sum(m for _, m in user)  # user rows, each as two one-sided rows
         self.r_points = self.mb + self.mt + self.mz  # first point row, then the user rows
@@ -145,7 +159,29 @@ class _Layout:
         self.attitudes = np.zeros((ATTITUDE_MEMORY, 3, 3))
         self.att_k = self.att_n = self.home_att = 0
 
-    def point_rows(self, cfg: FilterConfig, lag: Lag | None) -> None:
+    def plane_query(self, position: np.ndarray, angle: float) -> PlaneQuery | None:
+        """This tick's :data:`PlaneQuery` from ``position`` (3,) [m] with the bearing
+        uncertainty ``angle`` [rad] (:meth:`PointMemory.planes`), or None without
+        ``[filter] surfaces``: the scan's targets, asked first, are the feet of every
+        plane of the tick."""
+        points, fit = self.points, self.plane_fit
+        if points is None or fit is None:
+            return None
+        feet = [_NO_FEET, _NO_FEET]
+
+        def planes(d: np.ndarray, u: np.ndarray, targets: bool) -> np.ndarray:
+            w = position + d[:, None] * u
+            if targets:
+                feet[:] = w, u
+            elif not len(feet[0]):  # no target this scan (range mode): no plane has a foot
+                return np.zeros((len(d), len(PLANE_COLUMNS)))
+            return points.planes(w, position, fit, feet[0], feet[1], angle)
+
+        return planes
+
+    def point_rows(
+        self, cfg: FilterConfig, lag: Lag | None, planes: PlaneQuery | None = None
+    ) -> None:
         """Rows for the point memory's nearest points outside every sensor's view."""
         assert self.points is not None
         d, t, ang = self.points.blind_points(POINT_SLOTS)
@@ -162,6 +198,7 @@ class _Layout:
             self.r_points,
             POINT_SLOTS,
             lag,
+            planes,
         )
 
     def remember_attitude(self, R: np.ndarray) -> None:
@@ -446,8 +483,9 @@ class SafetyFilter:
         lag = None if v_now is None or cfg.t_lag == 0.0 else Lag(v_now, cfg.t_lag)
         table_rows = lay.braking.fill(readings, R, lay.cascade.A, ub, lag=lag)
         constrained = min(readings.stop.tolist()) < math.inf
+        planes = None if position is None else lay.plane_query(position, cfg.target_angle_noise)
         if lay.targets is not None:
-            lay.targets.fill(radar, readings.use_targets, lay.cascade.A, ub, lay.mb, lag)
+            lay.targets.fill(radar, readings.use_targets, lay.cascade.A, ub, lay.mb, lag, planes)
             constrained = constrained or bool(readings.use_targets.any())
         soft_lb, soft_ub = _NEG_INF3, _POS_INF3
         if v_now is not None:
@@ -466,7 +504,7 @@ class SafetyFilter:
             self._user_rows(lay, FilterTick(float(radar.t), radar, R, state, v_p))
         if lay.mp:
             if position is not None:
-                lay.point_rows(cfg, lag)
+                lay.point_rows(cfg, lag, planes)
             else:
                 ub[lay.r_points : lay.r_user] = np.inf
         if lay.mz:

@@ -100,6 +100,39 @@ class PointMemoryConfig:
                 raise ConfigError(f"point memory {name} must be an integer >= 1, got {v!r}")
 
 
+@dataclass(frozen=True)
+class PlaneFitConfig:
+    """Parameters of :meth:`PointMemory.planes`.
+
+    Attributes
+    ----------
+    radius : float
+        The remembered points within this of a query point are its neighbourhood [m] (> 0).
+    min_points : int
+        Target points the neighbourhood needs for a plane (>= 3).
+    min_extent : float
+        Their extent along each of the plane's two axes [m] (> 0).
+    tolerance : float
+        Every target point of the neighbourhood, and the query point, lie within this of
+        the plane; no range sample lies more than this in front of it [m] (> 0). Set it
+        to the radar's position noise at the ranges it reports (≥ 3σ).
+    """
+
+    radius: float = 4.0
+    min_points: int = 6
+    min_extent: float = 1.0
+    tolerance: float = 0.05
+
+    def __post_init__(self) -> None:
+        check_numbers(self, "plane fit", ("radius", "min_extent", "tolerance"), ())
+        v = self.min_points
+        if isinstance(v, bool) or not isinstance(v, int | np.integer) or v < 3:
+            raise ConfigError(f"plane fit min_points must be an integer >= 3, got {v!r}")
+
+
+#: Columns of a plane frame (:meth:`PointMemory.planes`).
+PLANE_COLUMNS = ("ok", "nx", "ny", "nz", "ax", "ay", "az", "tan_a", "tan_b", "distance")
+
 #: Weights that pack a voxel's (i, j, k), each within ±2²⁰, into one int64 key.
 _KEY_X, _KEY_Y = 1 << 42, 1 << 21
 #: No blind points; no targets and their sensors (range mode). Empty, so nothing can
@@ -280,6 +313,75 @@ class PointMemory:
             Half-angle each point's ball ``ρ`` subtends, ``asin(ρ / dist)`` [rad].
         """
         return _nearest(*self._blind, int(k))
+
+    def planes(
+        self,
+        query: np.ndarray,
+        position: np.ndarray,
+        config: PlaneFitConfig,
+        feet: np.ndarray,
+        foot_dirs: np.ndarray,
+        angle: float,
+    ) -> np.ndarray:
+        """Planar surfaces of remembered target points through the ``query`` points.
+
+        For each query point ``w`` (a detection of this scan, or a remembered point): the
+        remembered points within ``config.radius`` of it are its neighbourhood. A plane
+        is found when the neighbourhood's target points (``min_points`` or more) and
+        ``w`` all lie within ``tolerance`` of their best-fit plane, the points span
+        ``min_extent`` along both of its axes (``a`` and ``n × a`` below), no range
+        sample of the neighbourhood lies more than ``tolerance`` in front of it (on the
+        drone's side), the drone is more than twice the tolerance in front of it, and
+        one of the ``feet`` within the neighbourhood lies on it seen square on: its
+        direction from the drone within ``angle``, plus the tilt the fit leaves open, of
+        the normal. Such a foot is the plane's nearest point to the drone, and a target
+        there is a surface that faces the drone; points that merely happen to be
+        coplanar (the parallel edges of two beams) have no foot.
+
+        Parameters
+        ----------
+        query : ndarray, shape (k, 3)
+            Points, world frame [m].
+        position : ndarray, shape (3,)
+            Drone centre, world frame [m].
+        config : PlaneFitConfig
+        feet : ndarray, shape (f, 3)
+            This scan's targets, world frame [m].
+        foot_dirs : ndarray, shape (f, 3)
+            Their unit directions from the drone (world frame).
+        angle : float
+            Bearing uncertainty of a target [rad].
+
+        Returns
+        -------
+        ndarray, shape (k, 10)
+            Per query point the columns :data:`PLANE_COLUMNS`: ``ok`` (1.0 when a plane
+            was found, else 0.0 and the rest 0), the plane's unit normal ``n`` (pointing
+            away from the drone), a unit axis ``a`` of the plane (``z × n``
+            normalised, ``x × n`` for a plane within 26° of level: horizontal on a
+            wall), the tangents of the normal's uncertainty towards ``a`` and towards
+            ``n × a`` (``4·tolerance / extent``, the points' extents along those axes:
+            two planes within ``tolerance`` of points spanning ``extent`` differ at most
+            by that), and a lower bound of the drone centre's distance to the surface,
+            ``n·(c − p) − 2·tolerance`` (``c`` the points' centroid) [m].
+        """
+        out = np.zeros((len(query), len(PLANE_COLUMNS)))
+        if self._n:
+            _planes(
+                self._q[: self._n],
+                self._owner[: self._n],
+                kernel_array(query),
+                kernel_array(position),
+                config.radius,
+                int(config.min_points),
+                config.min_extent,
+                config.tolerance,
+                kernel_array(feet),
+                kernel_array(foot_dirs),
+                float(angle),
+                out,
+            )
+        return out
 
 
 def _enclosing_cones(normals: np.ndarray) -> np.ndarray:
@@ -708,3 +810,155 @@ def _add_points(
             sorted_keys[w] = added[b]
             b -= 1
     return n
+
+
+@jit
+def _planes(
+    q: np.ndarray,
+    owner: np.ndarray,
+    query: np.ndarray,
+    p: np.ndarray,
+    radius: float,
+    min_points: int,
+    min_extent: float,
+    tol: float,
+    feet: np.ndarray,
+    foot_dirs: np.ndarray,
+    angle: float,
+    out: np.ndarray,
+) -> None:
+    """:meth:`PointMemory.planes`, compiled: the frame of each query point into ``out``
+    (k, 10), rows without a plane left 0."""
+    r2 = radius * radius
+    idx = np.empty(len(q), dtype=np.int64)
+    for i in range(len(query)):
+        wx, wy, wz = query[i, 0], query[i, 1], query[i, 2]
+        m = 0  # the neighbourhood: target points first (from the front), samples after
+        k = len(q)
+        cx = cy = cz = 0.0
+        for j in range(len(q)):
+            dx, dy, dz = q[j, 0] - wx, q[j, 1] - wy, q[j, 2] - wz
+            if dx * dx + dy * dy + dz * dz > r2:
+                continue
+            if owner[j] < 0:
+                idx[m] = j
+                m += 1
+                cx, cy, cz = cx + q[j, 0], cy + q[j, 1], cz + q[j, 2]
+            else:
+                k -= 1
+                idx[k] = j
+        if m < min_points:
+            continue
+        cx, cy, cz = cx / m, cy / m, cz / m
+        s00 = s01 = s02 = s11 = s12 = s22 = 0.0
+        for a in range(m):
+            j = idx[a]
+            d0, d1, d2 = q[j, 0] - cx, q[j, 1] - cy, q[j, 2] - cz
+            s00 += d0 * d0
+            s01 += d0 * d1
+            s02 += d0 * d2
+            s11 += d1 * d1
+            s12 += d1 * d2
+            s22 += d2 * d2
+        nx, ny, nz = _least_axis(s00, s01, s02, s11, s12, s22)
+        if nx == 0.0 and ny == 0.0 and nz == 0.0:
+            continue
+        side = nx * (cx - p[0]) + ny * (cy - p[1]) + nz * (cz - p[2])
+        if side < 0.0:  # point the normal away from the drone
+            nx, ny, nz, side = -nx, -ny, -nz, -side
+        # the plane's axes from its normal alone (as a target cone's frame), not from the
+        # points' principal axes, which turn freely where two extents are alike
+        if abs(nz) < 0.9:  # a = z × n, horizontal
+            ax, ay, az = -ny, nx, 0.0
+        else:  # a = x × n
+            ax, ay, az = 0.0, -nz, ny
+        na = np.sqrt(ax * ax + ay * ay + az * az)
+        ax, ay, az = ax / na, ay / na, az / na
+        bx, by, bz = ny * az - nz * ay, nz * ax - nx * az, nx * ay - ny * ax
+        lo_a = lo_b = np.inf
+        hi_a = hi_b = -np.inf
+        flat = True
+        for a in range(m):
+            j = idx[a]
+            d0, d1, d2 = q[j, 0] - cx, q[j, 1] - cy, q[j, 2] - cz
+            if abs(nx * d0 + ny * d1 + nz * d2) > tol:
+                flat = False
+                break
+            ea = ax * d0 + ay * d1 + az * d2
+            eb = bx * d0 + by * d1 + bz * d2
+            lo_a, hi_a = min(lo_a, ea), max(hi_a, ea)
+            lo_b, hi_b = min(lo_b, eb), max(hi_b, eb)
+        if not flat or hi_a - lo_a < min_extent or hi_b - lo_b < min_extent:
+            continue
+        if abs(nx * (wx - cx) + ny * (wy - cy) + nz * (wz - cz)) > tol:
+            continue
+        clear = True
+        for a in range(k, len(q)):  # no range sample in front of the plane
+            j = idx[a]
+            if nx * (q[j, 0] - cx) + ny * (q[j, 1] - cy) + nz * (q[j, 2] - cz) < -tol:
+                clear = False
+                break
+        distance = side - 2.0 * tol
+        if not clear or distance <= 0.0:
+            continue
+        ta, tb = 4.0 * tol / (hi_a - lo_a), 4.0 * tol / (hi_b - lo_b)
+        square = np.cos(angle + np.arctan(max(ta, tb)))
+        foot = False
+        for f in range(len(feet)):
+            fx, fy, fz = feet[f, 0] - cx, feet[f, 1] - cy, feet[f, 2] - cz
+            ux, uy, uz = feet[f, 0] - wx, feet[f, 1] - wy, feet[f, 2] - wz
+            if (
+                ux * ux + uy * uy + uz * uz <= r2
+                and abs(nx * fx + ny * fy + nz * fz) <= tol
+                and nx * foot_dirs[f, 0] + ny * foot_dirs[f, 1] + nz * foot_dirs[f, 2] >= square
+            ):
+                foot = True
+                break
+        if not foot:
+            continue
+        out[i, 0] = 1.0
+        out[i, 1], out[i, 2], out[i, 3] = nx, ny, nz
+        out[i, 4], out[i, 5], out[i, 6] = ax, ay, az
+        out[i, 7], out[i, 8] = ta, tb
+        out[i, 9] = distance
+
+
+@jit_inline
+def _least_axis(
+    s00: float, s01: float, s02: float, s11: float, s12: float, s22: float
+) -> tuple[float, float, float]:
+    """Unit eigenvector of the smallest eigenvalue of the symmetric 3 × 3 matrix with
+    entries ``s`` (a scatter matrix), ``(0, 0, 0)`` when it is not defined (two smallest
+    eigenvalues alike, or a zero matrix). The eigenvalues in closed form (the
+    trigonometric solution of the characteristic cubic), the vector as the largest
+    cross product of two rows of ``S − λ·I``."""
+    q = (s00 + s11 + s22) / 3.0
+    off = s01 * s01 + s02 * s02 + s12 * s12
+    p2 = (s00 - q) ** 2 + (s11 - q) ** 2 + (s22 - q) ** 2 + 2.0 * off
+    if not p2 > 0.0:
+        return 0.0, 0.0, 0.0
+    pp = np.sqrt(p2 / 6.0)
+    b00, b11, b22 = (s00 - q) / pp, (s11 - q) / pp, (s22 - q) / pp
+    b01, b02, b12 = s01 / pp, s02 / pp, s12 / pp
+    det = b00 * (b11 * b22 - b12 * b12) - b01 * (b01 * b22 - b12 * b02)
+    det += b02 * (b01 * b12 - b11 * b02)
+    r = min(max(0.5 * det, -1.0), 1.0)
+    lam = q + 2.0 * pp * np.cos(np.arccos(r) / 3.0 + 2.0 * np.pi / 3.0)  # the smallest
+    m00, m11, m22 = s00 - lam, s11 - lam, s22 - lam
+    # rows (m00, s01, s02), (s01, m11, s12), (s02, s12, m22); their pairwise crosses
+    ax, ay, az = s01 * s12 - s02 * m11, s02 * s01 - m00 * s12, m00 * m11 - s01 * s01
+    bx, by, bz = s01 * m22 - s02 * s12, s02 * s02 - m00 * m22, m00 * s12 - s01 * s02
+    cx, cy, cz = m11 * m22 - s12 * s12, s12 * s02 - s01 * m22, s01 * s12 - m11 * s02
+    na = ax * ax + ay * ay + az * az
+    nb = bx * bx + by * by + bz * bz
+    nc = cx * cx + cy * cy + cz * cz
+    if na >= nb and na >= nc:
+        vx, vy, vz, n2 = ax, ay, az, na
+    elif nb >= nc:
+        vx, vy, vz, n2 = bx, by, bz, nb
+    else:
+        vx, vy, vz, n2 = cx, cy, cz, nc
+    if not n2 > 1e-24 * p2 * p2:  # the two smallest eigenvalues alike: no single normal
+        return 0.0, 0.0, 0.0
+    n = np.sqrt(n2)
+    return vx / n, vy / n, vz / n

@@ -173,7 +173,7 @@ class _Layout:
             w = position + d[:, None] * u
             if targets:
                 feet[:] = w, u
-            elif not len(feet[0]):  # no target this scan (range mode): no plane has a foot
+            elif not len(feet[0]):  # no target this scan: no plane has a foot
                 return np.zeros((len(d), len(PLANE_COLUMNS)))
             return points.planes(w, position, fit, feet[0], feet[1], angle)
 
@@ -483,7 +483,9 @@ class SafetyFilter:
         lag = None if v_now is None or cfg.t_lag == 0.0 else Lag(v_now, cfg.t_lag)
         table_rows = lay.braking.fill(readings, R, lay.cascade.A, ub, lag=lag)
         constrained = min(readings.stop.tolist()) < math.inf
-        planes = None if position is None else lay.plane_query(position, cfg.target_angle_noise)
+        planes = None  # only targets give planes (a range reading's samples are no surface)
+        if position is not None and radar.mode == "targets":
+            planes = lay.plane_query(position, cfg.target_angle_noise)
         if lay.targets is not None:
             lay.targets.fill(radar, readings.use_targets, lay.cascade.A, ub, lay.mb, lag, planes)
             constrained = constrained or bool(readings.use_targets.any())

@@ -204,11 +204,7 @@ def _cone_rows(
         A[row + c, 1] = cy / cn
         A[row + c, 2] = cz / cn
         rate = max(rate, A[row + c, 0] * vx + A[row + c, 1] * vy + A[row + c, 2] * vz)
-    room = (lagged_range(d, rate, t_lag) if t_lag > 0.0 else d) - standoff
-    stop = max(root(two_a * max(room, 0.0), at), 0.0)
-    bound = stop * (1.0 / np.sqrt(1.0 + 2.0 * ta * ta))
-    for c in range(4):
-        ub[row + c] = bound
+    _corner_bounds(ub, row, d, rate, t_lag, standoff, two_a, at, 1.0 + 2.0 * ta * ta)
 
 
 @jit_inline
@@ -249,10 +245,27 @@ def _plane_rows(
         A[row + c, 1] = cy / cn
         A[row + c, 2] = cz / cn
         rate = max(rate, A[row + c, 0] * vx + A[row + c, 1] * vy + A[row + c, 2] * vz)
-    d = frame[9]
+    _corner_bounds(ub, row, frame[9], rate, t_lag, standoff, two_a, at, 1.0 + ta * ta + tb * tb)
+
+
+@jit_inline
+def _corner_bounds(
+    ub: np.ndarray,
+    row: int,
+    d: float,
+    rate: float,
+    t_lag: float,
+    standoff: float,
+    two_a: float,
+    at: float,
+    corner2: float,
+) -> None:
+    """``ub[row : row + 4]`` of four corner rows at range ``d`` [m]: ``v_stop`` of the
+    range, lowered to ``d − t_lag·rate`` when ``t_lag > 0`` (the approach speed ``rate``),
+    over the corners' length ``sqrt(corner2)``."""
     room = (lagged_range(d, rate, t_lag) if t_lag > 0.0 else d) - standoff
     stop = max(root(two_a * max(room, 0.0), at), 0.0)
-    bound = stop * (1.0 / np.sqrt(1.0 + ta * ta + tb * tb))
+    bound = stop * (1.0 / np.sqrt(corner2))
     for c in range(4):
         ub[row + c] = bound
 

@@ -241,6 +241,7 @@ def test_slide_along_a_wall_at_the_pilots_speed() -> None:
     assert round(speed, 2) == 2.0 and round(float(wall.mean()), 2) == 1.21
     base = simulate(_long_wall(surfaces=False))
     assert round(float(base.velocity[last, 0].mean()), 2) == 1.56
+    assert round(float((20.0 - base.position[last, 1] - base.radius).mean()), 2) == 1.44
 
 
 FIN = """
@@ -269,7 +270,7 @@ def test_slide_stops_for_what_stands_out_of_the_wall(
     what: str, obstacles: str, clearance: float
 ) -> None:
     """A fin or a pipe standing 1.4–1.5 m out of the wall in the slide's lane: the drone
-    gets there 1.8 s or more sooner than with the cones alone and stops at d_safe from it (its
+    gets there 1.9–2.0 s sooner than with the cones alone and stops at d_safe from it (its
     points lie off the wall's plane, so the planes near it fail)."""
     log = simulate(_long_wall(obstacles))
     base = simulate(_long_wall(obstacles, surfaces=False))
@@ -279,7 +280,8 @@ def test_slide_stops_for_what_stands_out_of_the_wall(
     def at_15(flight: object) -> float:
         return float(flight.t[np.argmax(flight.position[:, 0] > 15.0)])
 
-    assert at_15(base) - at_15(log) >= 1.8, what
+    assert round(at_15(base) - at_15(log), 1) in (1.9, 2.0), what
+    assert round(float(base.clearance.min()), 2) in (1.05, 1.06), what
 
 
 @pytest.mark.parametrize(
